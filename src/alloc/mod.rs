@@ -1,0 +1,404 @@
+//! Allocators: one [`Allocator`] built per configuration, called once per tick.
+//!
+//! Everything that depends only on the configuration — the matrix, inverses, solver set-ups and
+//! work buffers — is made in [`Allocator::new`]. [`Allocator::allocate`] only fills buffers it
+//! owns: no allocation on the hot path.
+//!
+//! Every output, for every method and every finite input, is finite and within each thruster's
+//! limits (and rate limits, when `max_rate` and `dt` are given). A non-finite wrench is an
+//! error and leaves the previous output untouched.
+
+pub mod dense;
+pub mod linear;
+pub mod qp;
+pub mod wls;
+
+use thiserror::Error;
+
+use crate::config::{Config, ConfigError, Dof, Method, SaturationPolicy};
+use crate::geometry;
+use linear::LinearEngine;
+use qp::QpEngine;
+use wls::WlsEngine;
+
+/// A DOF counts as achieved when |unallocated| ≤ this × (1 + |τ|∞).
+pub const ACHIEVED_TOLERANCE: f64 = 1e-6;
+
+/// A thruster counts as saturated when within this × (max − min) of a non-zero bound.
+pub const SATURATION_TOLERANCE: f64 = 1e-7;
+
+/// Outcome of one allocation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Status {
+    /// The desired wrench is achieved (within [`ACHIEVED_TOLERANCE`]).
+    Ok,
+    /// Limits prevent the desired wrench; `unallocated` says by how much.
+    Saturated,
+    /// The configured method could not answer; `method_used` produced the output.
+    Fallback { reason: String },
+}
+
+impl Status {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Saturated => "saturated",
+            Status::Fallback { .. } => "fallback",
+        }
+    }
+}
+
+/// An input the allocator refuses.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum AllocError {
+    #[error("rejected wrench: {dof} is {value}, not a finite number")]
+    NonFinite { dof: Dof, value: f64 },
+    #[error("rejected wrench: it has {got} components, the allocator controls {expected} DOFs")]
+    Dimension { expected: usize, got: usize },
+    #[error("rejected time step: dt ({dt} s) must be finite and >= 0")]
+    BadDt { dt: f64 },
+}
+
+/// The result of one call. Thruster-indexed vectors have one entry per thruster in file order
+/// (disabled thrusters get 0 N); DOF-indexed vectors follow the configured `dofs`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Allocation {
+    /// N.
+    pub thrust: Vec<f64>,
+    /// Mapped command (unit in [`Allocator::command_units`]); equals the thrust in N where no
+    /// curve is configured.
+    pub command: Vec<f64>,
+    /// Desired wrench in the configured DOFs.
+    pub desired: Vec<f64>,
+    /// T·f in the configured DOFs.
+    pub achieved: Vec<f64>,
+    /// desired − achieved in the configured DOFs.
+    pub unallocated: Vec<f64>,
+    /// The full 6-DOF body wrench of the commanded thrust, `[Fx, Fy, Fz, Mx, My, Mz]`.
+    pub achieved6: [f64; 6],
+    pub saturated: Vec<bool>,
+    pub status: Status,
+    pub method_used: Method,
+    /// Active-set or interior-point iterations, redistribution rounds; 0 for plain closed forms.
+    pub iterations: u32,
+}
+
+enum Engine {
+    Qp(Box<QpEngine>),
+    Wls(WlsEngine),
+    Linear(LinearEngine),
+}
+
+/// A built allocator for one configuration.
+pub struct Allocator {
+    config: Config,
+    method: Method,
+    /// Why the configured method is not the one running (walsh after a fault), if so.
+    degraded: Option<(Method, String)>,
+    engine: Engine,
+    /// Fallbacks for `qp`: the active-set method, then the scaled pseudo-inverse.
+    fallback_wls: Option<WlsEngine>,
+    fallback_scaled: LinearEngine,
+    /// Full 6 × n matrix, row-major.
+    full: Vec<f64>,
+    dof_rows: Vec<usize>,
+    enabled: Vec<usize>,
+    uncontrollable: Vec<Dof>,
+    units: Vec<String>,
+    // Per-call state.
+    prev: Vec<f64>,
+    tau: Vec<f64>,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    f: Vec<f64>,
+    out: Allocation,
+}
+
+impl Allocator {
+    /// Builds the allocator: matrix, inverses, solver set-ups and buffers.
+    ///
+    /// Fails when the configured method cannot work on this vehicle: `walsh` on a matrix without
+    /// the Walsh structure. A vehicle whose structure was lost to a disabled thruster is not an
+    /// error: it runs `pseudoinverse` and reports the fallback on every call.
+    pub fn new(config: &Config) -> Result<Allocator, ConfigError> {
+        let t = geometry::allocation_matrix(config);
+        let (m, k) = t.shape();
+        let enabled = config.enabled_indices();
+        let weights: Vec<f64> = enabled.iter().map(|&i| config.thrusters[i].weight).collect();
+        let priority: Vec<f64> = config.dofs.iter().map(|d| config.dof_priority[d.index()]).collect();
+        let t_rows: Vec<f64> = (0..m * k).map(|x| t[(x / k, x % k)]).collect();
+        let names: Vec<&str> = enabled.iter().map(|&i| config.thrusters[i].name.as_str()).collect();
+        let pinv = linear::weighted_pseudoinverse(&t, &weights);
+
+        let mut degraded = None;
+        let engine = match config.method {
+            Method::Qp => Engine::Qp(Box::new(
+                QpEngine::new(&t_rows, m, k, &weights, &priority)
+                    .map_err(|e| ConfigError::Invalid { key: "method".into(), value: "\"qp\"".into(), reason: e })?,
+            )),
+            Method::Wls => Engine::Wls(WlsEngine::new(&t_rows, m, k, &weights, &priority)),
+            Method::Pseudoinverse => Engine::Linear(LinearEngine::new(&pinv, &t, weights.clone(), config.saturation)),
+            Method::Svd => Engine::Linear(LinearEngine::new(
+                &linear::svd_inverse(&t, config.svd_floor),
+                &t,
+                vec![1.0; k],
+                config.saturation,
+            )),
+            Method::Walsh => match linear::walsh_inverse(&t, &config.dofs, &names) {
+                Ok(p) => Engine::Linear(LinearEngine::new(&p, &t, vec![1.0; k], config.saturation)),
+                Err(reason) => {
+                    if enabled.len() == config.thrusters.len() {
+                        return Err(ConfigError::Invalid {
+                            key: "method".into(),
+                            value: "\"walsh\"".into(),
+                            reason: format!("cannot be used on this vehicle: {reason}"),
+                        });
+                    }
+                    degraded = Some((
+                        Method::Pseudoinverse,
+                        format!("walsh does not apply with thrusters disabled ({reason}); using pseudoinverse"),
+                    ));
+                    Engine::Linear(LinearEngine::new(&pinv, &t, weights.clone(), config.saturation))
+                }
+            },
+        };
+        let fallback_wls = matches!(config.method, Method::Qp).then(|| WlsEngine::new(&t_rows, m, k, &weights, &priority));
+        let fallback_scaled = LinearEngine::new(&pinv, &t, weights.clone(), SaturationPolicy::Scale);
+
+        let full_m = geometry::full_matrix(config);
+        let n = config.thrusters.len();
+        let full: Vec<f64> = (0..6 * n).map(|x| full_m[(x / n, x % n)]).collect();
+        let units = (0..n).map(|i| config.curve_of(i).map_or("N".to_string(), |c| c.unit().to_string())).collect();
+        let uncontrollable = geometry::analyse(&t, &config.dofs).uncontrollable;
+        let method_used = degraded.as_ref().map_or(config.method, |d| d.0);
+        Ok(Allocator {
+            config: config.clone(),
+            method: config.method,
+            degraded,
+            engine,
+            fallback_wls,
+            fallback_scaled,
+            full,
+            dof_rows: config.dofs.iter().map(|d| d.index()).collect(),
+            enabled,
+            uncontrollable,
+            units,
+            prev: vec![0.0; n],
+            tau: vec![0.0; m],
+            lb: vec![0.0; k],
+            ub: vec![0.0; k],
+            f: vec![0.0; k],
+            out: Allocation {
+                thrust: vec![0.0; n],
+                command: vec![0.0; n],
+                desired: vec![0.0; m],
+                achieved: vec![0.0; m],
+                unallocated: vec![0.0; m],
+                achieved6: [0.0; 6],
+                saturated: vec![false; n],
+                status: Status::Ok,
+                method_used,
+                iterations: 0,
+            },
+        })
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The configured method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// DOFs the enabled thrusters cannot produce (after a fault).
+    pub fn uncontrollable_dofs(&self) -> &[Dof] {
+        &self.uncontrollable
+    }
+
+    /// Unit of each thruster's command: "N" without a curve.
+    pub fn command_units(&self) -> &[String] {
+        &self.units
+    }
+
+    /// The last output (zero thrust before the first call).
+    pub fn last(&self) -> &Allocation {
+        &self.out
+    }
+
+    /// Rebuilds with one thruster enabled or disabled (a fault), keeping the method. DOFs that
+    /// become uncontrollable are reported by [`Allocator::uncontrollable_dofs`], not refused.
+    pub fn set_enabled(&mut self, thruster: &str, enabled: bool) -> Result<(), ConfigError> {
+        let mut config = self.config.clone();
+        let Some(t) = config.thrusters.iter_mut().find(|t| t.name == thruster) else {
+            return Err(ConfigError::Invalid {
+                key: format!("thrusters.{thruster}.enabled"),
+                value: enabled.to_string(),
+                reason: "names no thruster".into(),
+            });
+        };
+        t.enabled = enabled;
+        let mut rebuilt = Allocator::new(&config)?;
+        // Keep the rate-limit origin: the thrusters that still run continue from where they were.
+        for (i, th) in config.thrusters.iter().enumerate() {
+            rebuilt.prev[i] = if th.enabled { self.prev[i] } else { 0.0 };
+        }
+        *self = rebuilt;
+        Ok(())
+    }
+
+    /// Forgets the previous thrust (the rate-limit origin and warm start) and sets it to zero,
+    /// as after the node commanded zero thrust.
+    pub fn reset(&mut self) {
+        self.prev.iter_mut().for_each(|x| *x = 0.0);
+        if let Engine::Wls(w) = &mut self.engine {
+            w.reset();
+        }
+        if let Some(w) = &mut self.fallback_wls {
+            w.reset();
+        }
+    }
+
+    /// Allocates a full body wrench `[Fx, Fy, Fz, Mx, My, Mz]`; components of DOFs that are not
+    /// configured are not allocated (they show in `desired6 − achieved6`).
+    pub fn allocate_wrench(&mut self, wrench: &[f64; 6], dt: Option<f64>) -> Result<&Allocation, AllocError> {
+        for d in Dof::ALL {
+            if !wrench[d.index()].is_finite() {
+                return Err(AllocError::NonFinite { dof: d, value: wrench[d.index()] });
+            }
+        }
+        for (i, &row) in self.dof_rows.iter().enumerate() {
+            self.tau[i] = wrench[row];
+        }
+        self.run(dt)
+    }
+
+    /// Allocates τ given in the configured DOFs (in `dofs` order). `dt` (s since the previous
+    /// call) enables the rate limits; `None` ignores them.
+    pub fn allocate(&mut self, tau: &[f64], dt: Option<f64>) -> Result<&Allocation, AllocError> {
+        if tau.len() != self.dof_rows.len() {
+            return Err(AllocError::Dimension { expected: self.dof_rows.len(), got: tau.len() });
+        }
+        for (i, &v) in tau.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(AllocError::NonFinite { dof: self.config.dofs[i], value: v });
+            }
+        }
+        self.tau.copy_from_slice(tau);
+        self.run(dt)
+    }
+
+    fn run(&mut self, dt: Option<f64>) -> Result<&Allocation, AllocError> {
+        if let Some(dt) = dt {
+            if !(dt.is_finite() && dt >= 0.0) {
+                return Err(AllocError::BadDt { dt });
+            }
+        }
+        // Bounds of the enabled thrusters, narrowed by the rate limits.
+        for (c, &i) in self.enabled.iter().enumerate() {
+            let th = &self.config.thrusters[i];
+            let (mut lo, mut hi) = (th.min_thrust, th.max_thrust);
+            if let (Some(rate), Some(dt)) = (th.max_rate, dt) {
+                lo = lo.max(self.prev[i] - rate * dt);
+                hi = hi.min(self.prev[i] + rate * dt);
+            }
+            self.lb[c] = lo;
+            self.ub[c] = hi;
+        }
+
+        let mut fallback: Option<String> = self.degraded.as_ref().map(|d| d.1.clone());
+        let mut method_used = self.degraded.as_ref().map_or(self.method, |d| d.0);
+        let iterations = match &mut self.engine {
+            Engine::Linear(e) => e.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
+            Engine::Wls(e) => e.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
+            Engine::Qp(e) => match e.solve(&self.tau, &self.lb, &self.ub, &mut self.f) {
+                Ok(it) => it,
+                Err(failure) => {
+                    method_used = Method::Wls;
+                    fallback = Some(format!("{failure}; used wls"));
+                    match &mut self.fallback_wls {
+                        Some(w) => w.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
+                        None => 0,
+                    }
+                }
+            },
+        };
+        // Last line of defence: a non-finite or out-of-bounds answer is replaced by the scaled
+        // pseudo-inverse, which is finite and within bounds by construction.
+        let bad = self
+            .f
+            .iter()
+            .zip(self.lb.iter().zip(&self.ub))
+            .any(|(f, (lo, hi))| !f.is_finite() || *f < lo - 1e-9 * (1.0 + lo.abs()) || *f > hi + 1e-9 * (1.0 + hi.abs()));
+        if bad {
+            fallback = Some(format!("{method_used} returned a non-finite or out-of-limit thrust; used scaled pseudoinverse"));
+            method_used = Method::Pseudoinverse;
+            self.fallback_scaled.solve(&self.tau, &self.lb, &self.ub, &mut self.f);
+        }
+        for (c, f) in self.f.iter_mut().enumerate() {
+            *f = if f.is_finite() { f.clamp(self.lb[c], self.ub[c]) } else { 0.0f64.clamp(self.lb[c], self.ub[c]) };
+        }
+        self.publish(iterations, method_used, fallback);
+        Ok(&self.out)
+    }
+
+    /// Fills the output from `self.f` (enabled thrusters) and `self.tau`.
+    fn publish(&mut self, iterations: u32, method_used: Method, fallback: Option<String>) {
+        let n = self.config.thrusters.len();
+        let out = &mut self.out;
+        out.thrust.iter_mut().for_each(|x| *x = 0.0);
+        out.saturated.iter_mut().for_each(|x| *x = false);
+        for (c, &i) in self.enabled.iter().enumerate() {
+            let f = self.f[c];
+            out.thrust[i] = f;
+            let th = &self.config.thrusters[i];
+            let tol = SATURATION_TOLERANCE * (th.max_thrust - th.min_thrust);
+            let at = |bound: f64| bound.abs() > tol && (f - bound).abs() <= tol;
+            out.saturated[i] = at(self.lb[c]) || at(self.ub[c]);
+        }
+        for i in 0..n {
+            out.command[i] = match self.config.curve_of(i) {
+                Some(curve) => curve.command(out.thrust[i]),
+                None => out.thrust[i],
+            };
+        }
+        for r in 0..6 {
+            out.achieved6[r] = (0..n).map(|j| self.full[r * n + j] * out.thrust[j]).sum();
+        }
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for (i, &row) in self.dof_rows.iter().enumerate() {
+            out.desired[i] = self.tau[i];
+            out.achieved[i] = out.achieved6[row];
+            out.unallocated[i] = self.tau[i] - out.achieved[i];
+            worst = worst.max(out.unallocated[i].abs());
+            scale = scale.max(self.tau[i].abs());
+        }
+        out.status = match fallback {
+            Some(reason) => Status::Fallback { reason },
+            None if worst <= ACHIEVED_TOLERANCE * (1.0 + scale) => Status::Ok,
+            None => Status::Saturated,
+        };
+        out.method_used = method_used;
+        out.iterations = iterations;
+        self.prev.copy_from_slice(&out.thrust);
+    }
+
+    /// Largest |unallocated| of the last output, in N or N·m.
+    pub fn worst_residual(&self) -> f64 {
+        self.out.unallocated.iter().fold(0.0, |a, v| a.max(v.abs()))
+    }
+
+    /// The objective `J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ)` that `qp` and `wls` minimise, for the
+    /// enabled thrusters' part of `thrust` (file order) and τ in the configured DOFs.
+    pub fn objective(&self, tau: &[f64], thrust: &[f64]) -> f64 {
+        let t = geometry::allocation_matrix(&self.config);
+        let (m, k) = t.shape();
+        let weights: Vec<f64> = self.enabled.iter().map(|&i| self.config.thrusters[i].weight).collect();
+        let priority: Vec<f64> = self.config.dofs.iter().map(|d| self.config.dof_priority[d.index()]).collect();
+        let t_rows: Vec<f64> = (0..m * k).map(|x| t[(x / k, x % k)]).collect();
+        let f: Vec<f64> = self.enabled.iter().map(|&i| thrust[i]).collect();
+        WlsEngine::new(&t_rows, m, k, &weights, &priority).objective(tau, &f)
+    }
+}

@@ -1,0 +1,362 @@
+//! The offline commands: `thrust_allocator allocate` and `thrust_allocator inspect`.
+//!
+//! They read the same params files as the node, so a vehicle file can be tried before ROS is
+//! ever started.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use serde_json::{json, Map, Value};
+
+use crate::alloc::{Allocator, Status};
+use crate::config::{self, Config, Dof, Method, ParamValue, SaturationPolicy};
+use crate::geometry;
+
+/// Default node name, used to pick the params-file section.
+pub const DEFAULT_NODE_NAME: &str = "thrust_allocator";
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "thrust_allocator",
+    version,
+    about = "Thrust allocation for ROVs (Garus): wrench in, per-thruster thrust out",
+    long_about = "Thrust allocation for ROVs (Garus): wrench in, per-thruster thrust out.\n\n\
+                  With no subcommand, or with --ros-args, it runs as a ROS 2 node:\n  \
+                  thrust_allocator --ros-args --params-file params/ukwial.yaml"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Allocate one wrench offline and print thrust, command, achieved and unallocated wrench.
+    Allocate(AllocateArgs),
+    /// Print the configuration matrix, its rank and singular values, and the attainable range
+    /// of each DOF.
+    Inspect(InspectArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct FileArgs {
+    /// ROS 2 params file (repeatable; later files override earlier ones).
+    #[arg(long = "params-file", value_name = "FILE", required = true)]
+    pub params_file: Vec<PathBuf>,
+    /// Node name whose section (or `/**`) is read from the params file.
+    #[arg(long = "node-name", value_name = "NAME", default_value = DEFAULT_NODE_NAME)]
+    pub node_name: String,
+    /// Print one JSON object instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct AllocateArgs {
+    #[command(flatten)]
+    pub files: FileArgs,
+    /// Override the file's method: qp | wls | pseudoinverse | svd | walsh.
+    #[arg(long, value_name = "METHOD")]
+    pub method: Option<String>,
+    /// Override the file's saturation policy: clip | scale | redistribute.
+    #[arg(long, value_name = "POLICY")]
+    pub saturation: Option<String>,
+    /// Desired wrench, e.g. surge=300,sway=-50,yaw=10 (N, N·m); DOFs left out are 0.
+    #[arg(long, value_name = "DOF=VALUE,...", allow_hyphen_values = true)]
+    pub wrench: String,
+}
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    #[command(flatten)]
+    pub files: FileArgs,
+}
+
+/// Runs a parsed command, writing its report to stdout. The error is the user-facing message.
+pub fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Allocate(a) => {
+            let out = allocate(&a)?;
+            print!("{out}");
+            Ok(())
+        }
+        Command::Inspect(i) => {
+            let out = inspect(&i)?;
+            print!("{out}");
+            Ok(())
+        }
+    }
+}
+
+fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Config, String> {
+    let mut map = config::load_param_files(&files.params_file, &files.node_name, "/").map_err(|e| e.to_string())?;
+    for (key, value) in overrides {
+        if let Some(v) = value {
+            map.insert((*key).to_string(), ParamValue::String((*v).clone()));
+        }
+    }
+    let from = |e: config::ConfigError| match files.params_file.as_slice() {
+        [one] => format!("{}: {e}", one.display()),
+        _ => e.to_string(),
+    };
+    Config::from_params(&map).map_err(from)
+}
+
+/// Parses `surge=300,sway=-50,yaw=10` into a 6-DOF wrench, refusing DOFs the file does not
+/// control.
+pub fn parse_wrench(text: &str, controlled: &[Dof]) -> Result<[f64; 6], String> {
+    let mut wrench = [0.0; 6];
+    let mut seen = [false; 6];
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let Some((name, value)) = part.split_once('=') else {
+            return Err(format!("--wrench: `{part}` must be DOF=VALUE, e.g. surge=300"));
+        };
+        let name = name.trim();
+        let dof = Dof::parse(name).ok_or_else(|| {
+            format!("--wrench: `{name}` is not a DOF; use surge, sway, heave, roll, pitch, yaw")
+        })?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| format!("--wrench: {name} = `{}` is not a number", value.trim()))?;
+        if !v.is_finite() {
+            return Err(format!("--wrench: {name} ({v}) must be a finite number"));
+        }
+        if seen[dof.index()] {
+            return Err(format!("--wrench: {name} is given twice"));
+        }
+        if !controlled.contains(&dof) {
+            let names: Vec<&str> = controlled.iter().map(|d| d.name()).collect();
+            return Err(format!(
+                "--wrench: {name} is not controlled by this vehicle file (dofs: {})",
+                names.join(", ")
+            ));
+        }
+        seen[dof.index()] = true;
+        wrench[dof.index()] = v;
+    }
+    Ok(wrench)
+}
+
+/// `allocate`: the report as text (table or JSON).
+pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
+    let config = load(&args.files, &[("method", args.method.as_ref()), ("saturation", args.saturation.as_ref())])?;
+    let wrench = parse_wrench(&args.wrench, &config.dofs)?;
+    let mut allocator = Allocator::new(&config).map_err(|e| e.to_string())?;
+    let units = allocator.command_units().to_vec();
+    let a = allocator.allocate_wrench(&wrench, None).map_err(|e| e.to_string())?.clone();
+    let names: Vec<&str> = config.thrusters.iter().map(|t| t.name.as_str()).collect();
+    let status_text = match &a.status {
+        Status::Fallback { reason } => reason.clone(),
+        Status::Saturated => "the desired wrench exceeds the thrust limits; see unallocated".into(),
+        Status::Ok => "desired wrench achieved".into(),
+    };
+
+    if args.files.json {
+        let by_dof = |v: &[f64]| -> Value {
+            let mut m = Map::new();
+            for (d, x) in config.dofs.iter().zip(v) {
+                m.insert(d.name().into(), json!(x));
+            }
+            Value::Object(m)
+        };
+        let command: Vec<Value> = (0..names.len())
+            .map(|i| if config.curve_of(i).is_some() { json!(a.command[i]) } else { Value::Null })
+            .collect();
+        let units: Vec<Value> =
+            (0..names.len()).map(|i| if config.curve_of(i).is_some() { json!(units[i]) } else { Value::Null }).collect();
+        let v = json!({
+            "method": config.method.as_str(),
+            "method_used": a.method_used.as_str(),
+            "thrusters": names,
+            "thrust": a.thrust,
+            "command": command,
+            "command_unit": units,
+            "desired": by_dof(&a.desired),
+            "achieved": by_dof(&a.achieved),
+            "unallocated": by_dof(&a.unallocated),
+            "saturated": a.saturated,
+            "status": a.status.as_str(),
+            "status_text": status_text,
+            "iterations": a.iterations,
+        });
+        return Ok(format!("{}\n", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?));
+    }
+
+    let mut s = String::new();
+    let used = if a.method_used != config.method { format!(" (output by {})", a.method_used) } else { String::new() };
+    let _ = writeln!(s, "method: {}{used}   status: {}   iterations: {}", config.method, a.status.as_str(), a.iterations);
+    if let Status::Fallback { reason } = &a.status {
+        let _ = writeln!(s, "fallback: {reason}");
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(s, "{:<12} {:>12} {:>14}  {:<8} {}", "thruster", "thrust [N]", "command", "unit", "saturated");
+    for (i, name) in names.iter().enumerate() {
+        let (cmd, unit) = match config.curve_of(i) {
+            Some(_) => (format!("{:.3}", a.command[i]), units[i].as_str()),
+            None => ("-".to_string(), ""),
+        };
+        let state = if !config.thrusters[i].enabled {
+            "disabled"
+        } else if a.saturated[i] {
+            "yes"
+        } else {
+            "no"
+        };
+        let _ = writeln!(s, "{:<12} {:>12.3} {:>14}  {:<8} {}", name, a.thrust[i], cmd, unit, state);
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(s, "{:<8} {:>12} {:>12} {:>12}  unit", "dof", "desired", "achieved", "unallocated");
+    for (i, d) in config.dofs.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{:<8} {:>12.3} {:>12.3} {:>12.3}  {}",
+            d.name(),
+            a.desired[i],
+            a.achieved[i],
+            a.unallocated[i],
+            d.unit()
+        );
+    }
+    Ok(s)
+}
+
+/// Maximum and minimum of one DOF alone (the others held at 0) within the thrust limits: two
+/// LPs `max ±t  s.t.  T f = t eᵢ,  f_min ≤ f ≤ f_max`, solved with Clarabel.
+pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String> {
+    let t = geometry::allocation_matrix(config);
+    let (m, k) = t.shape();
+    let enabled = config.enabled_indices();
+    let mut ranges = Vec::with_capacity(m);
+    for (row, dof) in config.dofs.iter().enumerate() {
+        let mut extremes = [0.0; 2];
+        for (slot, sign) in [1.0, -1.0].into_iter().enumerate() {
+            // x = [f; t]; rows: T f − eᵢ t = 0 (m), f ≤ ub (k), −f ≤ −lb (k).
+            let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); k + 1];
+            for j in 0..k {
+                for r in 0..m {
+                    if t[(r, j)] != 0.0 {
+                        cols[j].push((r, t[(r, j)]));
+                    }
+                }
+                cols[j].push((m + j, 1.0));
+                cols[j].push((m + k + j, -1.0));
+            }
+            cols[k].push((row, -1.0));
+            let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+            for c in &cols {
+                for &(r, v) in c {
+                    rowval.push(r);
+                    nzval.push(v);
+                }
+                colptr.push(rowval.len());
+            }
+            let a = CscMatrix::new(m + 2 * k, k + 1, colptr, rowval, nzval);
+            let mut b = vec![0.0; m + 2 * k];
+            for (c, &i) in enabled.iter().enumerate() {
+                b[m + c] = config.thrusters[i].max_thrust;
+                b[m + k + c] = -config.thrusters[i].min_thrust;
+            }
+            let mut q = vec![0.0; k + 1];
+            q[k] = -sign;
+            let p = CscMatrix::zeros((k + 1, k + 1));
+            let settings = DefaultSettingsBuilder::default().verbose(false).build().map_err(|e| e.to_string())?;
+            let cones = [SupportedConeT::ZeroConeT(m), SupportedConeT::NonnegativeConeT(2 * k)];
+            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
+            solver.solve();
+            extremes[slot] = match solver.solution.status {
+                SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x[k],
+                other => return Err(format!("attainable range of {dof}: clarabel ended with status {other:?}")),
+            };
+        }
+        ranges.push((*dof, extremes[0], extremes[1]));
+    }
+    Ok(ranges)
+}
+
+/// `inspect`: the report as text (tables or JSON).
+pub fn inspect(args: &InspectArgs) -> Result<String, String> {
+    let config = load(&args.files, &[])?;
+    let full = geometry::full_matrix(&config);
+    let t = geometry::allocation_matrix(&config);
+    let analysis = geometry::controllability(&config);
+    let enabled = config.enabled_indices();
+    let names: Vec<&str> = enabled.iter().map(|&i| config.thrusters[i].name.as_str()).collect();
+    let walsh = crate::alloc::linear::walsh_inverse(&t, &config.dofs, &names);
+    let ranges = attainable_range(&config)?;
+
+    if args.files.json {
+        let rows: Vec<Value> = (0..t.nrows()).map(|r| json!((0..t.ncols()).map(|c| t[(r, c)]).collect::<Vec<_>>())).collect();
+        let full_rows: Vec<Value> =
+            (0..6).map(|r| json!((0..full.ncols()).map(|c| full[(r, c)]).collect::<Vec<_>>())).collect();
+        let mut range = Map::new();
+        for (d, hi, lo) in &ranges {
+            range.insert(d.name().into(), json!({"max": hi, "min": lo, "unit": d.unit()}));
+        }
+        let v = json!({
+            "method": config.method.as_str(),
+            "dofs": config.dofs.iter().map(|d| d.name()).collect::<Vec<_>>(),
+            "thrusters": names,
+            "matrix": rows,
+            "full_matrix": full_rows,
+            "rank": analysis.rank,
+            "singular_values": analysis.singular_values,
+            "condition_number": if analysis.condition_number.is_finite() { json!(analysis.condition_number) } else { Value::Null },
+            "uncontrollable": analysis.uncontrollable.iter().map(|d| d.name()).collect::<Vec<_>>(),
+            "walsh_applies": walsh.is_ok(),
+            "walsh_reason": walsh.as_ref().err(),
+            "attainable": range,
+        });
+        return Ok(format!("{}\n", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?));
+    }
+
+    let mut s = String::new();
+    let _ = writeln!(s, "configuration matrix T ({} DOFs x {} enabled thrusters):", t.nrows(), t.ncols());
+    let _ = write!(s, "{:<8}", "");
+    for n in &names {
+        let _ = write!(s, " {:>9}", n);
+    }
+    let _ = writeln!(s);
+    for (r, d) in config.dofs.iter().enumerate() {
+        let _ = write!(s, "{:<8}", d.name());
+        for c in 0..t.ncols() {
+            let _ = write!(s, " {:>9.4}", t[(r, c)]);
+        }
+        let _ = writeln!(s);
+    }
+    let sv: Vec<String> = analysis.singular_values.iter().map(|v| format!("{v:.4}")).collect();
+    let _ = writeln!(s);
+    let _ = writeln!(s, "rank: {} of {}", analysis.rank, t.nrows());
+    let _ = writeln!(s, "singular values: {}", sv.join(", "));
+    if analysis.condition_number.is_finite() {
+        let _ = writeln!(s, "condition number: {:.4}", analysis.condition_number);
+    } else {
+        let _ = writeln!(s, "condition number: infinite (rank deficient)");
+    }
+    if !analysis.uncontrollable.is_empty() {
+        let u: Vec<&str> = analysis.uncontrollable.iter().map(|d| d.name()).collect();
+        let _ = writeln!(s, "uncontrollable: {}", u.join(", "));
+    }
+    match &walsh {
+        Ok(_) => {
+            let _ = writeln!(s, "walsh: applies");
+        }
+        Err(reason) => {
+            let _ = writeln!(s, "walsh: does not apply: {reason}");
+        }
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(s, "attainable range of each DOF alone (others held at 0, within thrust limits):");
+    for (d, hi, lo) in &ranges {
+        let _ = writeln!(s, "  {:<6} {:>10.3} .. {:>10.3} {}", d.name(), lo, hi, d.unit());
+    }
+    Ok(s)
+}
+
+/// The method and policy names, for help texts.
+pub fn choices() -> (String, String) {
+    (Method::choices(), SaturationPolicy::choices())
+}

@@ -1,0 +1,131 @@
+//! Thruster geometry → configuration matrix T (pure, no allocator logic).
+//!
+//! Column i of the full 6-DOF matrix is `[uᵢ; rᵢ × uᵢ]`: the force of one newton of thrust along
+//! the unit axis uᵢ and its moment about the centre of gravity, rᵢ being the thruster position.
+//! The allocation matrix keeps the rows of the configured DOFs and the columns of the enabled
+//! thrusters.
+
+use nalgebra::DMatrix;
+
+use crate::config::{Config, Dof};
+
+/// Relative threshold (× the largest singular value) under which a singular value counts as
+/// zero when the rank is computed.
+pub const RANK_TOLERANCE: f64 = 1e-9;
+
+/// `[u; r × u]` for position `r` (m) and direction `u` (normalised here).
+pub fn column(r: [f64; 3], u: [f64; 3]) -> [f64; 6] {
+    let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+    let u = [u[0] / n, u[1] / n, u[2] / n];
+    [
+        u[0],
+        u[1],
+        u[2],
+        r[1] * u[2] - r[2] * u[1],
+        r[2] * u[0] - r[0] * u[2],
+        r[0] * u[1] - r[1] * u[0],
+    ]
+}
+
+/// The full 6 × n matrix (all thrusters, enabled or not), wrench rows in [`Dof::ALL`] order.
+pub fn full_matrix(config: &Config) -> DMatrix<f64> {
+    let n = config.thrusters.len();
+    let mut t = DMatrix::zeros(6, n);
+    for (j, th) in config.thrusters.iter().enumerate() {
+        let c = th.mounting.column();
+        for (i, v) in c.iter().enumerate() {
+            t[(i, j)] = *v;
+        }
+    }
+    t
+}
+
+/// The allocation matrix: configured DOF rows × enabled thruster columns.
+pub fn allocation_matrix(config: &Config) -> DMatrix<f64> {
+    let full = full_matrix(config);
+    let cols = config.enabled_indices();
+    DMatrix::from_fn(config.dofs.len(), cols.len(), |i, j| full[(config.dofs[i].index(), cols[j])])
+}
+
+/// Rank, singular values and which DOFs the enabled thrusters cannot produce.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Controllability {
+    pub rank: usize,
+    /// Descending.
+    pub singular_values: Vec<f64>,
+    /// σ_max / σ_min over the m singular values (∞ when rank-deficient).
+    pub condition_number: f64,
+    /// DOFs whose direction is not in the range of T.
+    pub uncontrollable: Vec<Dof>,
+}
+
+/// Analyses the allocation matrix of `config`.
+pub fn controllability(config: &Config) -> Controllability {
+    analyse(&allocation_matrix(config), &config.dofs)
+}
+
+/// Analyses an m × k matrix whose rows are `dofs`.
+pub fn analyse(t: &DMatrix<f64>, dofs: &[Dof]) -> Controllability {
+    let m = t.nrows();
+    if t.ncols() == 0 {
+        return Controllability {
+            rank: 0,
+            singular_values: vec![0.0; m],
+            condition_number: f64::INFINITY,
+            uncontrollable: dofs.to_vec(),
+        };
+    }
+    // Work on T Tᵀ (m × m), whose eigenvalues are σ², so that the left singular vectors are
+    // complete even when T has fewer columns than rows.
+    let ttt = t * t.transpose();
+    let eig = nalgebra::SymmetricEigen::new(ttt);
+    let mut pairs: Vec<(f64, usize)> =
+        eig.eigenvalues.iter().enumerate().map(|(i, &l)| (l.max(0.0).sqrt(), i)).collect();
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let sigma: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+    let smax = sigma.first().copied().unwrap_or(0.0);
+    let tol = RANK_TOLERANCE * smax.max(f64::MIN_POSITIVE);
+    let rank = sigma.iter().filter(|&&s| s > tol).count();
+    // A DOF e_d is controllable iff it lies in range(T) = span of the left singular vectors with
+    // σ > tol, i.e. iff its component in the null space of Tᵀ vanishes.
+    let mut uncontrollable = Vec::new();
+    for (row, dof) in dofs.iter().enumerate() {
+        let mut null_part = 0.0;
+        for &(s, idx) in &pairs {
+            if s <= tol {
+                let v = eig.eigenvectors[(row, idx)];
+                null_part += v * v;
+            }
+        }
+        if null_part > 1e-6 {
+            uncontrollable.push(*dof);
+        }
+    }
+    let condition_number = match sigma.last() {
+        Some(&smin) if rank == m && smin > 0.0 => smax / smin,
+        _ => f64::INFINITY,
+    };
+    Controllability { rank, singular_values: sigma, condition_number, uncontrollable }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn column_is_direction_and_moment() {
+        // r = (1, 2, 0), u = (0, 0, 1): r × u = (2·1 − 0, 0 − 1·1, 0) = (2, −1, 0).
+        let c = column([1.0, 2.0, 0.0], [0.0, 0.0, 2.0]);
+        assert_eq!(c, [0.0, 0.0, 1.0, 2.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn rank_deficient_matrix_names_the_missing_dof() {
+        // Two thrusters both along x: surge is reachable, sway is not.
+        let t = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 0.0, 0.0]);
+        let c = analyse(&t, &[Dof::Surge, Dof::Sway]);
+        assert_eq!(c.rank, 1);
+        assert_eq!(c.uncontrollable, vec![Dof::Sway]);
+        assert!(c.condition_number.is_infinite());
+    }
+}

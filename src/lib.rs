@@ -1,0 +1,31 @@
+//! # rov-thrust-allocator
+//!
+//! Thrust allocation for remotely operated vehicles, after J. Garus, *Optimization of Thrust
+//! Allocation for Remotely Operated Vehicle*: given the wrench τ an autopilot asks for, find
+//! thruster forces f with **τ = T f** within each thruster's limits, and say honestly what was
+//! achieved when the limits do not allow it.
+//!
+//! * **Wrench order and units.** `[surge, sway, heave, roll, pitch, yaw]` =
+//!   `[Fx, Fy, Fz, Mx, My, Mz]` in N and N·m, in the body frame, moments about the centre of
+//!   gravity. A configuration controls any subset of these DOFs (the rows of T).
+//! * **Frame.** Positions and directions are given in the same body frame as the wrench. ROS
+//!   (REP 103) uses `base_link` x forward, y left, z up; marine FRD (x forward, y starboard,
+//!   z down, as in the paper) works the same as long as the file and the wrench agree.
+//! * **Thrust.** fᵢ in N along thruster i's unit axis uᵢ; column i of T is `[uᵢ; rᵢ × uᵢ]`.
+//!
+//! Layers, one-way: [`config`] (params YAML → validated [`config::Config`]), [`geometry`]
+//! (thrusters → T), [`alloc`] (the allocators, built once per configuration, called per
+//! tick), [`thruster`] (thrust → command curves), [`cli`] (the offline `allocate` and
+//! `inspect` commands). The ROS 2 node (`ros`, feature `node`) is a thin shell over these.
+
+pub mod alloc;
+pub mod cli;
+pub mod config;
+pub mod geometry;
+pub mod thruster;
+
+#[cfg(feature = "node")]
+pub mod ros;
+
+pub use alloc::{AllocError, Allocation, Allocator, Status};
+pub use config::{Config, ConfigError, Dof, Method, SaturationPolicy};
