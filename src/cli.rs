@@ -12,7 +12,7 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverSt
 use serde_json::{json, Map, Value};
 
 use crate::alloc::{Allocator, Status};
-use crate::config::{self, Config, Dof, Method, ParamValue, SaturationPolicy};
+use crate::config::{self, Config, Dof, ParamValue};
 use crate::geometry;
 
 /// Default node name, used to pick the params-file section.
@@ -193,10 +193,11 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
         let _ = writeln!(s, "fallback: {reason}");
     }
     let _ = writeln!(s);
-    let _ = writeln!(s, "{:<12} {:>12} {:>14}  {:<8} {}", "thruster", "thrust [N]", "command", "unit", "saturated");
+    let w = names.iter().map(|n| n.len()).max().unwrap_or(0).max(8);
+    let _ = writeln!(s, "{:<w$} {:>12} {:>14}  {:<6} {}", "thruster", "thrust [N]", "command", "unit", "saturated");
     for (i, name) in names.iter().enumerate() {
         let (cmd, unit) = match config.curve_of(i) {
-            Some(_) => (format!("{:.3}", a.command[i]), units[i].as_str()),
+            Some(_) => (format!("{:.3}", shown(a.command[i])), units[i].as_str()),
             None => ("-".to_string(), ""),
         };
         let state = if !config.thrusters[i].enabled {
@@ -206,7 +207,7 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
         } else {
             "no"
         };
-        let _ = writeln!(s, "{:<12} {:>12.3} {:>14}  {:<8} {}", name, a.thrust[i], cmd, unit, state);
+        let _ = writeln!(s, "{:<w$} {:>12.3} {:>14}  {:<6} {}", name, shown(a.thrust[i]), cmd, unit, state);
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "{:<8} {:>12} {:>12} {:>12}  unit", "dof", "desired", "achieved", "unallocated");
@@ -215,9 +216,9 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
             s,
             "{:<8} {:>12.3} {:>12.3} {:>12.3}  {}",
             d.name(),
-            a.desired[i],
-            a.achieved[i],
-            a.unallocated[i],
+            shown(a.desired[i]),
+            shown(a.achieved[i]),
+            shown(a.unallocated[i]),
             d.unit()
         );
     }
@@ -315,15 +316,16 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
 
     let mut s = String::new();
     let _ = writeln!(s, "configuration matrix T ({} DOFs x {} enabled thrusters):", t.nrows(), t.ncols());
+    let w = names.iter().map(|n| n.len()).max().unwrap_or(0).max(9);
     let _ = write!(s, "{:<8}", "");
     for n in &names {
-        let _ = write!(s, " {:>9}", n);
+        let _ = write!(s, " {:>w$}", n);
     }
     let _ = writeln!(s);
     for (r, d) in config.dofs.iter().enumerate() {
         let _ = write!(s, "{:<8}", d.name());
         for c in 0..t.ncols() {
-            let _ = write!(s, " {:>9.4}", t[(r, c)]);
+            let _ = write!(s, " {:>w$.4}", shown(t[(r, c)]));
         }
         let _ = writeln!(s);
     }
@@ -356,7 +358,11 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
     Ok(s)
 }
 
-/// The method and policy names, for help texts.
-pub fn choices() -> (String, String) {
-    (Method::choices(), SaturationPolicy::choices())
+/// A value for a 3–4 decimal table: values that would print as "-0.000" print as 0.
+fn shown(x: f64) -> f64 {
+    if x.abs() < 5e-5 {
+        0.0
+    } else {
+        x
+    }
 }

@@ -4,13 +4,14 @@
 
 use nalgebra::DMatrix;
 
-use super::dense::damped_cholesky_solve;
+use super::dense::householder_least_squares;
 use crate::config::{Dof, SaturationPolicy};
 
-/// Relative damping of the m × m solve in the redistribution step (see
-/// [`damped_cholesky_solve`]): small enough not to bend a well-posed solve, large enough to stay
-/// bounded when the free thrusters no longer span every DOF.
-pub const REDISTRIBUTE_DAMPING: f64 = 1e-12;
+/// Regularisation μ of the redistribution re-solve, relative to max|T|² / max H: the free
+/// thrusters solve `min ‖T_F f_F − τ_r‖² + μ‖H_F^½ f_F‖²` by QR. Small enough not to bend a
+/// well-posed solve (relative error ~μ), large enough to keep the answer unique and bounded
+/// when the free thrusters no longer span every DOF.
+pub const REDISTRIBUTE_REGULARISATION: f64 = 1e-12;
 
 /// Relative tolerance of the Walsh structure test: |tᵢⱼ| equal within this fraction of the row.
 pub const WALSH_TOLERANCE: f64 = 1e-9;
@@ -192,27 +193,33 @@ pub struct LinearEngine {
     p: Vec<f64>,
     /// m × k, row-major (for redistribution).
     b: Vec<f64>,
-    /// Weights of the redistribution re-solve (H diagonal for `pseudoinverse`, ones otherwise).
-    weights: Vec<f64>,
     policy: SaturationPolicy,
+    /// √(μ hⱼ) per thruster.
+    damping: Vec<f64>,
     fixed: Vec<bool>,
-    residual: Vec<f64>,
-    gram: Vec<f64>,
+    free: Vec<usize>,
+    qr: Vec<f64>,
+    rhs: Vec<f64>,
 }
 
 impl LinearEngine {
     pub fn new(p: &DMatrix<f64>, b: &DMatrix<f64>, weights: Vec<f64>, policy: SaturationPolicy) -> LinearEngine {
         let (k, m) = p.shape();
+        let bmax = b.amax();
+        let hmax = weights.iter().cloned().fold(f64::MIN_POSITIVE, f64::max);
+        let mu = REDISTRIBUTE_REGULARISATION * bmax * bmax / hmax;
+        let damping = weights.iter().map(|h| (mu * h).sqrt()).collect();
         LinearEngine {
             m,
             k,
             p: (0..k * m).map(|x| p[(x / m, x % m)]).collect(),
             b: (0..m * k).map(|x| b[(x / k, x % k)]).collect(),
-            weights,
             policy,
+            damping,
             fixed: vec![false; k],
-            residual: vec![0.0; m],
-            gram: vec![0.0; m * m],
+            free: Vec::with_capacity(k),
+            qr: vec![0.0; (m + k) * k],
+            rhs: vec![0.0; m + k],
         }
     }
 
@@ -261,8 +268,13 @@ impl LinearEngine {
                         break;
                     }
                     rounds += 1;
-                    // τ_r = τ − Σ_fixed bⱼ fⱼ; re-solve the free thrusters by the weighted
-                    // least-norm inverse of their columns: f_F = H_F⁻¹ B_Fᵀ (B_F H_F⁻¹ B_Fᵀ)⁻¹ τ_r.
+                    // Re-solve the free thrusters for τ_r = τ − Σ_fixed tⱼ fⱼ as the stacked
+                    // least squares min ‖[T_F; √μ H_F^½] f_F − [τ_r; 0]‖ (the weighted
+                    // least-norm answer when T_F still spans τ_r).
+                    self.free.clear();
+                    self.free.extend((0..k).filter(|&j| !self.fixed[j]));
+                    let nf = self.free.len();
+                    let rows = m + nf;
                     for r in 0..m {
                         let mut s = tau[r];
                         for j in 0..k {
@@ -270,28 +282,19 @@ impl LinearEngine {
                                 s -= self.b[r * k + j] * f[j];
                             }
                         }
-                        self.residual[r] = s;
+                        self.rhs[r] = s;
                     }
-                    for r in 0..m {
-                        for c in 0..m {
-                            let mut s = 0.0;
-                            for j in 0..k {
-                                if !self.fixed[j] {
-                                    s += self.b[r * k + j] * self.b[c * k + j] / self.weights[j];
-                                }
-                            }
-                            self.gram[r * m + c] = s;
+                    self.rhs[m..rows].iter_mut().for_each(|x| *x = 0.0);
+                    self.qr[..rows * nf].iter_mut().for_each(|x| *x = 0.0);
+                    for (c, &j) in self.free.iter().enumerate() {
+                        for r in 0..m {
+                            self.qr[c * rows + r] = self.b[r * k + j];
                         }
+                        self.qr[c * rows + m + c] = self.damping[j];
                     }
-                    damped_cholesky_solve(&mut self.gram, m, REDISTRIBUTE_DAMPING, &mut self.residual);
-                    for j in 0..k {
-                        if !self.fixed[j] {
-                            let mut s = 0.0;
-                            for r in 0..m {
-                                s += self.b[r * k + j] * self.residual[r];
-                            }
-                            f[j] = s / self.weights[j];
-                        }
+                    householder_least_squares(&mut self.qr[..rows * nf], rows, nf, &mut self.rhs[..rows]);
+                    for (c, &j) in self.free.iter().enumerate() {
+                        f[j] = self.rhs[c];
                     }
                 }
             }

@@ -1,0 +1,300 @@
+//! Property tests on random vehicles and wrenches (proptest).
+
+mod common;
+
+use proptest::prelude::*;
+use rov_thrust_allocator::config::{Config, Dof, Method, ParamMap, ParamValue, SaturationPolicy};
+use rov_thrust_allocator::{geometry, Allocator, Status};
+
+/// A random vehicle: the DOFs, and per thruster position, direction, limits and weight.
+#[derive(Clone, Debug)]
+struct Vehicle {
+    dofs: Vec<Dof>,
+    thrusters: Vec<([f64; 3], [f64; 3], f64, f64, f64)>,
+    max_rate: Option<f64>,
+}
+
+fn vehicle(equal_weights: bool) -> impl Strategy<Value = Vehicle> {
+    let dofs = prop_oneof![
+        Just(Dof::ALL.to_vec()),
+        Just(vec![Dof::Surge, Dof::Sway, Dof::Yaw]),
+        Just(vec![Dof::Surge, Dof::Sway, Dof::Heave, Dof::Yaw]),
+        Just(vec![Dof::Surge, Dof::Heave, Dof::Roll, Dof::Pitch, Dof::Yaw]),
+    ];
+    dofs.prop_flat_map(move |dofs| {
+        let m = dofs.len();
+        let thruster = (
+            prop::array::uniform3(-0.5f64..0.5),
+            prop::array::uniform3(-1.0f64..1.0).prop_filter("non-zero direction", |d| d.iter().map(|x| x * x).sum::<f64>() > 0.05),
+            -100.0f64..-5.0,
+            5.0f64..100.0,
+            if equal_weights { (1.0f64..=1.0).boxed() } else { (0.5f64..2.0).boxed() },
+        );
+        (Just(dofs), prop::collection::vec(thruster, m..m + 4), prop::option::of(50.0f64..500.0))
+    })
+    .prop_map(|(dofs, thrusters, max_rate)| Vehicle { dofs, thrusters, max_rate })
+    // A random layout that cannot control its DOFs is rejected at load time (tested in
+    // config_errors.rs); keep the ones that load, so no property passes vacuously.
+    .prop_filter("controllable layout", |v| config(v, Method::Wls, SaturationPolicy::Clip).is_some())
+}
+
+fn params(v: &Vehicle, method: Method, policy: SaturationPolicy, with_rate: bool) -> ParamMap {
+    let mut p = ParamMap::new();
+    p.insert("method".into(), ParamValue::String(method.as_str().into()));
+    p.insert("saturation".into(), ParamValue::String(policy.as_str().into()));
+    p.insert("dofs".into(), ParamValue::StringArray(v.dofs.iter().map(|d| d.name().to_string()).collect()));
+    let names: Vec<String> = (0..v.thrusters.len()).map(|i| format!("t{i}")).collect();
+    p.insert("thruster_names".into(), ParamValue::StringArray(names.clone()));
+    for (name, (pos, dir, lo, hi, w)) in names.iter().zip(&v.thrusters) {
+        let k = |f: &str| format!("thrusters.{name}.{f}");
+        p.insert(k("position"), ParamValue::DoubleArray(pos.to_vec()));
+        p.insert(k("direction"), ParamValue::DoubleArray(dir.to_vec()));
+        p.insert(k("min_thrust"), ParamValue::Double(*lo));
+        p.insert(k("max_thrust"), ParamValue::Double(*hi));
+        p.insert(k("weight"), ParamValue::Double(*w));
+        if let (true, Some(rate)) = (with_rate, v.max_rate) {
+            p.insert(k("max_rate"), ParamValue::Double(rate));
+        }
+    }
+    p
+}
+
+/// The validated config, or None for the rare random layout that cannot control its DOFs.
+fn config(v: &Vehicle, method: Method, policy: SaturationPolicy) -> Option<Config> {
+    Config::from_params(&params(v, method, policy, false)).ok()
+}
+
+/// Every method × policy combination that works on any layout.
+fn engines() -> Vec<(Method, SaturationPolicy)> {
+    let mut v = vec![(Method::Qp, SaturationPolicy::Redistribute), (Method::Wls, SaturationPolicy::Redistribute)];
+    for m in [Method::Pseudoinverse, Method::Svd] {
+        for p in SaturationPolicy::ALL {
+            v.push((m, *p));
+        }
+    }
+    v
+}
+
+/// A wrench T f₀ with f₀ a fraction of the limits: attainable by construction.
+fn attainable(config: &Config, fractions: &[f64]) -> Vec<f64> {
+    let t = geometry::allocation_matrix(config);
+    (0..t.nrows())
+        .map(|r| {
+            (0..t.ncols())
+                .map(|j| {
+                    let th = &config.thrusters[j];
+                    let x = fractions[j % fractions.len()];
+                    t[(r, j)] * if x >= 0.0 { x * th.max_thrust } else { -x * th.min_thrust }
+                })
+                .sum()
+        })
+        .collect()
+}
+
+fn wrench_for(config: &Config, raw: &[f64]) -> Vec<f64> {
+    config.dofs.iter().enumerate().map(|(i, _)| raw[i % raw.len()]).collect()
+}
+
+fn rel_close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn output_is_finite_and_within_limits_for_every_method_and_input(
+        v in vehicle(false),
+        raw in prop::collection::vec(prop_oneof![-1e3f64..1e3, -1e7f64..1e7, Just(0.0)], 6),
+    ) {
+        for (method, policy) in engines() {
+            let Some(c) = config(&v, method, policy) else { return Ok(()) };
+            let mut a = Allocator::new(&c).unwrap();
+            let tau = wrench_for(&c, &raw);
+            let out = a.allocate(&tau, None).unwrap();
+            for (i, th) in c.thrusters.iter().enumerate() {
+                let f = out.thrust[i];
+                prop_assert!(f.is_finite() && out.command[i].is_finite(), "{method}/{policy}: thrust {f}");
+                prop_assert!(f >= th.min_thrust && f <= th.max_thrust, "{method}/{policy}: {f} outside [{}, {}]", th.min_thrust, th.max_thrust);
+            }
+            prop_assert!(out.achieved.iter().chain(&out.unallocated).all(|x| x.is_finite()));
+        }
+    }
+
+    #[test]
+    fn achieved_is_t_times_f_and_unallocated_is_the_difference(
+        v in vehicle(false),
+        raw in prop::collection::vec(-500.0f64..500.0, 6),
+    ) {
+        for (method, policy) in engines() {
+            let Some(c) = config(&v, method, policy) else { return Ok(()) };
+            let full = geometry::full_matrix(&c);
+            let mut a = Allocator::new(&c).unwrap();
+            let tau = wrench_for(&c, &raw);
+            let out = a.allocate(&tau, None).unwrap();
+            for r in 0..6 {
+                let tf: f64 = (0..c.thrusters.len()).map(|j| full[(r, j)] * out.thrust[j]).sum();
+                prop_assert!((tf - out.achieved6[r]).abs() < 1e-9 * (1.0 + tf.abs()));
+            }
+            for (i, d) in c.dofs.iter().enumerate() {
+                prop_assert_eq!(out.achieved[i], out.achieved6[d.index()]);
+                prop_assert!((out.unallocated[i] - (tau[i] - out.achieved[i])).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn wrench_is_met_exactly_whenever_nothing_saturates(
+        v in vehicle(false),
+        fractions in prop::collection::vec(-0.9f64..0.9, 10),
+        raw in prop::collection::vec(-300.0f64..300.0, 6),
+        use_raw in any::<bool>(),
+    ) {
+        for (method, policy) in engines() {
+            let Some(c) = config(&v, method, policy) else { return Ok(()) };
+            let tau = if use_raw { wrench_for(&c, &raw) } else { attainable(&c, &fractions) };
+            let mut a = Allocator::new(&c).unwrap();
+            let out = a.allocate(&tau, None).unwrap();
+            if out.saturated.iter().all(|s| !s) {
+                let scale = tau.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+                for u in &out.unallocated {
+                    prop_assert!(u.abs() <= 1e-6 * scale, "{method}/{policy}: unallocated {:?} with nothing saturated", out.unallocated);
+                }
+                prop_assert_eq!(&out.status, &Status::Ok);
+            }
+        }
+    }
+
+    #[test]
+    fn attainable_wrench_is_met_by_qp_and_wls(
+        v in vehicle(false),
+        fractions in prop::collection::vec(-0.95f64..0.95, 10),
+    ) {
+        for method in [Method::Qp, Method::Wls] {
+            let Some(c) = config(&v, method, SaturationPolicy::Redistribute) else { return Ok(()) };
+            let tau = attainable(&c, &fractions);
+            let mut a = Allocator::new(&c).unwrap();
+            let out = a.allocate(&tau, None).unwrap();
+            let scale = tau.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            for u in &out.unallocated {
+                prop_assert!(u.abs() <= 1e-6 * scale, "{method}: attainable tau {tau:?} left {:?}", out.unallocated);
+            }
+        }
+    }
+
+    #[test]
+    fn all_methods_agree_when_feasible(
+        v in vehicle(true),
+        raw in prop::collection::vec(-20.0f64..20.0, 6),
+    ) {
+        let Some(c) = config(&v, Method::Pseudoinverse, SaturationPolicy::Clip) else { return Ok(()) };
+        let tau = wrench_for(&c, &raw);
+        let mut pinv = Allocator::new(&c).unwrap();
+        let reference = pinv.allocate(&tau, None).unwrap().clone();
+        // Feasible for the unconstrained minimum-norm answer: strictly inside every limit.
+        let inside = c.thrusters.iter().zip(&reference.thrust)
+            .all(|(th, f)| *f > th.min_thrust * 0.999 && *f < th.max_thrust * 0.999);
+        prop_assume!(inside);
+        for method in [Method::Qp, Method::Wls, Method::Svd] {
+            let mut other = Allocator::new(&common::with_method(&c, method)).unwrap();
+            let out = other.allocate(&tau, None).unwrap();
+            for (a, b) in out.thrust.iter().zip(&reference.thrust) {
+                prop_assert!(rel_close(*a, *b, 1e-6), "{method}: {:?} vs pseudoinverse {:?}", out.thrust, reference.thrust);
+            }
+        }
+    }
+
+    #[test]
+    fn wls_and_qp_reach_the_same_objective_saturated_or_not(
+        v in vehicle(false),
+        raw in prop::collection::vec(prop_oneof![-100.0f64..100.0, -2000.0f64..2000.0], 6),
+    ) {
+        let Some(c) = config(&v, Method::Wls, SaturationPolicy::Redistribute) else { return Ok(()) };
+        let tau = wrench_for(&c, &raw);
+        let mut wls = Allocator::new(&c).unwrap();
+        let mut qp = Allocator::new(&common::with_method(&c, Method::Qp)).unwrap();
+        let fw = wls.allocate(&tau, None).unwrap().thrust.clone();
+        let out_qp = qp.allocate(&tau, None).unwrap().clone();
+        prop_assert!(!matches!(out_qp.status, Status::Fallback { .. }), "qp fell back: {:?}", out_qp.status);
+        let jw = wls.objective(&tau, &fw);
+        let jq = wls.objective(&tau, &out_qp.thrust);
+        prop_assert!((jw - jq).abs() <= 1e-6 * jw.abs().max(jq.abs()).max(1e-9), "J(wls) = {jw}, J(qp) = {jq}");
+    }
+
+    #[test]
+    fn permuting_the_thrusters_permutes_the_thrust(
+        v in vehicle(false),
+        raw in prop::collection::vec(-300.0f64..300.0, 6),
+    ) {
+        let mut reversed = v.clone();
+        reversed.thrusters.reverse();
+        for (method, policy) in [(Method::Wls, SaturationPolicy::Redistribute), (Method::Pseudoinverse, SaturationPolicy::Clip), (Method::Pseudoinverse, SaturationPolicy::Redistribute)] {
+            let (Some(c), Some(cr)) = (config(&v, method, policy), config(&reversed, method, policy)) else { return Ok(()) };
+            let tau = wrench_for(&c, &raw);
+            let f = Allocator::new(&c).unwrap().allocate(&tau, None).unwrap().thrust.clone();
+            let fr = Allocator::new(&cr).unwrap().allocate(&tau, None).unwrap().thrust.clone();
+            let n = f.len();
+            for i in 0..n {
+                prop_assert!(rel_close(f[i], fr[n - 1 - i], 1e-6), "{method}/{policy}: {f:?} vs reversed {fr:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_disabled_thruster_gets_zero_thrust(
+        v in vehicle(false),
+        which in 0usize..16,
+        raw in prop::collection::vec(-300.0f64..300.0, 6),
+    ) {
+        for (method, policy) in engines() {
+            let Some(c) = config(&v, method, policy) else { return Ok(()) };
+            let j = which % c.thrusters.len();
+            let mut a = Allocator::new(&c).unwrap();
+            a.set_enabled(&c.thrusters[j].name, false).unwrap();
+            let tau = wrench_for(&c, &raw);
+            let out = a.allocate(&tau, None).unwrap();
+            prop_assert_eq!(out.thrust[j], 0.0, "{}/{}", method, policy);
+            prop_assert!(!out.saturated[j]);
+            for (i, th) in c.thrusters.iter().enumerate() {
+                prop_assert!(out.thrust[i] >= th.min_thrust && out.thrust[i] <= th.max_thrust);
+            }
+        }
+    }
+
+    #[test]
+    fn rate_limits_hold_between_calls(
+        v in vehicle(false),
+        raws in prop::collection::vec(prop::collection::vec(-500.0f64..500.0, 6), 2..5),
+        dt in 0.001f64..0.05,
+    ) {
+        prop_assume!(v.max_rate.is_some());
+        let rate = v.max_rate.unwrap();
+        for (method, policy) in engines() {
+            let Ok(c) = Config::from_params(&params(&v, method, policy, true)) else { return Ok(()) };
+            let mut a = Allocator::new(&c).unwrap();
+            let mut prev = vec![0.0; c.thrusters.len()];
+            for raw in &raws {
+                let tau = wrench_for(&c, raw);
+                let out = a.allocate(&tau, Some(dt)).unwrap();
+                for (f, p) in out.thrust.iter().zip(&prev) {
+                    prop_assert!((f - p).abs() <= rate * dt * (1.0 + 1e-9) + 1e-9, "{method}/{policy}: {p} -> {f} in {dt} s at {rate} N/s");
+                }
+                prev = out.thrust.clone();
+            }
+        }
+    }
+}
+
+#[test]
+fn non_finite_wrench_is_an_error_and_keeps_the_previous_output() {
+    let c = common::load("params/ukwial.yaml");
+    for method in common::ALL_METHODS {
+        let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
+        let before = a.allocate(&[300.0, -50.0, 0.0, 10.0], None).unwrap().clone();
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let err = a.allocate(&[bad, 0.0, 0.0, 0.0], None).unwrap_err();
+            assert!(err.to_string().contains("surge"), "{err}");
+            assert_eq!(a.last(), &before, "{method}: output changed after a rejected wrench");
+        }
+    }
+}
