@@ -546,7 +546,8 @@ pub fn describe(key: &str) -> Option<ParamDoc> {
 /// How a thruster's column of T is given.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Mounting {
-    /// Position (m) and unit direction in the body frame.
+    /// Position (m) and direction in the body frame, as given; [`Mounting::column`] normalises
+    /// the direction (so a round trip through parameters is exact).
     Vector { position: [f64; 3], direction: [f64; 3] },
     /// The paper's planar form: thrust axis at `alpha_deg` from x, thruster at `distance` m
     /// from the centre of gravity along the line at `phi_deg` from x, at height `z`.
@@ -1004,7 +1005,7 @@ fn read_thruster(r: &mut Reader<'_>, name: &str, curves: &BTreeMap<String, Curve
         if norm < MIN_DIRECTION_NORM {
             return Err(ConfigError::invalid(k("direction"), ParamValue::DoubleArray(d.to_vec()), "has zero length: a thrust axis needs a direction"));
         }
-        Mounting::Vector { position, direction: [d[0] / norm, d[1] / norm, d[2] / norm] }
+        Mounting::Vector { position, direction: d }
     };
 
     let min_thrust = r.f64_req(&k("min_thrust"), "the most negative thrust in N (e.g. -40.0)")?;
