@@ -148,9 +148,10 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
     let mut allocator = Allocator::new(&config).map_err(|e| e.to_string())?;
     let units = allocator.command_units().to_vec();
     let a = allocator.allocate_wrench(&wrench, None).map_err(|e| e.to_string())?.clone();
+    let commands = allocator.commands().to_vec();
     let names: Vec<&str> = config.thrusters.iter().map(|t| t.name.as_str()).collect();
     let status_text = match &a.status {
-        Status::Fallback { reason } => reason.clone(),
+        Status::Fallback { reason } => allocator.degraded_reason().map_or_else(|| reason.to_string(), str::to_string),
         Status::Saturated => "the desired wrench exceeds the thrust limits; see unallocated".into(),
         Status::Ok => "desired wrench achieved".into(),
     };
@@ -164,7 +165,7 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
             Value::Object(m)
         };
         let command: Vec<Value> = (0..names.len())
-            .map(|i| if config.curve_of(i).is_some() { json!(a.command[i]) } else { Value::Null })
+            .map(|i| if config.curve_of(i).is_some() { json!(commands[i]) } else { Value::Null })
             .collect();
         let units: Vec<Value> =
             (0..names.len()).map(|i| if config.curve_of(i).is_some() { json!(units[i]) } else { Value::Null }).collect();
@@ -189,15 +190,15 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
     let mut s = String::new();
     let used = if a.method_used != config.method { format!(" (output by {})", a.method_used) } else { String::new() };
     let _ = writeln!(s, "method: {}{used}   status: {}   iterations: {}", config.method, a.status.as_str(), a.iterations);
-    if let Status::Fallback { reason } = &a.status {
-        let _ = writeln!(s, "fallback: {reason}");
+    if let Status::Fallback { .. } = &a.status {
+        let _ = writeln!(s, "fallback: {status_text}");
     }
     let _ = writeln!(s);
     let w = names.iter().map(|n| n.len()).max().unwrap_or(0).max(8);
     let _ = writeln!(s, "{:<w$} {:>12} {:>14}  {:<6} {}", "thruster", "thrust [N]", "command", "unit", "saturated");
     for (i, name) in names.iter().enumerate() {
         let (cmd, unit) = match config.curve_of(i) {
-            Some(_) => (format!("{:.3}", shown(a.command[i])), units[i].as_str()),
+            Some(_) => (format!("{:.3}", shown(commands[i])), units[i].as_str()),
             None => ("-".to_string(), ""),
         };
         let state = if !config.thrusters[i].enabled {

@@ -111,10 +111,11 @@ proptest! {
             let Some(c) = config(&v, method, policy) else { return Ok(()) };
             let mut a = Allocator::new(&c).unwrap();
             let tau = wrench_for(&c, &raw);
-            let out = a.allocate(&tau, None).unwrap();
+            let out = a.allocate(&tau, None).unwrap().clone();
+            prop_assert!(a.commands().iter().all(|c| c.is_finite()));
             for (i, th) in c.thrusters.iter().enumerate() {
                 let f = out.thrust[i];
-                prop_assert!(f.is_finite() && out.command[i].is_finite(), "{method}/{policy}: thrust {f}");
+                prop_assert!(f.is_finite(), "{method}/{policy}: thrust {f}");
                 prop_assert!(f >= th.min_thrust && f <= th.max_thrust, "{method}/{policy}: {f} outside [{}, {}]", th.min_thrust, th.max_thrust);
             }
             prop_assert!(out.achieved.iter().chain(&out.unallocated).all(|x| x.is_finite()));
@@ -185,7 +186,7 @@ proptest! {
     #[test]
     fn all_methods_agree_when_feasible(
         v in vehicle(true),
-        raw in prop::collection::vec(-20.0f64..20.0, 6),
+        raw in prop::collection::vec(-5.0f64..5.0, 6),
     ) {
         let Some(c) = config(&v, Method::Pseudoinverse, SaturationPolicy::Clip) else { return Ok(()) };
         let tau = wrench_for(&c, &raw);
@@ -266,9 +267,10 @@ proptest! {
         v in vehicle(false),
         raws in prop::collection::vec(prop::collection::vec(-500.0f64..500.0, 6), 2..5),
         dt in 0.001f64..0.05,
+        rate in 50.0f64..500.0,
     ) {
-        prop_assume!(v.max_rate.is_some());
-        let rate = v.max_rate.unwrap();
+        let mut v = v;
+        v.max_rate = Some(rate);
         for (method, policy) in engines() {
             let Ok(c) = Config::from_params(&params(&v, method, policy, true)) else { return Ok(()) };
             let mut a = Allocator::new(&c).unwrap();

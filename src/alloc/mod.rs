@@ -24,18 +24,45 @@ use wls::WlsEngine;
 /// A DOF counts as achieved when |unallocated| ≤ this × (1 + |τ|∞).
 pub const ACHIEVED_TOLERANCE: f64 = 1e-6;
 
+/// An iterative solver's answer may overshoot a bound by this × (1 + |bound|) (interior-point
+/// tolerance) and is then clamped; a larger violation is treated as a defect and replaced.
+pub const BOUND_SLACK: f64 = 1e-6;
+
 /// A thruster counts as saturated when within this × (max − min) of a non-zero bound.
 pub const SATURATION_TOLERANCE: f64 = 1e-7;
 
 /// Outcome of one allocation.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Status {
     /// The desired wrench is achieved (within [`ACHIEVED_TOLERANCE`]).
     Ok,
     /// Limits prevent the desired wrench; `unallocated` says by how much.
     Saturated,
     /// The configured method could not answer; `method_used` produced the output.
-    Fallback { reason: String },
+    Fallback { reason: FallbackReason },
+}
+
+/// Why a fallback method produced the output.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FallbackReason {
+    /// Clarabel ended both stages without a solution; `wls` answered.
+    QpFailed(qp::QpFailure),
+    /// The method returned a non-finite or out-of-limit thrust; the scaled pseudo-inverse
+    /// answered (a defect guard: no test has produced it).
+    BadOutput(Method),
+    /// `walsh` lost its structure to a disabled thruster; `pseudoinverse` answers (see
+    /// [`Allocator::degraded_reason`]).
+    WalshStructureLost,
+}
+
+impl std::fmt::Display for FallbackReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FallbackReason::QpFailed(failure) => write!(f, "{failure}; used wls"),
+            FallbackReason::BadOutput(m) => write!(f, "{m} returned a non-finite or out-of-limit thrust; used the scaled pseudoinverse"),
+            FallbackReason::WalshStructureLost => write!(f, "walsh does not apply with these thrusters disabled; used pseudoinverse"),
+        }
+    }
 }
 
 impl Status {
@@ -65,9 +92,6 @@ pub enum AllocError {
 pub struct Allocation {
     /// N.
     pub thrust: Vec<f64>,
-    /// Mapped command (unit in [`Allocator::command_units`]); equals the thrust in N where no
-    /// curve is configured.
-    pub command: Vec<f64>,
     /// Desired wrench in the configured DOFs.
     pub desired: Vec<f64>,
     /// T·f in the configured DOFs.
@@ -94,7 +118,7 @@ pub struct Allocator {
     config: Config,
     method: Method,
     /// Why the configured method is not the one running (walsh after a fault), if so.
-    degraded: Option<(Method, String)>,
+    degraded: Option<String>,
     engine: Engine,
     /// Fallbacks for `qp`: the active-set method, then the scaled pseudo-inverse.
     fallback_wls: Option<WlsEngine>,
@@ -105,6 +129,14 @@ pub struct Allocator {
     enabled: Vec<usize>,
     uncontrollable: Vec<Dof>,
     units: Vec<String>,
+    curves: Vec<Option<crate::thruster::Curve>>,
+    commands: Vec<f64>,
+    /// Limits, rate limits and saturation tolerances of the enabled thrusters.
+    min: Vec<f64>,
+    max: Vec<f64>,
+    rate: Vec<Option<f64>>,
+    has_rate: bool,
+    saturation_tol: Vec<f64>,
     // Per-call state.
     prev: Vec<f64>,
     tau: Vec<f64>,
@@ -154,10 +186,7 @@ impl Allocator {
                             reason: format!("cannot be used on this vehicle: {reason}"),
                         });
                     }
-                    degraded = Some((
-                        Method::Pseudoinverse,
-                        format!("walsh does not apply with thrusters disabled ({reason}); using pseudoinverse"),
-                    ));
+                    degraded = Some(format!("walsh does not apply with thrusters disabled: {reason}; using pseudoinverse"));
                     Engine::Linear(LinearEngine::new(&pinv, &t, weights.clone(), config.saturation))
                 }
             },
@@ -170,7 +199,11 @@ impl Allocator {
         let full: Vec<f64> = (0..6 * n).map(|x| full_m[(x / n, x % n)]).collect();
         let units = (0..n).map(|i| config.curve_of(i).map_or("N".to_string(), |c| c.unit().to_string())).collect();
         let uncontrollable = geometry::analyse(&t, &config.dofs).uncontrollable;
-        let method_used = degraded.as_ref().map_or(config.method, |d| d.0);
+        let method_used = if degraded.is_some() { Method::Pseudoinverse } else { config.method };
+        let th = |f: fn(&crate::config::ThrusterConfig) -> f64| enabled.iter().map(|&i| f(&config.thrusters[i])).collect::<Vec<f64>>();
+        let rate: Vec<Option<f64>> = enabled.iter().map(|&i| config.thrusters[i].max_rate).collect();
+        let (min, max) = (th(|t| t.min_thrust), th(|t| t.max_thrust));
+        let saturation_tol = th(|t| SATURATION_TOLERANCE * (t.max_thrust - t.min_thrust));
         Ok(Allocator {
             config: config.clone(),
             method: config.method,
@@ -183,6 +216,13 @@ impl Allocator {
             enabled,
             uncontrollable,
             units,
+            curves: (0..n).map(|i| config.curve_of(i).cloned()).collect(),
+            commands: vec![0.0; n],
+            min,
+            max,
+            has_rate: rate.iter().any(|r| r.is_some()),
+            rate,
+            saturation_tol,
             prev: vec![0.0; n],
             tau: vec![0.0; m],
             lb: vec![0.0; k],
@@ -190,7 +230,6 @@ impl Allocator {
             f: vec![0.0; k],
             out: Allocation {
                 thrust: vec![0.0; n],
-                command: vec![0.0; n],
                 desired: vec![0.0; m],
                 achieved: vec![0.0; m],
                 unallocated: vec![0.0; m],
@@ -215,6 +254,25 @@ impl Allocator {
     /// DOFs the enabled thrusters cannot produce (after a fault).
     pub fn uncontrollable_dofs(&self) -> &[Dof] {
         &self.uncontrollable
+    }
+
+    /// Why the configured method is not the one running (walsh after a fault), if so.
+    pub fn degraded_reason(&self) -> Option<&str> {
+        self.degraded.as_deref()
+    }
+
+    /// The mapped command of each thruster for the last output (unit in
+    /// [`Allocator::command_units`]); the thrust in N where no curve is configured. Kept out of
+    /// [`Allocator::allocate`] so that callers who drive thrust directly do not pay for it.
+    pub fn commands(&mut self) -> &[f64] {
+        for (i, c) in self.commands.iter_mut().enumerate() {
+            let f = self.out.thrust[i];
+            *c = match &self.curves[i] {
+                Some(curve) => curve.command(f),
+                None => f,
+            };
+        }
+        &self.commands
     }
 
     /// Unit of each thruster's command: "N" without a curve.
@@ -295,20 +353,20 @@ impl Allocator {
                 return Err(AllocError::BadDt { dt });
             }
         }
-        // Bounds of the enabled thrusters, narrowed by the rate limits.
-        for (c, &i) in self.enabled.iter().enumerate() {
-            let th = &self.config.thrusters[i];
-            let (mut lo, mut hi) = (th.min_thrust, th.max_thrust);
-            if let (Some(rate), Some(dt)) = (th.max_rate, dt) {
-                lo = lo.max(self.prev[i] - rate * dt);
-                hi = hi.min(self.prev[i] + rate * dt);
+        // Bounds of the enabled thrusters, narrowed by the rate limits when dt is known.
+        self.lb.copy_from_slice(&self.min);
+        self.ub.copy_from_slice(&self.max);
+        if let (true, Some(dt)) = (self.has_rate, dt) {
+            for (c, &i) in self.enabled.iter().enumerate() {
+                if let Some(rate) = self.rate[c] {
+                    self.lb[c] = self.lb[c].max(self.prev[i] - rate * dt);
+                    self.ub[c] = self.ub[c].min(self.prev[i] + rate * dt);
+                }
             }
-            self.lb[c] = lo;
-            self.ub[c] = hi;
         }
 
-        let mut fallback: Option<String> = self.degraded.as_ref().map(|d| d.1.clone());
-        let mut method_used = self.degraded.as_ref().map_or(self.method, |d| d.0);
+        let mut fallback = self.degraded.as_ref().map(|_| FallbackReason::WalshStructureLost);
+        let mut method_used = if self.degraded.is_some() { Method::Pseudoinverse } else { self.method };
         let iterations = match &mut self.engine {
             Engine::Linear(e) => e.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
             Engine::Wls(e) => e.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
@@ -316,7 +374,7 @@ impl Allocator {
                 Ok(it) => it,
                 Err(failure) => {
                     method_used = Method::Wls;
-                    fallback = Some(format!("{failure}; used wls"));
+                    fallback = Some(FallbackReason::QpFailed(failure));
                     match &mut self.fallback_wls {
                         Some(w) => w.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
                         None => 0,
@@ -326,45 +384,42 @@ impl Allocator {
         };
         // Last line of defence: a non-finite or out-of-bounds answer is replaced by the scaled
         // pseudo-inverse, which is finite and within bounds by construction.
-        let bad = self
-            .f
-            .iter()
-            .zip(self.lb.iter().zip(&self.ub))
-            .any(|(f, (lo, hi))| !f.is_finite() || *f < lo - 1e-9 * (1.0 + lo.abs()) || *f > hi + 1e-9 * (1.0 + hi.abs()));
+        let mut bad = false;
+        for c in 0..self.f.len() {
+            let (f, lo, hi) = (self.f[c], self.lb[c], self.ub[c]);
+            bad |= !f.is_finite() || f < lo - BOUND_SLACK * (1.0 + lo.abs()) || f > hi + BOUND_SLACK * (1.0 + hi.abs());
+        }
         if bad {
-            fallback = Some(format!("{method_used} returned a non-finite or out-of-limit thrust; used scaled pseudoinverse"));
+            fallback = Some(FallbackReason::BadOutput(method_used));
             method_used = Method::Pseudoinverse;
             self.fallback_scaled.solve(&self.tau, &self.lb, &self.ub, &mut self.f);
         }
-        for (c, f) in self.f.iter_mut().enumerate() {
-            *f = if f.is_finite() { f.clamp(self.lb[c], self.ub[c]) } else { 0.0f64.clamp(self.lb[c], self.ub[c]) };
+        for c in 0..self.f.len() {
+            let f = self.f[c];
+            self.f[c] = if f.is_finite() { f.clamp(self.lb[c], self.ub[c]) } else { 0.0f64.clamp(self.lb[c], self.ub[c]) };
         }
         self.publish(iterations, method_used, fallback);
         Ok(&self.out)
     }
 
     /// Fills the output from `self.f` (enabled thrusters) and `self.tau`.
-    fn publish(&mut self, iterations: u32, method_used: Method, fallback: Option<String>) {
-        let n = self.config.thrusters.len();
+    fn publish(&mut self, iterations: u32, method_used: Method, fallback: Option<FallbackReason>) {
+        let n = self.out.thrust.len();
         let out = &mut self.out;
-        out.thrust.iter_mut().for_each(|x| *x = 0.0);
-        out.saturated.iter_mut().for_each(|x| *x = false);
+        if self.enabled.len() != n {
+            out.thrust.iter_mut().for_each(|x| *x = 0.0);
+            out.saturated.iter_mut().for_each(|x| *x = false);
+        }
         for (c, &i) in self.enabled.iter().enumerate() {
             let f = self.f[c];
+            let tol = self.saturation_tol[c];
+            let (lo, hi) = (self.lb[c], self.ub[c]);
             out.thrust[i] = f;
-            let th = &self.config.thrusters[i];
-            let tol = SATURATION_TOLERANCE * (th.max_thrust - th.min_thrust);
-            let at = |bound: f64| bound.abs() > tol && (f - bound).abs() <= tol;
-            out.saturated[i] = at(self.lb[c]) || at(self.ub[c]);
-        }
-        for i in 0..n {
-            out.command[i] = match self.config.curve_of(i) {
-                Some(curve) => curve.command(out.thrust[i]),
-                None => out.thrust[i],
-            };
+            out.saturated[i] = (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
         }
         for r in 0..6 {
-            out.achieved6[r] = (0..n).map(|j| self.full[r * n + j] * out.thrust[j]).sum();
+            let row = &self.full[r * n..(r + 1) * n];
+            out.achieved6[r] = row.iter().zip(&out.thrust).map(|(a, b)| a * b).sum();
         }
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;

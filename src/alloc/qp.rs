@@ -9,6 +9,12 @@
 //!    diag(DOF priorities), the same objective as [`super::wls`]. It is solved scaled by 1/Γ₀
 //!    (Γ₀ = SLACK_PENALTY · max H) so the solver sees numbers of order one.
 //!
+//! Which stage runs is decided by a cheap probe: the active-set method of [`super::wls`]
+//! (≈1 µs) tells whether τ is attainable. Attainable: the exact stage (and the slack stage
+//! only if Clarabel does not call it solved); not attainable: the slack stage alone, instead of
+//! first paying for an infeasibility certificate. The probe only picks the stage; Clarabel
+//! produces the answer.
+//!
 //! Both solvers are built once per configuration; each call only updates the right-hand side
 //! `b` (τ and the bounds). Any status other than Solved / AlmostSolved from the stage that
 //! decides is a failure, which the allocator answers with its documented fallback.
@@ -49,6 +55,10 @@ pub struct QpEngine {
     b_exact: Vec<f64>,
     /// b of the slack stage: [τ; ub; −lb] (same layout).
     b_slack: Vec<f64>,
+    /// Attainability probe, and the matrix (m × k row-major) to check its residual.
+    probe: super::wls::WlsEngine,
+    t: Vec<f64>,
+    probe_f: Vec<f64>,
 }
 
 fn settings() -> Result<DefaultSettings<f64>, String> {
@@ -124,7 +134,17 @@ impl QpEngine {
         )
         .map_err(|e| format!("clarabel setup (slack stage): {e}"))?;
 
-        Ok(QpEngine { m, k, exact, slack, b_exact: b0.clone(), b_slack: b0 })
+        Ok(QpEngine {
+            m,
+            k,
+            exact,
+            slack,
+            b_exact: b0.clone(),
+            b_slack: b0,
+            probe: super::wls::WlsEngine::new(t, m, k, weights, priority),
+            t: t.to_vec(),
+            probe_f: vec![0.0; k],
+        })
     }
 
     /// Solves for τ within `[lb, ub]` into `out` (k). Returns the total interior-point
@@ -144,11 +164,23 @@ impl QpEngine {
         if self.exact.update_b(&self.b_exact).is_err() || self.slack.update_b(&self.b_slack).is_err() {
             return Err(QpFailure { stage: 0, status: SolverStatus::NumericalError });
         }
-        self.exact.solve();
-        let mut iterations = self.exact.info.iterations;
-        if usable(self.exact.solution.status) {
-            out[..k].copy_from_slice(&self.exact.solution.x[..k]);
-            return Ok(iterations);
+        self.probe.solve(tau, lb, ub, &mut self.probe_f);
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for r in 0..m {
+            let row = &self.t[r * k..(r + 1) * k];
+            let tf: f64 = row.iter().zip(&self.probe_f).map(|(a, b)| a * b).sum();
+            worst = worst.max((tau[r] - tf).abs());
+            scale = scale.max(tau[r].abs());
+        }
+        let mut iterations = 0;
+        if worst <= super::ACHIEVED_TOLERANCE * (1.0 + scale) {
+            self.exact.solve();
+            iterations += self.exact.info.iterations;
+            if usable(self.exact.solution.status) {
+                out[..k].copy_from_slice(&self.exact.solution.x[..k]);
+                return Ok(iterations);
+            }
         }
         self.slack.solve();
         iterations += self.slack.info.iterations;

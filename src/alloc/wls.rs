@@ -9,73 +9,87 @@
 //! ```
 //!
 //! i.e. the paper's eq. 4–5 with the slack s = τ − T f penalised by Γ = [`SLACK_PENALTY`] ·
-//! max(H) · diag(DOF priorities). Written as `min ‖A f − b‖²` with `A = [Γ^½ T; H^½]`,
-//! `b = [Γ^½ τ; 0]`, each active-set step is a least-squares solve by Householder QR on the
-//! free columns (no normal equations, so the large Γ costs no precision).
+//! max(H) · diag(DOF priorities).
+//!
+//! Each active-set step needs the optimum over the free thrusters F with the active ones held
+//! at their bounds. With ρ = τ − T_A f_A that optimum is the regularised weighted least-norm
+//! solution
+//!
+//! ```text
+//! f_F = H_F⁻¹ T_Fᵀ y,   (Γ⁻¹ + T_F H_F⁻¹ T_Fᵀ) y = ρ          (range-space form, m × m)
+//! ```
+//!
+//! solved by Cholesky. When the free thrusters no longer span every DOF that m × m matrix is
+//! as ill-conditioned as Γ is large, and the step is instead the stacked least-squares problem
+//! `min ‖[Γ^½ T_F; H_F^½] f_F − [Γ^½ ρ; 0]‖` solved by Householder QR, which loses no precision
+//! to Γ.
 
 use super::dense::householder_least_squares;
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
-/// With it an attainable wrench is met to ≈ |H f| / (Γ σ_min²) ≈ 1e-8 for f ~ 100 N, well inside
-/// the 1e-6 the allocators promise, while the QR solve keeps ~1e-11 relative precision.
-pub const SLACK_PENALTY: f64 = 1e10;
+/// With it an attainable wrench is met to ≈ |τ| / (Γ σ_min²), ~1e-9 relative even for a
+/// poorly conditioned T (σ_min = 0.01), well inside the 1e-6 the allocators promise. The
+/// range-space step only adds Γ⁻¹ to a diagonal and the QR step is backward stable, so the
+/// large Γ costs no precision.
+pub const SLACK_PENALTY: f64 = 1e12;
 
 /// Active-set iterations before the method stops with its current feasible point.
 pub const MAX_ITERATIONS: u32 = 100;
 
-/// Relative tolerance on the Lagrange multipliers (× |A|·|b|) below which a bound is optimal.
-pub const MULTIPLIER_TOLERANCE: f64 = 1e-14;
+/// Relative tolerance on the Lagrange multipliers below which an active bound is optimal.
+pub const MULTIPLIER_TOLERANCE: f64 = 1e-12;
+
+/// The range-space step is used while the Cholesky pivots of `T_F H_F⁻¹ T_Fᵀ + Γ⁻¹` stay above
+/// this fraction of its largest diagonal entry; below it the QR step takes over.
+pub const RANGE_SPACE_MIN_PIVOT: f64 = 1e-6;
 
 #[derive(Clone, Debug)]
 pub struct WlsEngine {
     m: usize,
     k: usize,
-    /// (m + k) × k, row-major.
-    a: Vec<f64>,
-    /// √Γ per DOF row, to build b.
+    /// m × k, row-major.
+    t: Vec<f64>,
+    /// Γ per DOF row, and its inverse and square root.
+    gamma: Vec<f64>,
     sqrt_gamma: Vec<f64>,
-    scale_a: f64,
+    h: Vec<f64>,
+    sqrt_h: Vec<f64>,
     /// Active set: −1 at lb, +1 at ub, 0 free (warm start).
     active: Vec<i8>,
     /// Current point (warm start).
     f: Vec<f64>,
     // Work buffers.
-    d: Vec<f64>,
+    rho: Vec<f64>,
+    s: Vec<f64>,
+    gram: Vec<f64>,
+    target: Vec<f64>,
+    free: Vec<usize>,
     qr: Vec<f64>,
     rhs: Vec<f64>,
-    free: Vec<usize>,
-    step: Vec<f64>,
 }
 
 impl WlsEngine {
     /// `t`: m × k row-major allocation matrix; `weights`: H diagonal; `priority`: per DOF row.
     pub fn new(t: &[f64], m: usize, k: usize, weights: &[f64], priority: &[f64]) -> WlsEngine {
         let hmax = weights.iter().cloned().fold(0.0, f64::max);
-        let sqrt_gamma: Vec<f64> = priority.iter().map(|p| (SLACK_PENALTY * hmax * p).sqrt()).collect();
-        let p = m + k;
-        let mut a = vec![0.0; p * k];
-        for r in 0..m {
-            for j in 0..k {
-                a[r * k + j] = sqrt_gamma[r] * t[r * k + j];
-            }
-        }
-        for j in 0..k {
-            a[(m + j) * k + j] = weights[j].sqrt();
-        }
-        let scale_a = a.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let gamma: Vec<f64> = priority.iter().map(|p| SLACK_PENALTY * hmax * p).collect();
         WlsEngine {
             m,
             k,
-            a,
-            sqrt_gamma,
-            scale_a,
+            t: t.to_vec(),
+            sqrt_gamma: gamma.iter().map(|g| g.sqrt()).collect(),
+            gamma,
+            h: weights.to_vec(),
+            sqrt_h: weights.iter().map(|h| h.sqrt()).collect(),
             active: vec![0; k],
             f: vec![0.0; k],
-            d: vec![0.0; p],
-            qr: vec![0.0; p * k],
-            rhs: vec![0.0; p],
+            rho: vec![0.0; m],
+            s: vec![0.0; m],
+            gram: vec![0.0; m * m],
+            target: vec![0.0; k],
             free: Vec::with_capacity(k),
-            step: vec![0.0; k],
+            qr: vec![0.0; (m + k) * k],
+            rhs: vec![0.0; m + k],
         }
     }
 
@@ -85,10 +99,118 @@ impl WlsEngine {
         self.f.iter_mut().for_each(|x| *x = 0.0);
     }
 
+    /// The optimum over the free thrusters with the active ones fixed, into `self.target`;
+    /// leaves Γ s (s = the slack at that optimum) in `self.s`.
+    fn free_optimum(&mut self, tau: &[f64]) {
+        let (m, k) = (self.m, self.k);
+        // ρ = τ − T_A f_A
+        for r in 0..m {
+            let row = &self.t[r * k..(r + 1) * k];
+            let mut acc = tau[r];
+            for j in 0..k {
+                if self.active[j] != 0 {
+                    acc -= row[j] * self.f[j];
+                }
+            }
+            self.rho[r] = acc;
+        }
+        if self.free.is_empty() {
+            for r in 0..m {
+                self.s[r] = self.gamma[r] * self.rho[r];
+            }
+            return;
+        }
+        // Range space: G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹, Cholesky in place (lower triangle).
+        let mut gmax: f64 = 0.0;
+        for r in 0..m {
+            for c in 0..=r {
+                let (tr, tc) = (&self.t[r * k..(r + 1) * k], &self.t[c * k..(c + 1) * k]);
+                let mut acc = 0.0;
+                for &j in &self.free {
+                    acc += tr[j] * tc[j] / self.h[j];
+                }
+                if r == c {
+                    acc += 1.0 / self.gamma[r];
+                    gmax = gmax.max(acc);
+                }
+                self.gram[r * m + c] = acc;
+            }
+        }
+        let mut well_posed = true;
+        for i in 0..m {
+            for j in 0..=i {
+                let mut acc = self.gram[i * m + j];
+                for p in 0..j {
+                    acc -= self.gram[i * m + p] * self.gram[j * m + p];
+                }
+                if i == j {
+                    if acc <= RANGE_SPACE_MIN_PIVOT * gmax {
+                        well_posed = false;
+                        break;
+                    }
+                    self.gram[i * m + i] = acc.sqrt();
+                } else {
+                    self.gram[i * m + j] = acc / self.gram[j * m + j];
+                }
+            }
+            if !well_posed {
+                break;
+            }
+        }
+        if well_posed {
+            // y = G⁻¹ ρ (in self.s), then f_F = H_F⁻¹ T_Fᵀ y. At this optimum Γ s = y exactly
+            // (s = ρ − T_F f_F = Γ⁻¹ y), which gives the multipliers without cancellation.
+            for i in 0..m {
+                let mut acc = self.rho[i];
+                for p in 0..i {
+                    acc -= self.gram[i * m + p] * self.s[p];
+                }
+                self.s[i] = acc / self.gram[i * m + i];
+            }
+            for i in (0..m).rev() {
+                let mut acc = self.s[i];
+                for p in i + 1..m {
+                    acc -= self.gram[p * m + i] * self.s[p];
+                }
+                self.s[i] = acc / self.gram[i * m + i];
+            }
+            for &j in &self.free {
+                let mut acc = 0.0;
+                for r in 0..m {
+                    acc += self.t[r * k + j] * self.s[r];
+                }
+                self.target[j] = acc / self.h[j];
+            }
+            return;
+        }
+        // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
+        let nf = self.free.len();
+        let rows = m + nf;
+        self.qr[..rows * nf].iter_mut().for_each(|x| *x = 0.0);
+        for (c, &j) in self.free.iter().enumerate() {
+            for r in 0..m {
+                self.qr[c * rows + r] = self.sqrt_gamma[r] * self.t[r * k + j];
+            }
+            self.qr[c * rows + m + c] = self.sqrt_h[j];
+        }
+        for r in 0..m {
+            self.rhs[r] = self.sqrt_gamma[r] * self.rho[r];
+        }
+        self.rhs[m..rows].iter_mut().for_each(|x| *x = 0.0);
+        householder_least_squares(&mut self.qr[..rows * nf], rows, nf, &mut self.rhs[..rows]);
+        for (c, &j) in self.free.iter().enumerate() {
+            self.target[j] = self.rhs[c];
+        }
+        for r in 0..m {
+            let row = &self.t[r * k..(r + 1) * k];
+            let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
+            self.s[r] = self.gamma[r] * (self.rho[r] - tf);
+        }
+    }
+
     /// Solves for `tau` within `[lb, ub]`, writing `out` (k). Returns the iterations used.
     pub fn solve(&mut self, tau: &[f64], lb: &[f64], ub: &[f64], out: &mut [f64]) -> u32 {
         let (m, k) = (self.m, self.k);
-        let p = m + k;
         // Warm start: previous point and active set, made feasible for the new bounds.
         for i in 0..k {
             self.f[i] = match self.active[i] {
@@ -101,49 +223,25 @@ impl WlsEngine {
                 self.active[i] = 0;
             }
         }
-        // d = b − A f
-        let mut bnorm: f64 = 0.0;
-        for r in 0..p {
-            let b = if r < m { self.sqrt_gamma[r] * tau[r] } else { 0.0 };
-            bnorm = bnorm.max(b.abs());
-            let row = &self.a[r * k..(r + 1) * k];
-            self.d[r] = b - row.iter().zip(&self.f).map(|(x, y)| x * y).sum::<f64>();
-        }
-        let tol = MULTIPLIER_TOLERANCE * self.scale_a * (bnorm + self.scale_a);
-
         let mut iterations = 0;
         while iterations < MAX_ITERATIONS {
             iterations += 1;
             self.free.clear();
             self.free.extend((0..k).filter(|&i| self.active[i] == 0));
-            let nf = self.free.len();
-            // p_F = argmin ‖A_F p − d‖ (column-major copy of the free columns).
-            for (c, &j) in self.free.iter().enumerate() {
-                for r in 0..p {
-                    self.qr[c * p + r] = self.a[r * k + j];
-                }
-            }
-            self.rhs[..p].copy_from_slice(&self.d[..p]);
-            if nf > 0 {
-                householder_least_squares(&mut self.qr[..nf * p], p, nf, &mut self.rhs[..p]);
-            }
-            for (c, &j) in self.free.iter().enumerate() {
-                self.step[j] = self.rhs[c];
-            }
-            // Largest feasible fraction α of the step, and the bound that blocks it.
+            self.free_optimum(tau);
+            // Step towards the free optimum as far as the bounds allow.
             let mut alpha = 1.0;
             let mut blocking: Option<(usize, i8)> = None;
             for &j in &self.free {
-                let s = self.step[j];
-                let target = self.f[j] + s;
-                if target > ub[j] && s > 0.0 {
-                    let a = (ub[j] - self.f[j]) / s;
+                let (from, to) = (self.f[j], self.target[j]);
+                if to > ub[j] && to > from {
+                    let a = (ub[j] - from) / (to - from);
                     if a < alpha {
                         alpha = a;
                         blocking = Some((j, 1));
                     }
-                } else if target < lb[j] && s < 0.0 {
-                    let a = (lb[j] - self.f[j]) / s;
+                } else if to < lb[j] && to < from {
+                    let a = (lb[j] - from) / (to - from);
                     if a < alpha {
                         alpha = a;
                         blocking = Some((j, -1));
@@ -152,41 +250,38 @@ impl WlsEngine {
             }
             let alpha = alpha.max(0.0);
             for &j in &self.free {
-                self.f[j] += alpha * self.step[j];
-            }
-            // d −= α A_F p_F
-            for r in 0..p {
-                let row = &self.a[r * k..(r + 1) * k];
-                let mut s = 0.0;
-                for &j in &self.free {
-                    s += row[j] * self.step[j];
-                }
-                self.d[r] -= alpha * s;
+                self.f[j] += alpha * (self.target[j] - self.f[j]);
             }
             if let Some((j, side)) = blocking {
                 self.f[j] = if side > 0 { ub[j] } else { lb[j] };
                 self.active[j] = side;
                 continue;
             }
-            // Full step taken: optimal on this active set. Check the multipliers
-            // λᵢ = wᵢ (Aᵀ d)ᵢ of the active bounds; all ≥ 0 means optimal.
+            // Optimal on this active set (the full step reached the free optimum, so Γ s is in
+            // self.s). The multiplier of an active bound is λᵢ = wᵢ (tᵢᵀ Γ s − hᵢ fᵢ), half the
+            // negative gradient of J; all λ ≥ 0 means optimal, else release the most negative.
             let mut worst: Option<(usize, f64)> = None;
+            let mut scale: f64 = 0.0;
             for i in 0..k {
                 if self.active[i] == 0 {
                     continue;
                 }
-                let mut g = 0.0;
-                for r in 0..p {
-                    g += self.a[r * k + i] * self.d[r];
+                let mut g = -self.h[i] * self.f[i];
+                let mut size = (self.h[i] * self.f[i]).abs();
+                for r in 0..m {
+                    let term = self.t[r * k + i] * self.s[r];
+                    g += term;
+                    size += term.abs();
                 }
+                scale = scale.max(size);
                 let lambda = self.active[i] as f64 * g;
-                if lambda < -tol && worst.is_none_or(|(_, l)| lambda < l) {
+                if worst.is_none_or(|(_, l)| lambda < l) {
                     worst = Some((i, lambda));
                 }
             }
             match worst {
-                None => break,
-                Some((i, _)) => self.active[i] = 0,
+                Some((i, l)) if l < -MULTIPLIER_TOLERANCE * scale => self.active[i] = 0,
+                _ => break,
             }
         }
         out[..k].copy_from_slice(&self.f);
@@ -196,12 +291,11 @@ impl WlsEngine {
     /// J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ), the objective this method minimises (for tests).
     pub fn objective(&self, tau: &[f64], f: &[f64]) -> f64 {
         let (m, k) = (self.m, self.k);
-        let mut j = 0.0;
-        for r in 0..m + k {
-            let row = &self.a[r * k..(r + 1) * k];
-            let b = if r < m { self.sqrt_gamma[r] * tau[r] } else { 0.0 };
-            let e = row.iter().zip(f).map(|(x, y)| x * y).sum::<f64>() - b;
-            j += e * e;
+        let mut j: f64 = (0..k).map(|i| self.h[i] * f[i] * f[i]).sum();
+        for r in 0..m {
+            let row = &self.t[r * k..(r + 1) * k];
+            let e = row.iter().zip(f).map(|(x, y)| x * y).sum::<f64>() - tau[r];
+            j += self.gamma[r] * e * e;
         }
         j
     }
