@@ -189,7 +189,8 @@ pub fn walsh_inverse(t: &DMatrix<f64>, dofs: &[Dof], thruster_names: &[&str]) ->
 pub struct LinearEngine {
     m: usize,
     k: usize,
-    /// k × m, row-major.
+    /// P stored by columns (`p[j * k + i]` = P[i][j]), so that `f = Σⱼ P[:, j] τⱼ` runs k
+    /// independent accumulations instead of k latency-bound dot products.
     p: Vec<f64>,
     /// m × k, row-major (for redistribution).
     b: Vec<f64>,
@@ -212,7 +213,7 @@ impl LinearEngine {
         LinearEngine {
             m,
             k,
-            p: (0..k * m).map(|x| p[(x / m, x % m)]).collect(),
+            p: (0..k * m).map(|x| p[(x % k, x / k)]).collect(),
             b: (0..m * k).map(|x| b[(x / k, x % k)]).collect(),
             policy,
             damping,
@@ -231,9 +232,13 @@ impl LinearEngine {
     /// (0 for clip and scale).
     pub fn solve(&mut self, tau: &[f64], lb: &[f64], ub: &[f64], f: &mut [f64]) -> u32 {
         let (m, k) = (self.m, self.k);
-        for (i, fi) in f.iter_mut().enumerate().take(k) {
-            let row = &self.p[i * m..(i + 1) * m];
-            *fi = row.iter().zip(tau).map(|(a, b)| a * b).sum();
+        let f = &mut f[..k];
+        f.iter_mut().for_each(|x| *x = 0.0);
+        for (j, &t) in tau.iter().enumerate().take(m) {
+            let col = &self.p[j * k..(j + 1) * k];
+            for (fi, &pij) in f.iter_mut().zip(col) {
+                *fi += pij * t;
+            }
         }
         let mut rounds = 0;
         match self.policy {

@@ -123,8 +123,9 @@ pub struct Allocator {
     /// Fallbacks for `qp`: the active-set method, then the scaled pseudo-inverse.
     fallback_wls: Option<WlsEngine>,
     fallback_scaled: LinearEngine,
-    /// Full 6 × n matrix, row-major.
-    full: Vec<f64>,
+    /// Full 6 × k matrix of the enabled thrusters by columns (`[c * 6 + r]`), for the
+    /// achieved wrench as six independent accumulations.
+    full_enabled: Vec<f64>,
     dof_rows: Vec<usize>,
     enabled: Vec<usize>,
     uncontrollable: Vec<Dof>,
@@ -196,7 +197,7 @@ impl Allocator {
 
         let full_m = geometry::full_matrix(config);
         let n = config.thrusters.len();
-        let full: Vec<f64> = (0..6 * n).map(|x| full_m[(x / n, x % n)]).collect();
+        let full_enabled: Vec<f64> = (0..6 * k).map(|x| full_m[(x % 6, enabled[x / 6])]).collect();
         let units = (0..n).map(|i| config.curve_of(i).map_or("N".to_string(), |c| c.unit().to_string())).collect();
         let uncontrollable = geometry::analyse(&t, &config.dofs).uncontrollable;
         let method_used = if degraded.is_some() { Method::Pseudoinverse } else { config.method };
@@ -211,7 +212,7 @@ impl Allocator {
             engine,
             fallback_wls,
             fallback_scaled,
-            full,
+            full_enabled,
             dof_rows: config.dofs.iter().map(|d| d.index()).collect(),
             enabled,
             uncontrollable,
@@ -353,82 +354,100 @@ impl Allocator {
                 return Err(AllocError::BadDt { dt });
             }
         }
-        // Bounds of the enabled thrusters, narrowed by the rate limits when dt is known.
-        self.lb.copy_from_slice(&self.min);
-        self.ub.copy_from_slice(&self.max);
-        if let (true, Some(dt)) = (self.has_rate, dt) {
-            for (c, &i) in self.enabled.iter().enumerate() {
-                if let Some(rate) = self.rate[c] {
-                    self.lb[c] = self.lb[c].max(self.prev[i] - rate * dt);
-                    self.ub[c] = self.ub[c].min(self.prev[i] + rate * dt);
+        // Bounds of the enabled thrusters: the limits, narrowed by the rate limits when dt is
+        // known (only then are they copied).
+        let rate_limited = match (self.has_rate, dt) {
+            (true, Some(dt)) => {
+                for (c, &i) in self.enabled.iter().enumerate() {
+                    let (mut lo, mut hi) = (self.min[c], self.max[c]);
+                    if let Some(rate) = self.rate[c] {
+                        lo = lo.max(self.prev[i] - rate * dt);
+                        hi = hi.min(self.prev[i] + rate * dt);
+                    }
+                    self.lb[c] = lo;
+                    self.ub[c] = hi;
                 }
+                true
             }
-        }
+            _ => false,
+        };
+        let (lb, ub) = if rate_limited { (&self.lb[..], &self.ub[..]) } else { (&self.min[..], &self.max[..]) };
 
         let mut fallback = self.degraded.as_ref().map(|_| FallbackReason::WalshStructureLost);
         let mut method_used = if self.degraded.is_some() { Method::Pseudoinverse } else { self.method };
-        let iterations = match &mut self.engine {
-            Engine::Linear(e) => e.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
-            Engine::Wls(e) => e.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
-            Engine::Qp(e) => match e.solve(&self.tau, &self.lb, &self.ub, &mut self.f) {
-                Ok(it) => it,
+        let (iterations, iterative) = match &mut self.engine {
+            // Finite and within bounds by construction (the final clamp below also maps a NaN
+            // from an overflowing τ to a bound-respecting value).
+            Engine::Linear(e) => (e.solve(&self.tau, lb, ub, &mut self.f), false),
+            Engine::Wls(e) => (e.solve(&self.tau, lb, ub, &mut self.f), true),
+            Engine::Qp(e) => match e.solve(&self.tau, lb, ub, &mut self.f) {
+                Ok(it) => (it, true),
                 Err(failure) => {
                     method_used = Method::Wls;
                     fallback = Some(FallbackReason::QpFailed(failure));
-                    match &mut self.fallback_wls {
-                        Some(w) => w.solve(&self.tau, &self.lb, &self.ub, &mut self.f),
+                    let it = match &mut self.fallback_wls {
+                        Some(w) => w.solve(&self.tau, lb, ub, &mut self.f),
                         None => 0,
-                    }
+                    };
+                    (it, true)
                 }
             },
         };
-        // Last line of defence: a non-finite or out-of-bounds answer is replaced by the scaled
-        // pseudo-inverse, which is finite and within bounds by construction.
-        let mut bad = false;
-        for c in 0..self.f.len() {
-            let (f, lo, hi) = (self.f[c], self.lb[c], self.ub[c]);
-            bad |= !f.is_finite() || f < lo - BOUND_SLACK * (1.0 + lo.abs()) || f > hi + BOUND_SLACK * (1.0 + hi.abs());
+        // Last line of defence for the iterative solvers: a non-finite or clearly
+        // out-of-bounds answer is replaced by the scaled pseudo-inverse.
+        if iterative {
+            let bad = self.f.iter().zip(lb.iter().zip(ub)).any(|(&f, (&lo, &hi))| {
+                !f.is_finite() || f < lo - BOUND_SLACK * (1.0 + lo.abs()) || f > hi + BOUND_SLACK * (1.0 + hi.abs())
+            });
+            if bad {
+                fallback = Some(FallbackReason::BadOutput(method_used));
+                method_used = Method::Pseudoinverse;
+                self.fallback_scaled.solve(&self.tau, lb, ub, &mut self.f);
+            }
         }
-        if bad {
-            fallback = Some(FallbackReason::BadOutput(method_used));
-            method_used = Method::Pseudoinverse;
-            self.fallback_scaled.solve(&self.tau, &self.lb, &self.ub, &mut self.f);
-        }
-        for c in 0..self.f.len() {
-            let f = self.f[c];
-            self.f[c] = if f.is_finite() { f.clamp(self.lb[c], self.ub[c]) } else { 0.0f64.clamp(self.lb[c], self.ub[c]) };
-        }
-        self.publish(iterations, method_used, fallback);
-        Ok(&self.out)
-    }
 
-    /// Fills the output from `self.f` (enabled thrusters) and `self.tau`.
-    fn publish(&mut self, iterations: u32, method_used: Method, fallback: Option<FallbackReason>) {
-        let n = self.out.thrust.len();
+        // Publish: clamp, scatter to file order, saturation flags, T·f, unallocated.
         let out = &mut self.out;
-        if self.enabled.len() != n {
+        if self.enabled.len() != out.thrust.len() {
             out.thrust.iter_mut().for_each(|x| *x = 0.0);
             out.saturated.iter_mut().for_each(|x| *x = false);
         }
-        for (c, &i) in self.enabled.iter().enumerate() {
-            let f = self.f[c];
-            let tol = self.saturation_tol[c];
-            let (lo, hi) = (self.lb[c], self.ub[c]);
-            out.thrust[i] = f;
-            out.saturated[i] = (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
+        let k = self.f.len();
+        for ((f, &lo), &hi) in self.f.iter_mut().zip(lb).zip(ub) {
+            let v = if f.is_nan() { 0.0f64.clamp(lo, hi) } else { f.clamp(lo, hi) };
+            *f = v;
         }
-        for r in 0..6 {
-            let row = &self.full[r * n..(r + 1) * n];
-            out.achieved6[r] = row.iter().zip(&out.thrust).map(|(a, b)| a * b).sum();
+        if k == out.thrust.len() {
+            out.thrust.copy_from_slice(&self.f);
+            for ((sat, (&f, &tol)), (&lo, &hi)) in
+                out.saturated.iter_mut().zip(self.f.iter().zip(&self.saturation_tol)).zip(lb.iter().zip(ub))
+            {
+                *sat = (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
+            }
+        } else {
+            for c in 0..k {
+                let (f, lo, hi, tol) = (self.f[c], lb[c], ub[c], self.saturation_tol[c]);
+                let i = self.enabled[c];
+                out.thrust[i] = f;
+                out.saturated[i] = (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
+            }
         }
+        let mut achieved = [0.0; 6];
+        for (col, &f) in self.full_enabled.chunks_exact(6).zip(&self.f) {
+            for (a, &t) in achieved.iter_mut().zip(col) {
+                *a += t * f;
+            }
+        }
+        out.achieved6 = achieved;
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;
         for (i, &row) in self.dof_rows.iter().enumerate() {
-            out.desired[i] = self.tau[i];
-            out.achieved[i] = out.achieved6[row];
-            out.unallocated[i] = self.tau[i] - out.achieved[i];
-            worst = worst.max(out.unallocated[i].abs());
-            scale = scale.max(self.tau[i].abs());
+            let (tau, achieved) = (self.tau[i], out.achieved6[row]);
+            out.desired[i] = tau;
+            out.achieved[i] = achieved;
+            out.unallocated[i] = tau - achieved;
+            worst = worst.max((tau - achieved).abs());
+            scale = scale.max(tau.abs());
         }
         out.status = match fallback {
             Some(reason) => Status::Fallback { reason },
@@ -437,7 +456,8 @@ impl Allocator {
         };
         out.method_used = method_used;
         out.iterations = iterations;
-        self.prev.copy_from_slice(&out.thrust);
+        self.prev.copy_from_slice(&self.out.thrust);
+        Ok(&self.out)
     }
 
     /// Largest |unallocated| of the last output, in N or N·m.
