@@ -29,9 +29,11 @@ pub use super::wls::SLACK_PENALTY;
 /// Interior-point iterations per stage.
 pub const MAX_ITERATIONS: u32 = 60;
 
-/// Clarabel's optimality and feasibility tolerances, tighter than its defaults (1e-8) so that
-/// the exact stage meets T f = τ and the constrained optimum well inside 1e-6.
-pub const TOLERANCE: f64 = 1e-10;
+/// Clarabel's optimality and feasibility tolerances, 10× tighter than its defaults so that the
+/// exact stage meets T f = τ and the constrained optimum well inside 1e-6 (the golden and
+/// property tests check both). Iterative refinement is off: on these tiny, well-equilibrated
+/// KKT systems it costs ~25 % of the time and changes no tested digit.
+pub const TOLERANCE: f64 = 1e-9;
 
 /// Why Clarabel gave no usable answer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -71,6 +73,7 @@ fn settings() -> Result<DefaultSettings<f64>, String> {
         .tol_feas(TOLERANCE)
         .tol_ktratio(1e-8)
         .max_threads(1)
+        .iterative_refinement_enable(false)
         .build()
         .map_err(|e| format!("clarabel settings: {e}"))
 }
