@@ -485,7 +485,7 @@ pub const PARAMETERS: &[ParamDoc] = &[
     doc("dofs", "string array", "", "[surge, sway, heave, roll, pitch, yaw]", "controlled DOFs, any subset of surge, sway, heave, roll, pitch, yaw; the rows of T", true),
     doc("thruster_names", "string array", "", "required", "thruster names, in output order; each has a thrusters.<name> block", true),
     doc("saturation", "string", "", "redistribute", "how pseudoinverse, svd and walsh respect limits: clip | scale | redistribute", false),
-    doc("dof_priority.<dof>", "double", "", "1.0", "weight of this DOF's unallocated wrench in qp and wls (Q = 1e10 x priority x max weight); a larger value makes that axis give way last when saturated; (0, 1e4]", false),
+    doc("dof_priority.<dof>", "double", "", "1.0", "weight of this DOF's unallocated wrench in qp and wls (slack penalty 1e12 x priority x max weight); a larger value makes that axis give way last when saturated; (0, 1e4]", false),
     doc("svd_floor", "double", "", "1e-9", "svd: singular values below svd_floor x the largest are treated as zero (near-singular T); [0, 1)", false),
     doc("body_frame", "string", "", "base_link", "node: frame_id a wrench must carry (an empty frame_id is accepted as this frame)", false),
     doc("wrench_timeout", "double", "s", "0.5", "node: watchdog; with no valid wrench for this long the node commands zero thrust; > 0", false),

@@ -1,0 +1,27 @@
+# Outcome of one allocation step of the thrust allocator, published alongside
+# every ThrustCommand. Wrenches are expressed in the body frame
+# (header.frame_id); forces in N, torques in N·m.
+
+uint8 STATUS_OK=0                 # desired wrench achieved within tolerance
+uint8 STATUS_SATURATED=1          # some DOF could not be achieved; see unallocated
+uint8 STATUS_FALLBACK=2           # primary method failed, a fallback method produced the output
+uint8 STATUS_REJECTED_INPUT=3     # last wrench rejected (non-finite or wrong frame); previous command stands
+uint8 STATUS_WATCHDOG=4           # no valid wrench within wrench_timeout: zero thrust commanded
+uint8 STATUS_IDLE=5               # started, no wrench received yet: zero thrust commanded
+
+std_msgs/Header header            # stamp as in the matching ThrustCommand (s, ns); frame_id = body frame
+string method                     # configured method: qp | wls | pseudoinverse | svd | walsh
+string method_used                # method that produced this output (differs on fallback)
+geometry_msgs/Wrench desired      # N, N·m, body frame
+geometry_msgs/Wrench achieved     # N, N·m: the full 6-DOF T·f of the commanded thrust
+geometry_msgs/Wrench unallocated  # N, N·m: desired - achieved
+string[] name                     # thruster names, params-file order (thruster_names)
+bool[] saturated                  # per thruster (same order as name): true at a thrust (or rate) limit
+bool[] enabled                    # per thruster (same order as name): false if disabled by parameter
+uint8 status                      # one of STATUS_*
+string status_text                # human-readable reason (free text, no unit)
+float64 solve_time_us             # µs, wall time of the allocation call
+uint32 iterations                 # count: active-set / interior-point iterations (0 for closed-form methods)
+uint64 rejected_count             # count: wrenches rejected since start
+uint64 skipped_count              # count: wrenches superseded by a newer one before being processed
+string[] uncontrollable_dofs      # DOFs the enabled thrusters cannot produce (names as in parameter dofs, e.g. "roll")
