@@ -4,10 +4,19 @@
 /// Least squares `min ‖A x − b‖` by Householder QR, for a column-major `rows × cols` matrix `a`
 /// (rows ≥ cols, full column rank), overwriting `a` and `b`; the solution is left in `b[..cols]`.
 pub fn householder_least_squares(a: &mut [f64], rows: usize, cols: usize, b: &mut [f64]) {
+    householder_least_squares_stacked(a, rows, cols, rows, b)
+}
+
+/// [`householder_least_squares`] for `A = [D; diag]`: a dense `top × cols` block on a diagonal
+/// block (row `top + j` has its only entry in column j), as in regularised least squares. Below
+/// row `top + j` column j and all reflectors before it are zero there, so reflector j only spans
+/// rows `j ..= top + j`, which halves the work. `top = rows` is the general case.
+pub fn householder_least_squares_stacked(a: &mut [f64], rows: usize, cols: usize, top: usize, b: &mut [f64]) {
     for j in 0..cols {
+        let end = (top + j + 1).min(rows);
         let col = j * rows;
         let mut norm = 0.0;
-        for i in j..rows {
+        for i in j..end {
             norm += a[col + i] * a[col + i];
         }
         let norm = norm.sqrt();
@@ -18,27 +27,27 @@ pub fn householder_least_squares(a: &mut [f64], rows: usize, cols: usize, b: &mu
         // v = x − α e₁, stored in place; R[j][j] = α.
         a[col + j] -= alpha;
         let mut vnorm2 = 0.0;
-        for i in j..rows {
+        for i in j..end {
             vnorm2 += a[col + i] * a[col + i];
         }
         if vnorm2 > 0.0 {
             for c in j + 1..cols {
                 let cc = c * rows;
                 let mut dot = 0.0;
-                for i in j..rows {
+                for i in j..end {
                     dot += a[col + i] * a[cc + i];
                 }
                 let s = 2.0 * dot / vnorm2;
-                for i in j..rows {
+                for i in j..end {
                     a[cc + i] -= s * a[col + i];
                 }
             }
             let mut dot = 0.0;
-            for i in j..rows {
+            for i in j..end {
                 dot += a[col + i] * b[i];
             }
             let s = 2.0 * dot / vnorm2;
-            for i in j..rows {
+            for i in j..end {
                 b[i] -= s * a[col + i];
             }
         }
@@ -58,6 +67,17 @@ pub fn householder_least_squares(a: &mut [f64], rows: usize, cols: usize, b: &mu
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stacked_qr_matches_general_qr() {
+        // A = [[1, 2], [3, 4], [0.5, 0], [0, 0.5]] (dense 2 × 2 on a diagonal), b = [1, 2, 0, 0].
+        let a0 = [1.0, 3.0, 0.5, 0.0, 2.0, 4.0, 0.0, 0.5];
+        let (mut a1, mut a2) = (a0, a0);
+        let (mut b1, mut b2) = ([1.0, 2.0, 0.0, 0.0], [1.0, 2.0, 0.0, 0.0]);
+        householder_least_squares(&mut a1, 4, 2, &mut b1);
+        householder_least_squares_stacked(&mut a2, 4, 2, 2, &mut b2);
+        assert!((b1[0] - b2[0]).abs() < 1e-14 && (b1[1] - b2[1]).abs() < 1e-14, "{b1:?} {b2:?}");
+    }
 
     #[test]
     fn householder_solves_overdetermined_fit() {

@@ -4,7 +4,7 @@
 
 use nalgebra::DMatrix;
 
-use super::dense::householder_least_squares;
+use super::dense::householder_least_squares_stacked;
 use crate::config::{Dof, SaturationPolicy};
 
 /// Regularisation μ of the redistribution re-solve, relative to max|T|² / max H: the free
@@ -297,7 +297,7 @@ impl LinearEngine {
                         }
                         self.qr[c * rows + m + c] = self.damping[j];
                     }
-                    householder_least_squares(&mut self.qr[..rows * nf], rows, nf, &mut self.rhs[..rows]);
+                    householder_least_squares_stacked(&mut self.qr[..rows * nf], rows, nf, m, &mut self.rhs[..rows]);
                     for (c, &j) in self.free.iter().enumerate() {
                         f[j] = self.rhs[c];
                     }

@@ -24,7 +24,7 @@
 //! `min ‖[Γ^½ T_F; H_F^½] f_F − [Γ^½ ρ; 0]‖` solved by Householder QR, which loses no precision
 //! to Γ.
 
-use super::dense::householder_least_squares;
+use super::dense::householder_least_squares_stacked;
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
 /// With it an attainable wrench is met to ≈ |τ| / (Γ σ_min²), ~1e-9 relative even for a
@@ -53,6 +53,7 @@ pub struct WlsEngine {
     gamma: Vec<f64>,
     sqrt_gamma: Vec<f64>,
     h: Vec<f64>,
+    inv_h: Vec<f64>,
     sqrt_h: Vec<f64>,
     /// Active set: −1 at lb, +1 at ub, 0 free (warm start).
     active: Vec<i8>,
@@ -80,6 +81,7 @@ impl WlsEngine {
             sqrt_gamma: gamma.iter().map(|g| g.sqrt()).collect(),
             gamma,
             h: weights.to_vec(),
+            inv_h: weights.iter().map(|h| 1.0 / h).collect(),
             sqrt_h: weights.iter().map(|h| h.sqrt()).collect(),
             active: vec![0; k],
             f: vec![0.0; k],
@@ -120,14 +122,19 @@ impl WlsEngine {
             }
             return;
         }
-        // Range space: G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹, Cholesky in place (lower triangle).
+        // Range space: G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹, Cholesky in place (lower triangle). Fewer free
+        // thrusters than DOFs cannot span them: go straight to QR.
+        let mut well_posed = self.free.len() >= m;
         let mut gmax: f64 = 0.0;
         for r in 0..m {
+            if !well_posed {
+                break;
+            }
             for c in 0..=r {
                 let (tr, tc) = (&self.t[r * k..(r + 1) * k], &self.t[c * k..(c + 1) * k]);
                 let mut acc = 0.0;
                 for &j in &self.free {
-                    acc += tr[j] * tc[j] / self.h[j];
+                    acc += tr[j] * tc[j] * self.inv_h[j];
                 }
                 if r == c {
                     acc += 1.0 / self.gamma[r];
@@ -136,8 +143,10 @@ impl WlsEngine {
                 self.gram[r * m + c] = acc;
             }
         }
-        let mut well_posed = true;
         for i in 0..m {
+            if !well_posed {
+                break;
+            }
             for j in 0..=i {
                 let mut acc = self.gram[i * m + j];
                 for p in 0..j {
@@ -179,7 +188,7 @@ impl WlsEngine {
                 for r in 0..m {
                     acc += self.t[r * k + j] * self.s[r];
                 }
-                self.target[j] = acc / self.h[j];
+                self.target[j] = acc * self.inv_h[j];
             }
             return;
         }
@@ -197,7 +206,7 @@ impl WlsEngine {
             self.rhs[r] = self.sqrt_gamma[r] * self.rho[r];
         }
         self.rhs[m..rows].iter_mut().for_each(|x| *x = 0.0);
-        householder_least_squares(&mut self.qr[..rows * nf], rows, nf, &mut self.rhs[..rows]);
+        householder_least_squares_stacked(&mut self.qr[..rows * nf], rows, nf, m, &mut self.rhs[..rows]);
         for (c, &j) in self.free.iter().enumerate() {
             self.target[j] = self.rhs[c];
         }
