@@ -8,7 +8,9 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use serde_json::{json, Map, Value};
 
 use crate::alloc::{Allocator, Status};
@@ -92,7 +94,8 @@ pub fn run(cli: Cli) -> Result<(), String> {
 }
 
 fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Config, String> {
-    let mut map = config::load_param_files(&files.params_file, &files.node_name, "/").map_err(|e| e.to_string())?;
+    let mut map = config::load_param_files(&files.params_file, &files.node_name, "/")
+        .map_err(|e| e.to_string())?;
     for (key, value) in overrides {
         if let Some(v) = value {
             map.insert((*key).to_string(), ParamValue::String((*v).clone()));
@@ -112,7 +115,9 @@ pub fn parse_wrench(text: &str, controlled: &[Dof]) -> Result<[f64; 6], String> 
     let mut seen = [false; 6];
     for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let Some((name, value)) = part.split_once('=') else {
-            return Err(format!("--wrench: `{part}` must be DOF=VALUE, e.g. surge=300"));
+            return Err(format!(
+                "--wrench: `{part}` must be DOF=VALUE, e.g. surge=300"
+            ));
         };
         let name = name.trim();
         let dof = Dof::parse(name).ok_or_else(|| {
@@ -143,15 +148,26 @@ pub fn parse_wrench(text: &str, controlled: &[Dof]) -> Result<[f64; 6], String> 
 
 /// `allocate`: the report as text (table or JSON).
 pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
-    let config = load(&args.files, &[("method", args.method.as_ref()), ("saturation", args.saturation.as_ref())])?;
+    let config = load(
+        &args.files,
+        &[
+            ("method", args.method.as_ref()),
+            ("saturation", args.saturation.as_ref()),
+        ],
+    )?;
     let wrench = parse_wrench(&args.wrench, &config.dofs)?;
     let mut allocator = Allocator::new(&config).map_err(|e| e.to_string())?;
     let units = allocator.command_units().to_vec();
-    let a = allocator.allocate_wrench(&wrench, None).map_err(|e| e.to_string())?.clone();
+    let a = allocator
+        .allocate_wrench(&wrench, None)
+        .map_err(|e| e.to_string())?
+        .clone();
     let commands = allocator.commands().to_vec();
     let names: Vec<&str> = config.thrusters.iter().map(|t| t.name.as_str()).collect();
     let status_text = match &a.status {
-        Status::Fallback { reason } => allocator.degraded_reason().map_or_else(|| reason.to_string(), str::to_string),
+        Status::Fallback { reason } => allocator
+            .degraded_reason()
+            .map_or_else(|| reason.to_string(), str::to_string),
         Status::Saturated => "the desired wrench exceeds the thrust limits; see unallocated".into(),
         Status::Ok => "desired wrench achieved".into(),
     };
@@ -165,10 +181,23 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
             Value::Object(m)
         };
         let command: Vec<Value> = (0..names.len())
-            .map(|i| if config.curve_of(i).is_some() { json!(commands[i]) } else { Value::Null })
+            .map(|i| {
+                if config.curve_of(i).is_some() {
+                    json!(commands[i])
+                } else {
+                    Value::Null
+                }
+            })
             .collect();
-        let units: Vec<Value> =
-            (0..names.len()).map(|i| if config.curve_of(i).is_some() { json!(units[i]) } else { Value::Null }).collect();
+        let units: Vec<Value> = (0..names.len())
+            .map(|i| {
+                if config.curve_of(i).is_some() {
+                    json!(units[i])
+                } else {
+                    Value::Null
+                }
+            })
+            .collect();
         let v = json!({
             "method": config.method.as_str(),
             "method_used": a.method_used.as_str(),
@@ -184,18 +213,35 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
             "status_text": status_text,
             "iterations": a.iterations,
         });
-        return Ok(format!("{}\n", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?));
+        return Ok(format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        ));
     }
 
     let mut s = String::new();
-    let used = if a.method_used != config.method { format!(" (output by {})", a.method_used) } else { String::new() };
-    let _ = writeln!(s, "method: {}{used}   status: {}   iterations: {}", config.method, a.status.as_str(), a.iterations);
+    let used = if a.method_used != config.method {
+        format!(" (output by {})", a.method_used)
+    } else {
+        String::new()
+    };
+    let _ = writeln!(
+        s,
+        "method: {}{used}   status: {}   iterations: {}",
+        config.method,
+        a.status.as_str(),
+        a.iterations
+    );
     if let Status::Fallback { .. } = &a.status {
         let _ = writeln!(s, "fallback: {status_text}");
     }
     let _ = writeln!(s);
     let w = names.iter().map(|n| n.len()).max().unwrap_or(0).max(8);
-    let _ = writeln!(s, "{:<w$} {:>12} {:>14}  {:<6} {}", "thruster", "thrust [N]", "command", "unit", "saturated");
+    let _ = writeln!(
+        s,
+        "{:<w$} {:>12} {:>14}  {:<6} {}",
+        "thruster", "thrust [N]", "command", "unit", "saturated"
+    );
     for (i, name) in names.iter().enumerate() {
         let (cmd, unit) = match config.curve_of(i) {
             Some(_) => (format!("{:.3}", shown(commands[i])), units[i].as_str()),
@@ -208,10 +254,22 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
         } else {
             "no"
         };
-        let _ = writeln!(s, "{:<w$} {:>12.3} {:>14}  {:<6} {}", name, shown(a.thrust[i]), cmd, unit, state);
+        let _ = writeln!(
+            s,
+            "{:<w$} {:>12.3} {:>14}  {:<6} {}",
+            name,
+            shown(a.thrust[i]),
+            cmd,
+            unit,
+            state
+        );
     }
     let _ = writeln!(s);
-    let _ = writeln!(s, "{:<8} {:>12} {:>12} {:>12}  unit", "dof", "desired", "achieved", "unallocated");
+    let _ = writeln!(
+        s,
+        "{:<8} {:>12} {:>12} {:>12}  unit",
+        "dof", "desired", "achieved", "unallocated"
+    );
     for (i, d) in config.dofs.iter().enumerate() {
         let _ = writeln!(
             s,
@@ -265,13 +323,24 @@ pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String>
             let mut q = vec![0.0; k + 1];
             q[k] = -sign;
             let p = CscMatrix::zeros((k + 1, k + 1));
-            let settings = DefaultSettingsBuilder::default().verbose(false).build().map_err(|e| e.to_string())?;
-            let cones = [SupportedConeT::ZeroConeT(m), SupportedConeT::NonnegativeConeT(2 * k)];
-            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
+            let settings = DefaultSettingsBuilder::default()
+                .verbose(false)
+                .build()
+                .map_err(|e| e.to_string())?;
+            let cones = [
+                SupportedConeT::ZeroConeT(m),
+                SupportedConeT::NonnegativeConeT(2 * k),
+            ];
+            let mut solver =
+                DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
             solver.solve();
             extremes[slot] = match solver.solution.status {
                 SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x[k],
-                other => return Err(format!("attainable range of {dof}: clarabel ended with status {other:?}")),
+                other => {
+                    return Err(format!(
+                        "attainable range of {dof}: clarabel ended with status {other:?}"
+                    ))
+                }
             };
         }
         ranges.push((*dof, extremes[0], extremes[1]));
@@ -286,17 +355,26 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
     let t = geometry::allocation_matrix(&config);
     let analysis = geometry::controllability(&config);
     let enabled = config.enabled_indices();
-    let names: Vec<&str> = enabled.iter().map(|&i| config.thrusters[i].name.as_str()).collect();
+    let names: Vec<&str> = enabled
+        .iter()
+        .map(|&i| config.thrusters[i].name.as_str())
+        .collect();
     let walsh = crate::alloc::linear::walsh_inverse(&t, &config.dofs, &names);
     let ranges = attainable_range(&config)?;
 
     if args.files.json {
-        let rows: Vec<Value> = (0..t.nrows()).map(|r| json!((0..t.ncols()).map(|c| t[(r, c)]).collect::<Vec<_>>())).collect();
-        let full_rows: Vec<Value> =
-            (0..6).map(|r| json!((0..full.ncols()).map(|c| full[(r, c)]).collect::<Vec<_>>())).collect();
+        let rows: Vec<Value> = (0..t.nrows())
+            .map(|r| json!((0..t.ncols()).map(|c| t[(r, c)]).collect::<Vec<_>>()))
+            .collect();
+        let full_rows: Vec<Value> = (0..6)
+            .map(|r| json!((0..full.ncols()).map(|c| full[(r, c)]).collect::<Vec<_>>()))
+            .collect();
         let mut range = Map::new();
         for (d, hi, lo) in &ranges {
-            range.insert(d.name().into(), json!({"max": hi, "min": lo, "unit": d.unit()}));
+            range.insert(
+                d.name().into(),
+                json!({"max": hi, "min": lo, "unit": d.unit()}),
+            );
         }
         let v = json!({
             "method": config.method.as_str(),
@@ -312,11 +390,19 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
             "walsh_reason": walsh.as_ref().err(),
             "attainable": range,
         });
-        return Ok(format!("{}\n", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?));
+        return Ok(format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        ));
     }
 
     let mut s = String::new();
-    let _ = writeln!(s, "configuration matrix T ({} DOFs x {} enabled thrusters):", t.nrows(), t.ncols());
+    let _ = writeln!(
+        s,
+        "configuration matrix T ({} DOFs x {} enabled thrusters):",
+        t.nrows(),
+        t.ncols()
+    );
     let w = names.iter().map(|n| n.len()).max().unwrap_or(0).max(9);
     let _ = write!(s, "{:<8}", "");
     for n in &names {
@@ -330,7 +416,11 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         }
         let _ = writeln!(s);
     }
-    let sv: Vec<String> = analysis.singular_values.iter().map(|v| format!("{v:.4}")).collect();
+    let sv: Vec<String> = analysis
+        .singular_values
+        .iter()
+        .map(|v| format!("{v:.4}"))
+        .collect();
     let _ = writeln!(s);
     let _ = writeln!(s, "rank: {} of {}", analysis.rank, t.nrows());
     let _ = writeln!(s, "singular values: {}", sv.join(", "));
@@ -352,9 +442,19 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         }
     }
     let _ = writeln!(s);
-    let _ = writeln!(s, "attainable range of each DOF alone (others held at 0, within thrust limits):");
+    let _ = writeln!(
+        s,
+        "attainable range of each DOF alone (others held at 0, within thrust limits):"
+    );
     for (d, hi, lo) in &ranges {
-        let _ = writeln!(s, "  {:<6} {:>10.3} .. {:>10.3} {}", d.name(), lo, hi, d.unit());
+        let _ = writeln!(
+            s,
+            "  {:<6} {:>10.3} .. {:>10.3} {}",
+            d.name(),
+            lo,
+            hi,
+            d.unit()
+        );
     }
     Ok(s)
 }

@@ -67,8 +67,8 @@ impl ParamValue {
 
     /// Parses a `-p name:=value` value the way rcl does: as a YAML scalar or flow sequence.
     pub fn parse_cli(text: &str) -> Result<ParamValue, String> {
-        let yaml: serde_yaml::Value =
-            serde_yaml::from_str(text).map_err(|e| format!("`{text}` is not a valid value: {e}"))?;
+        let yaml: serde_yaml::Value = serde_yaml::from_str(text)
+            .map_err(|e| format!("`{text}` is not a valid value: {e}"))?;
         from_yaml_value(&yaml).map_err(|reason| format!("`{text}` {reason}"))
     }
 }
@@ -127,22 +127,32 @@ fn from_yaml_value(v: &serde_yaml::Value) -> Result<ParamValue, String> {
             let scalars: Result<Vec<ParamValue>, String> = items
                 .iter()
                 .map(|item| match item {
-                    Y::Sequence(_) | Y::Mapping(_) => {
-                        Err("is a nested list or map inside a list, which ROS parameters cannot hold".to_string())
-                    }
+                    Y::Sequence(_) | Y::Mapping(_) => Err(
+                        "is a nested list or map inside a list, which ROS parameters cannot hold"
+                            .to_string(),
+                    ),
                     other => from_yaml_value(other),
                 })
                 .collect();
             let scalars = scalars?;
             if scalars.iter().all(|s| matches!(s, ParamValue::Bool(_))) {
                 Ok(ParamValue::BoolArray(
-                    scalars.iter().map(|s| matches!(s, ParamValue::Bool(true))).collect(),
+                    scalars
+                        .iter()
+                        .map(|s| matches!(s, ParamValue::Bool(true)))
+                        .collect(),
                 ))
             } else if scalars.iter().all(|s| matches!(s, ParamValue::Integer(_))) {
                 Ok(ParamValue::IntegerArray(
                     scalars
                         .iter()
-                        .filter_map(|s| if let ParamValue::Integer(i) = s { Some(*i) } else { None })
+                        .filter_map(|s| {
+                            if let ParamValue::Integer(i) = s {
+                                Some(*i)
+                            } else {
+                                None
+                            }
+                        })
                         .collect(),
                 ))
             } else if scalars
@@ -163,7 +173,13 @@ fn from_yaml_value(v: &serde_yaml::Value) -> Result<ParamValue, String> {
                 Ok(ParamValue::StringArray(
                     scalars
                         .iter()
-                        .filter_map(|s| if let ParamValue::String(x) = s { Some(x.clone()) } else { None })
+                        .filter_map(|s| {
+                            if let ParamValue::String(x) = s {
+                                Some(x.clone())
+                            } else {
+                                None
+                            }
+                        })
                         .collect(),
                 ))
             } else {
@@ -192,7 +208,11 @@ fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut ParamMap) -> Result<()
                         })
                     }
                 };
-                let path = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                let path = if prefix.is_empty() {
+                    key
+                } else {
+                    format!("{prefix}.{key}")
+                };
                 flatten(&path, child, out)?;
             }
             Ok(())
@@ -258,7 +278,11 @@ pub fn load_param_files(
 }
 
 /// [`load_param_files`] for one file's text (tests, and `-p` free callers).
-pub fn parse_params_yaml(text: &str, node_name: &str, namespace: &str) -> Result<ParamMap, ConfigError> {
+pub fn parse_params_yaml(
+    text: &str,
+    node_name: &str,
+    namespace: &str,
+) -> Result<ParamMap, ConfigError> {
     let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml {
         reason: e.to_string(),
     })?;
@@ -271,7 +295,12 @@ pub fn parse_params_yaml(text: &str, node_name: &str, namespace: &str) -> Result
         }
     };
     let fq = fully_qualified_name(node_name, namespace);
-    let accepted = ["/**".to_string(), node_name.to_string(), fq.clone(), fq.trim_start_matches('/').to_string()];
+    let accepted = [
+        "/**".to_string(),
+        node_name.to_string(),
+        fq.clone(),
+        fq.trim_start_matches('/').to_string(),
+    ];
     let mut map = ParamMap::new();
     let mut matched = false;
     for (k, v) in top {
@@ -318,22 +347,50 @@ pub enum ConfigError {
     #[error("unknown parameter `{key}`; valid parameters here are: {valid}")]
     Unknown { key: String, valid: String },
     #[error("{key} ({value}) must be {expected}, not {got}")]
-    WrongType { key: String, value: String, expected: &'static str, got: &'static str },
+    WrongType {
+        key: String,
+        value: String,
+        expected: &'static str,
+        got: &'static str,
+    },
     #[error("{key} ({value}) {reason}")]
-    Invalid { key: String, value: String, reason: String },
+    Invalid {
+        key: String,
+        value: String,
+        reason: String,
+    },
     #[error("the enabled thrusters cannot control {dofs}: the configuration matrix has rank {rank} for {m} DOFs ({hint})")]
-    Uncontrollable { dofs: String, rank: usize, m: usize, hint: String },
+    Uncontrollable {
+        dofs: String,
+        rank: usize,
+        m: usize,
+        hint: String,
+    },
     #[error("{file}: {inner}", file = file.display())]
-    InFile { file: PathBuf, inner: Box<ConfigError> },
+    InFile {
+        file: PathBuf,
+        inner: Box<ConfigError>,
+    },
 }
 
 impl ConfigError {
     fn in_file(path: &Path, e: ConfigError) -> ConfigError {
-        ConfigError::InFile { file: path.to_path_buf(), inner: Box::new(e) }
+        ConfigError::InFile {
+            file: path.to_path_buf(),
+            inner: Box::new(e),
+        }
     }
 
-    fn invalid(key: impl Into<String>, value: impl fmt::Display, reason: impl Into<String>) -> ConfigError {
-        ConfigError::Invalid { key: key.into(), value: value.to_string(), reason: reason.into() }
+    fn invalid(
+        key: impl Into<String>,
+        value: impl fmt::Display,
+        reason: impl Into<String>,
+    ) -> ConfigError {
+        ConfigError::Invalid {
+            key: key.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
     }
 
     /// The error without the file it came from.
@@ -362,7 +419,14 @@ pub enum Dof {
 }
 
 impl Dof {
-    pub const ALL: [Dof; 6] = [Dof::Surge, Dof::Sway, Dof::Heave, Dof::Roll, Dof::Pitch, Dof::Yaw];
+    pub const ALL: [Dof; 6] = [
+        Dof::Surge,
+        Dof::Sway,
+        Dof::Heave,
+        Dof::Roll,
+        Dof::Pitch,
+        Dof::Yaw,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -476,7 +540,14 @@ const fn doc(
     description: &'static str,
     read_only: bool,
 ) -> ParamDoc {
-    ParamDoc { name, ty, unit, default, description, read_only }
+    ParamDoc {
+        name,
+        ty,
+        unit,
+        default,
+        description,
+        read_only,
+    }
 }
 
 /// Top-level parameters. `dof_priority.<dof>` stands for one key per DOF.
@@ -512,13 +583,62 @@ pub const THRUSTER_PARAMETERS: &[ParamDoc] = &[
 
 /// Thrust-curve parameters, `curves.<curve>.<key>`.
 pub const CURVE_PARAMETERS: &[ParamDoc] = &[
-    doc("type", "string", "", "required", "quadratic (f = K n|n|, to revolutions) | table (monotone lookup, thrust to command)", false),
-    doc("k_forward", "double", "N/(rev/s)^2", "required for quadratic", "K for positive thrust; > 0", false),
-    doc("k_reverse", "double", "N/(rev/s)^2", "required for quadratic", "K for negative thrust; > 0", false),
-    doc("thrust", "double array", "N", "required for table", "table abscissae, strictly increasing", false),
-    doc("command", "double array", "table unit", "required for table", "command at each thrust, monotone; interpolated linearly", false),
-    doc("unit", "string", "", "us (table), rev/s (quadratic)", "unit of the command, shown in outputs", false),
-    doc("deadband", "double", "N", "0.0", "|thrust| below this gives the command at 0 N (neutral); >= 0", false),
+    doc(
+        "type",
+        "string",
+        "",
+        "required",
+        "quadratic (f = K n|n|, to revolutions) | table (monotone lookup, thrust to command)",
+        false,
+    ),
+    doc(
+        "k_forward",
+        "double",
+        "N/(rev/s)^2",
+        "required for quadratic",
+        "K for positive thrust; > 0",
+        false,
+    ),
+    doc(
+        "k_reverse",
+        "double",
+        "N/(rev/s)^2",
+        "required for quadratic",
+        "K for negative thrust; > 0",
+        false,
+    ),
+    doc(
+        "thrust",
+        "double array",
+        "N",
+        "required for table",
+        "table abscissae, strictly increasing",
+        false,
+    ),
+    doc(
+        "command",
+        "double array",
+        "table unit",
+        "required for table",
+        "command at each thrust, monotone; interpolated linearly",
+        false,
+    ),
+    doc(
+        "unit",
+        "string",
+        "",
+        "us (table), rev/s (quadratic)",
+        "unit of the command, shown in outputs",
+        false,
+    ),
+    doc(
+        "deadband",
+        "double",
+        "N",
+        "0.0",
+        "|thrust| below this gives the command at 0 N (neutral); >= 0",
+        false,
+    ),
 ];
 
 /// Describes a flat parameter name, matching `thrusters.<name>.*`, `curves.<curve>.*` and
@@ -526,7 +646,10 @@ pub const CURVE_PARAMETERS: &[ParamDoc] = &[
 pub fn describe(key: &str) -> Option<ParamDoc> {
     if let Some(rest) = key.strip_prefix("thrusters.") {
         let (_, field) = rest.rsplit_once('.')?;
-        return THRUSTER_PARAMETERS.iter().find(|d| d.name == field).copied();
+        return THRUSTER_PARAMETERS
+            .iter()
+            .find(|d| d.name == field)
+            .copied();
     }
     if let Some(rest) = key.strip_prefix("curves.") {
         let (_, field) = rest.rsplit_once('.')?;
@@ -534,7 +657,10 @@ pub fn describe(key: &str) -> Option<ParamDoc> {
     }
     if let Some(dof) = key.strip_prefix("dof_priority.") {
         Dof::parse(dof)?;
-        return PARAMETERS.iter().find(|d| d.name == "dof_priority.<dof>").copied();
+        return PARAMETERS
+            .iter()
+            .find(|d| d.name == "dof_priority.<dof>")
+            .copied();
     }
     PARAMETERS.iter().find(|d| d.name == key).copied()
 }
@@ -548,12 +674,20 @@ pub fn describe(key: &str) -> Option<ParamDoc> {
 pub enum Mounting {
     /// Position (m) and direction in the body frame, as given; [`Mounting::column`] normalises
     /// the direction (so a round trip through parameters is exact).
-    Vector { position: [f64; 3], direction: [f64; 3] },
+    Vector {
+        position: [f64; 3],
+        direction: [f64; 3],
+    },
     /// The paper's planar form: thrust axis at `alpha_deg` from x, thruster at `distance` m
     /// from the centre of gravity along the line at `phi_deg` from x, at height `z`.
     /// Equivalent to position `[d cos φ, d sin φ, z]` and direction `[cos α, sin α, 0]`, so the
     /// yaw row is `d sin(α − φ)` (angles about +z, counter-clockwise seen from +z).
-    Planar { alpha_deg: f64, distance: f64, phi_deg: f64, z: f64 },
+    Planar {
+        alpha_deg: f64,
+        distance: f64,
+        phi_deg: f64,
+        z: f64,
+    },
     /// The column of T itself, `[Fx, Fy, Fz, Mx, My, Mz]` per newton.
     Effectiveness([f64; 6]),
 }
@@ -562,8 +696,16 @@ impl Mounting {
     /// The 6-DOF column `[u; r × u]` (or the given effectiveness).
     pub fn column(&self) -> [f64; 6] {
         match self {
-            Mounting::Vector { position, direction } => crate::geometry::column(*position, *direction),
-            Mounting::Planar { alpha_deg, distance, phi_deg, z } => {
+            Mounting::Vector {
+                position,
+                direction,
+            } => crate::geometry::column(*position, *direction),
+            Mounting::Planar {
+                alpha_deg,
+                distance,
+                phi_deg,
+                z,
+            } => {
                 let (a, p) = (alpha_deg.to_radians(), phi_deg.to_radians());
                 crate::geometry::column(
                     [distance * p.cos(), distance * p.sin(), *z],
@@ -633,7 +775,12 @@ impl<'a> Reader<'a> {
     }
 
     fn wrong(key: &str, v: &ParamValue, expected: &'static str) -> ConfigError {
-        ConfigError::WrongType { key: key.into(), value: v.to_string(), expected, got: v.type_name() }
+        ConfigError::WrongType {
+            key: key.into(),
+            value: v.to_string(),
+            expected,
+            got: v.type_name(),
+        }
     }
 
     fn f64_opt(&mut self, key: &str) -> Result<Option<f64>, ConfigError> {
@@ -650,8 +797,10 @@ impl<'a> Reader<'a> {
     }
 
     fn f64_req(&mut self, key: &str, hint: &str) -> Result<f64, ConfigError> {
-        self.f64_opt(key)?
-            .ok_or_else(|| ConfigError::Missing { key: key.into(), hint: hint.into() })
+        self.f64_opt(key)?.ok_or_else(|| ConfigError::Missing {
+            key: key.into(),
+            hint: hint.into(),
+        })
     }
 
     fn bool_or(&mut self, key: &str, default: bool) -> Result<bool, ConfigError> {
@@ -693,9 +842,15 @@ impl<'a> Reader<'a> {
     }
 
     fn vec_n<const N: usize>(&mut self, key: &str) -> Result<Option<[f64; N]>, ConfigError> {
-        let Some(v) = self.doubles_opt(key)? else { return Ok(None) };
+        let Some(v) = self.doubles_opt(key)? else {
+            return Ok(None);
+        };
         let arr: [f64; N] = v.as_slice().try_into().map_err(|_| {
-            ConfigError::invalid(key, ParamValue::DoubleArray(v.clone()), format!("must have {N} numbers, has {}", v.len()))
+            ConfigError::invalid(
+                key,
+                ParamValue::DoubleArray(v.clone()),
+                format!("must have {N} numbers, has {}", v.len()),
+            )
         })?;
         Ok(Some(arr))
     }
@@ -716,12 +871,19 @@ fn fmt_num(x: f64) -> String {
 impl Config {
     /// Validates a full parameter map. Every error names the parameter, the value and why.
     pub fn from_params(map: &ParamMap) -> Result<Config, ConfigError> {
-        let mut r = Reader { map, used: Default::default() };
+        let mut r = Reader {
+            map,
+            used: Default::default(),
+        };
 
         let method = match r.str_opt("method")? {
             None => Method::Wls,
             Some(s) => Method::parse(s).ok_or_else(|| {
-                ConfigError::invalid("method", format!("\"{s}\""), format!("is not a method; choose one of {}", Method::choices()))
+                ConfigError::invalid(
+                    "method",
+                    format!("\"{s}\""),
+                    format!("is not a method; choose one of {}", Method::choices()),
+                )
             })?,
         };
         let saturation = match r.str_opt("saturation")? {
@@ -730,7 +892,10 @@ impl Config {
                 ConfigError::invalid(
                     "saturation",
                     format!("\"{s}\""),
-                    format!("is not a saturation policy; choose one of {}", SaturationPolicy::choices()),
+                    format!(
+                        "is not a saturation policy; choose one of {}",
+                        SaturationPolicy::choices()
+                    ),
                 )
             })?,
         };
@@ -748,12 +913,20 @@ impl Config {
                         )
                     })?;
                     if dofs.contains(&d) {
-                        return Err(ConfigError::invalid("dofs", ParamValue::StringArray(names.to_vec()), format!("lists `{n}` twice")));
+                        return Err(ConfigError::invalid(
+                            "dofs",
+                            ParamValue::StringArray(names.to_vec()),
+                            format!("lists `{n}` twice"),
+                        ));
                     }
                     dofs.push(d);
                 }
                 if dofs.is_empty() {
-                    return Err(ConfigError::invalid("dofs", "[]", "must list at least one DOF"));
+                    return Err(ConfigError::invalid(
+                        "dofs",
+                        "[]",
+                        "must list at least one DOF",
+                    ));
                 }
                 dofs.sort();
                 dofs
@@ -765,7 +938,11 @@ impl Config {
             let key = format!("dof_priority.{d}");
             if let Some(p) = r.f64_opt(&key)? {
                 if !(p > 0.0 && p <= MAX_DOF_PRIORITY) {
-                    return Err(ConfigError::invalid(&key, p, format!("must be in (0, {MAX_DOF_PRIORITY:e}]")));
+                    return Err(ConfigError::invalid(
+                        &key,
+                        p,
+                        format!("must be in (0, {MAX_DOF_PRIORITY:e}]"),
+                    ));
                 }
                 dof_priority[d.index()] = p;
             }
@@ -773,13 +950,21 @@ impl Config {
 
         let svd_floor = r.f64_or("svd_floor", 1e-9)?;
         if !(0.0..1.0).contains(&svd_floor) {
-            return Err(ConfigError::invalid("svd_floor", svd_floor, "must be in [0, 1)"));
+            return Err(ConfigError::invalid(
+                "svd_floor",
+                svd_floor,
+                "must be in [0, 1)",
+            ));
         }
 
         let body_frame = r.str_opt("body_frame")?.unwrap_or("base_link").to_string();
         let wrench_timeout = r.f64_or("wrench_timeout", 0.5)?;
         if wrench_timeout <= 0.0 {
-            return Err(ConfigError::invalid("wrench_timeout", format!("{} s", fmt_num(wrench_timeout)), "must be greater than 0 s"));
+            return Err(ConfigError::invalid(
+                "wrench_timeout",
+                format!("{} s", fmt_num(wrench_timeout)),
+                "must be greater than 0 s",
+            ));
         }
         let publish_thruster_topics = r.bool_or("publish_thruster_topics", false)?;
         let use_sim_time = r.bool_or("use_sim_time", false)?;
@@ -800,7 +985,11 @@ impl Config {
             hint: "list the thrusters in output order, e.g. thruster_names: [t1, t2, t3, t4], each with a thrusters.<name> block".into(),
         })?;
         if names.is_empty() {
-            return Err(ConfigError::invalid("thruster_names", "[]", "must name at least one thruster"));
+            return Err(ConfigError::invalid(
+                "thruster_names",
+                "[]",
+                "must name at least one thruster",
+            ));
         }
         if names.len() > MAX_THRUSTERS {
             return Err(ConfigError::invalid(
@@ -819,7 +1008,11 @@ impl Config {
                 ));
             }
             if names[..i].contains(name) {
-                return Err(ConfigError::invalid("thruster_names", format!("\"{name}\""), "appears twice"));
+                return Err(ConfigError::invalid(
+                    "thruster_names",
+                    format!("\"{name}\""),
+                    "appears twice",
+                ));
             }
             thrusters.push(read_thruster(&mut r, name, &curves)?);
         }
@@ -841,7 +1034,12 @@ impl Config {
             svd_floor,
             thrusters,
             curves,
-            node: NodeSettings { body_frame, wrench_timeout, publish_thruster_topics, use_sim_time },
+            node: NodeSettings {
+                body_frame,
+                wrench_timeout,
+                publish_thruster_topics,
+                use_sim_time,
+            },
         };
         config.check_controllable()?;
         Ok(config)
@@ -854,17 +1052,34 @@ impl Config {
             return Ok(());
         }
         let dofs: Vec<&str> = report.uncontrollable.iter().map(|d| d.name()).collect();
-        let disabled: Vec<&str> = self.thrusters.iter().filter(|t| !t.enabled).map(|t| t.name.as_str()).collect();
+        let disabled: Vec<&str> = self
+            .thrusters
+            .iter()
+            .filter(|t| !t.enabled)
+            .map(|t| t.name.as_str())
+            .collect();
         let hint = if disabled.is_empty() {
             "remove them from dofs, or add thrusters that act on them".to_string()
         } else {
-            format!("disabled: {}; remove the DOFs from dofs or enable thrusters", disabled.join(", "))
+            format!(
+                "disabled: {}; remove the DOFs from dofs or enable thrusters",
+                disabled.join(", ")
+            )
         };
-        Err(ConfigError::Uncontrollable { dofs: dofs.join(", "), rank: report.rank, m: self.dofs.len(), hint })
+        Err(ConfigError::Uncontrollable {
+            dofs: dofs.join(", "),
+            rank: report.rank,
+            m: self.dofs.len(),
+            hint,
+        })
     }
 
     /// Loads and validates params files for `node_name` in `namespace` (see [`load_param_files`]).
-    pub fn from_files(paths: &[PathBuf], node_name: &str, namespace: &str) -> Result<Config, ConfigError> {
+    pub fn from_files(
+        paths: &[PathBuf],
+        node_name: &str,
+        namespace: &str,
+    ) -> Result<Config, ConfigError> {
         let map = load_param_files(paths, node_name, namespace)?;
         Config::from_params(&map).map_err(|e| match paths {
             [one] => ConfigError::in_file(one, e),
@@ -877,25 +1092,48 @@ impl Config {
         use ParamValue as P;
         let mut m = ParamMap::new();
         m.insert("method".into(), P::String(self.method.as_str().into()));
-        m.insert("dofs".into(), P::StringArray(self.dofs.iter().map(|d| d.name().to_string()).collect()));
-        m.insert("saturation".into(), P::String(self.saturation.as_str().into()));
+        m.insert(
+            "dofs".into(),
+            P::StringArray(self.dofs.iter().map(|d| d.name().to_string()).collect()),
+        );
+        m.insert(
+            "saturation".into(),
+            P::String(self.saturation.as_str().into()),
+        );
         for d in Dof::ALL {
-            m.insert(format!("dof_priority.{d}"), P::Double(self.dof_priority[d.index()]));
+            m.insert(
+                format!("dof_priority.{d}"),
+                P::Double(self.dof_priority[d.index()]),
+            );
         }
         m.insert("svd_floor".into(), P::Double(self.svd_floor));
         m.insert("body_frame".into(), P::String(self.node.body_frame.clone()));
         m.insert("wrench_timeout".into(), P::Double(self.node.wrench_timeout));
-        m.insert("publish_thruster_topics".into(), P::Bool(self.node.publish_thruster_topics));
+        m.insert(
+            "publish_thruster_topics".into(),
+            P::Bool(self.node.publish_thruster_topics),
+        );
         m.insert("use_sim_time".into(), P::Bool(self.node.use_sim_time));
-        m.insert("thruster_names".into(), P::StringArray(self.thrusters.iter().map(|t| t.name.clone()).collect()));
+        m.insert(
+            "thruster_names".into(),
+            P::StringArray(self.thrusters.iter().map(|t| t.name.clone()).collect()),
+        );
         for t in &self.thrusters {
             let k = |f: &str| format!("thrusters.{}.{f}", t.name);
             match &t.mounting {
-                Mounting::Vector { position, direction } => {
+                Mounting::Vector {
+                    position,
+                    direction,
+                } => {
                     m.insert(k("position"), P::DoubleArray(position.to_vec()));
                     m.insert(k("direction"), P::DoubleArray(direction.to_vec()));
                 }
-                Mounting::Planar { alpha_deg, distance, phi_deg, z } => {
+                Mounting::Planar {
+                    alpha_deg,
+                    distance,
+                    phi_deg,
+                    z,
+                } => {
                     m.insert(k("alpha_deg"), P::Double(*alpha_deg));
                     m.insert(k("distance"), P::Double(*distance));
                     m.insert(k("phi_deg"), P::Double(*phi_deg));
@@ -922,12 +1160,20 @@ impl Config {
 
     /// Indices (file order) of the enabled thrusters.
     pub fn enabled_indices(&self) -> Vec<usize> {
-        self.thrusters.iter().enumerate().filter(|(_, t)| t.enabled).map(|(i, _)| i).collect()
+        self.thrusters
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.enabled)
+            .map(|(i, _)| i)
+            .collect()
     }
 
     /// The thruster's curve, if it has one.
     pub fn curve_of(&self, thruster: usize) -> Option<&Curve> {
-        self.thrusters[thruster].curve.as_ref().and_then(|c| self.curves.get(c))
+        self.thrusters[thruster]
+            .curve
+            .as_ref()
+            .and_then(|c| self.curves.get(c))
     }
 }
 
@@ -937,25 +1183,41 @@ fn unknown_key(key: &str, thrusters: &[&str]) -> ConfigError {
         if !thrusters.contains(&name) {
             return ConfigError::Unknown {
                 key: key.into(),
-                valid: format!("thrusters.<name>.* for the names in thruster_names ({})", thrusters.join(", ")),
+                valid: format!(
+                    "thrusters.<name>.* for the names in thruster_names ({})",
+                    thrusters.join(", ")
+                ),
             };
         }
         let _ = field;
         let fields: Vec<&str> = THRUSTER_PARAMETERS.iter().map(|d| d.name).collect();
-        return ConfigError::Unknown { key: key.into(), valid: format!("thrusters.{name}.{{{}}}", fields.join(", ")) };
+        return ConfigError::Unknown {
+            key: key.into(),
+            valid: format!("thrusters.{name}.{{{}}}", fields.join(", ")),
+        };
     }
     if let Some(rest) = key.strip_prefix("curves.") {
         let name = rest.split('.').next().unwrap_or(rest);
         let fields: Vec<&str> = CURVE_PARAMETERS.iter().map(|d| d.name).collect();
-        return ConfigError::Unknown { key: key.into(), valid: format!("curves.{name}.{{{}}}", fields.join(", ")) };
+        return ConfigError::Unknown {
+            key: key.into(),
+            valid: format!("curves.{name}.{{{}}}", fields.join(", ")),
+        };
     }
     let mut valid: Vec<String> = PARAMETERS.iter().map(|d| d.name.to_string()).collect();
     valid.push("thrusters.<name>.*".into());
     valid.push("curves.<curve>.*".into());
-    ConfigError::Unknown { key: key.into(), valid: valid.join(", ") }
+    ConfigError::Unknown {
+        key: key.into(),
+        valid: valid.join(", "),
+    }
 }
 
-fn read_thruster(r: &mut Reader<'_>, name: &str, curves: &BTreeMap<String, Curve>) -> Result<ThrusterConfig, ConfigError> {
+fn read_thruster(
+    r: &mut Reader<'_>,
+    name: &str,
+    curves: &BTreeMap<String, Curve>,
+) -> Result<ThrusterConfig, ConfigError> {
     let k = |f: &str| format!("thrusters.{name}.{f}");
     let position = r.vec_n::<3>(&k("position"))?;
     let direction = r.vec_n::<3>(&k("direction"))?;
@@ -967,7 +1229,10 @@ fn read_thruster(r: &mut Reader<'_>, name: &str, curves: &BTreeMap<String, Curve
 
     let vector_given = position.is_some() || direction.is_some();
     let planar_given = alpha.is_some() || distance.is_some() || phi.is_some() || z.is_some();
-    let forms = [vector_given, planar_given, effectiveness.is_some()].iter().filter(|&&b| b).count();
+    let forms = [vector_given, planar_given, effectiveness.is_some()]
+        .iter()
+        .filter(|&&b| b)
+        .count();
     if forms > 1 {
         return Err(ConfigError::invalid(
             format!("thrusters.{name}"),
@@ -977,7 +1242,11 @@ fn read_thruster(r: &mut Reader<'_>, name: &str, curves: &BTreeMap<String, Curve
     }
     let mounting = if let Some(c) = effectiveness {
         if c.iter().all(|x| *x == 0.0) {
-            return Err(ConfigError::invalid(k("effectiveness"), ParamValue::DoubleArray(c.to_vec()), "is all zeros: the thruster would do nothing"));
+            return Err(ConfigError::invalid(
+                k("effectiveness"),
+                ParamValue::DoubleArray(c.to_vec()),
+                "is all zeros: the thruster would do nothing",
+            ));
         }
         Mounting::Effectiveness(c)
     } else if planar_given {
@@ -989,9 +1258,18 @@ fn read_thruster(r: &mut Reader<'_>, name: &str, curves: &BTreeMap<String, Curve
         };
         let distance = need(distance, "distance")?;
         if distance < 0.0 {
-            return Err(ConfigError::invalid(k("distance"), format!("{distance} m"), "must be >= 0 m"));
+            return Err(ConfigError::invalid(
+                k("distance"),
+                format!("{distance} m"),
+                "must be >= 0 m",
+            ));
         }
-        Mounting::Planar { alpha_deg: need(alpha, "alpha_deg")?, distance, phi_deg: need(phi, "phi_deg")?, z: z.unwrap_or(0.0) }
+        Mounting::Planar {
+            alpha_deg: need(alpha, "alpha_deg")?,
+            distance,
+            phi_deg: need(phi, "phi_deg")?,
+            z: z.unwrap_or(0.0),
+        }
     } else {
         let position = position.ok_or_else(|| ConfigError::Missing {
             key: k("position"),
@@ -1003,13 +1281,26 @@ fn read_thruster(r: &mut Reader<'_>, name: &str, curves: &BTreeMap<String, Curve
         })?;
         let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         if norm < MIN_DIRECTION_NORM {
-            return Err(ConfigError::invalid(k("direction"), ParamValue::DoubleArray(d.to_vec()), "has zero length: a thrust axis needs a direction"));
+            return Err(ConfigError::invalid(
+                k("direction"),
+                ParamValue::DoubleArray(d.to_vec()),
+                "has zero length: a thrust axis needs a direction",
+            ));
         }
-        Mounting::Vector { position, direction: d }
+        Mounting::Vector {
+            position,
+            direction: d,
+        }
     };
 
-    let min_thrust = r.f64_req(&k("min_thrust"), "the most negative thrust in N (e.g. -40.0)")?;
-    let max_thrust = r.f64_req(&k("max_thrust"), "the largest positive thrust in N (e.g. 50.0)")?;
+    let min_thrust = r.f64_req(
+        &k("min_thrust"),
+        "the most negative thrust in N (e.g. -40.0)",
+    )?;
+    let max_thrust = r.f64_req(
+        &k("max_thrust"),
+        "the largest positive thrust in N (e.g. 50.0)",
+    )?;
     if min_thrust > 0.0 {
         return Err(ConfigError::invalid(
             k("min_thrust"),
@@ -1028,17 +1319,28 @@ fn read_thruster(r: &mut Reader<'_>, name: &str, curves: &BTreeMap<String, Curve
         return Err(ConfigError::invalid(
             k("max_thrust"),
             format!("{} N", fmt_num(max_thrust)),
-            format!("must be greater than min_thrust ({} N)", fmt_num(min_thrust)),
+            format!(
+                "must be greater than min_thrust ({} N)",
+                fmt_num(min_thrust)
+            ),
         ));
     }
     let weight = r.f64_or(&k("weight"), 1.0)?;
     if weight <= 0.0 {
-        return Err(ConfigError::invalid(k("weight"), fmt_num(weight), "must be greater than 0 (it is a diagonal entry of the positive definite H)"));
+        return Err(ConfigError::invalid(
+            k("weight"),
+            fmt_num(weight),
+            "must be greater than 0 (it is a diagonal entry of the positive definite H)",
+        ));
     }
     let enabled = r.bool_or(&k("enabled"), true)?;
     let max_rate = r.f64_or(&k("max_rate"), 0.0)?;
     if max_rate < 0.0 {
-        return Err(ConfigError::invalid(k("max_rate"), format!("{} N/s", fmt_num(max_rate)), "must be >= 0 N/s (0 = no rate limit)"));
+        return Err(ConfigError::invalid(
+            k("max_rate"),
+            format!("{} N/s", fmt_num(max_rate)),
+            "must be >= 0 N/s (0 = no rate limit)",
+        ));
     }
     let curve = match r.str_opt(&k("curve"))? {
         None | Some("") => None,
@@ -1081,21 +1383,35 @@ fn read_curve(r: &mut Reader<'_>, name: &str) -> Result<Curve, ConfigError> {
     let err = |e: CurveError| ConfigError::invalid(k(e.field), e.value, e.reason);
     match ty {
         "quadratic" => {
-            let kf = r.f64_req(&k("k_forward"), "K in f = K n|n| for positive thrust, N/(rev/s)^2")?;
-            let kr = r.f64_req(&k("k_reverse"), "K in f = K n|n| for negative thrust, N/(rev/s)^2")?;
+            let kf = r.f64_req(
+                &k("k_forward"),
+                "K in f = K n|n| for positive thrust, N/(rev/s)^2",
+            )?;
+            let kr = r.f64_req(
+                &k("k_reverse"),
+                "K in f = K n|n| for negative thrust, N/(rev/s)^2",
+            )?;
             Curve::quadratic(kf, kr, deadband, unit).map_err(err)
         }
         "table" => {
-            let thrust = r.doubles_opt(&k("thrust"))?.ok_or_else(|| ConfigError::Missing {
-                key: k("thrust"),
-                hint: "the table's thrust values in N, increasing".into(),
-            })?;
-            let command = r.doubles_opt(&k("command"))?.ok_or_else(|| ConfigError::Missing {
-                key: k("command"),
-                hint: "the command at each thrust value".into(),
-            })?;
+            let thrust = r
+                .doubles_opt(&k("thrust"))?
+                .ok_or_else(|| ConfigError::Missing {
+                    key: k("thrust"),
+                    hint: "the table's thrust values in N, increasing".into(),
+                })?;
+            let command = r
+                .doubles_opt(&k("command"))?
+                .ok_or_else(|| ConfigError::Missing {
+                    key: k("command"),
+                    hint: "the command at each thrust value".into(),
+                })?;
             Curve::table(thrust, command, deadband, unit).map_err(err)
         }
-        other => Err(ConfigError::invalid(k("type"), format!("\"{other}\""), "is not a curve type; choose quadratic | table")),
+        other => Err(ConfigError::invalid(
+            k("type"),
+            format!("\"{other}\""),
+            "is not a curve type; choose quadratic | table",
+        )),
     }
 }

@@ -44,7 +44,9 @@ pub fn full_matrix(config: &Config) -> DMatrix<f64> {
 pub fn allocation_matrix(config: &Config) -> DMatrix<f64> {
     let full = full_matrix(config);
     let cols = config.enabled_indices();
-    DMatrix::from_fn(config.dofs.len(), cols.len(), |i, j| full[(config.dofs[i].index(), cols[j])])
+    DMatrix::from_fn(config.dofs.len(), cols.len(), |i, j| {
+        full[(config.dofs[i].index(), cols[j])]
+    })
 }
 
 /// Rank, singular values and which DOFs the enabled thrusters cannot produce.
@@ -79,8 +81,12 @@ pub fn analyse(t: &DMatrix<f64>, dofs: &[Dof]) -> Controllability {
     // complete even when T has fewer columns than rows.
     let ttt = t * t.transpose();
     let eig = nalgebra::SymmetricEigen::new(ttt);
-    let mut pairs: Vec<(f64, usize)> =
-        eig.eigenvalues.iter().enumerate().map(|(i, &l)| (l.max(0.0).sqrt(), i)).collect();
+    let mut pairs: Vec<(f64, usize)> = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .map(|(i, &l)| (l.max(0.0).sqrt(), i))
+        .collect();
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
     let sigma: Vec<f64> = pairs.iter().map(|p| p.0).collect();
     let smax = sigma.first().copied().unwrap_or(0.0);
@@ -105,7 +111,12 @@ pub fn analyse(t: &DMatrix<f64>, dofs: &[Dof]) -> Controllability {
         Some(&smin) if rank == m && smin > 0.0 => smax / smin,
         _ => f64::INFINITY,
     };
-    Controllability { rank, singular_values: sigma, condition_number, uncontrollable }
+    Controllability {
+        rank,
+        singular_values: sigma,
+        condition_number,
+        uncontrollable,
+    }
 }
 
 #[cfg(test)]

@@ -12,7 +12,11 @@ pub struct CurveError {
 }
 
 fn curve_err(field: &'static str, value: impl ToString, reason: impl Into<String>) -> CurveError {
-    CurveError { field, value: value.to_string(), reason: reason.into() }
+    CurveError {
+        field,
+        value: value.to_string(),
+        reason: reason.into(),
+    }
 }
 
 /// A thrust → command mapping.
@@ -20,26 +24,64 @@ fn curve_err(field: &'static str, value: impl ToString, reason: impl Into<String
 pub enum Curve {
     /// Propeller model f = K·n|n|, with K = `k_forward` for f ≥ 0 and `k_reverse` for f < 0;
     /// the command is n in rev/s: n = sign(f)·√(|f|/K).
-    Quadratic { k_forward: f64, k_reverse: f64, deadband: f64, unit: String },
+    Quadratic {
+        k_forward: f64,
+        k_reverse: f64,
+        deadband: f64,
+        unit: String,
+    },
     /// Monotone table thrust → command (e.g. PWM µs), linear interpolation, clamped at the ends.
-    Table { thrust: Vec<f64>, command: Vec<f64>, deadband: f64, unit: String, neutral: f64 },
+    Table {
+        thrust: Vec<f64>,
+        command: Vec<f64>,
+        deadband: f64,
+        unit: String,
+        neutral: f64,
+    },
 }
 
 impl Curve {
-    pub fn quadratic(k_forward: f64, k_reverse: f64, deadband: f64, unit: Option<String>) -> Result<Curve, CurveError> {
+    pub fn quadratic(
+        k_forward: f64,
+        k_reverse: f64,
+        deadband: f64,
+        unit: Option<String>,
+    ) -> Result<Curve, CurveError> {
         if !(k_forward > 0.0 && k_forward.is_finite()) {
-            return Err(curve_err("k_forward", k_forward, "must be greater than 0 N/(rev/s)^2"));
+            return Err(curve_err(
+                "k_forward",
+                k_forward,
+                "must be greater than 0 N/(rev/s)^2",
+            ));
         }
         if !(k_reverse > 0.0 && k_reverse.is_finite()) {
-            return Err(curve_err("k_reverse", k_reverse, "must be greater than 0 N/(rev/s)^2"));
+            return Err(curve_err(
+                "k_reverse",
+                k_reverse,
+                "must be greater than 0 N/(rev/s)^2",
+            ));
         }
         check_deadband(deadband)?;
-        Ok(Curve::Quadratic { k_forward, k_reverse, deadband, unit: unit.unwrap_or_else(|| "rev/s".into()) })
+        Ok(Curve::Quadratic {
+            k_forward,
+            k_reverse,
+            deadband,
+            unit: unit.unwrap_or_else(|| "rev/s".into()),
+        })
     }
 
-    pub fn table(thrust: Vec<f64>, command: Vec<f64>, deadband: f64, unit: Option<String>) -> Result<Curve, CurveError> {
+    pub fn table(
+        thrust: Vec<f64>,
+        command: Vec<f64>,
+        deadband: f64,
+        unit: Option<String>,
+    ) -> Result<Curve, CurveError> {
         if thrust.len() < 2 {
-            return Err(curve_err("thrust", format!("{} points", thrust.len()), "needs at least 2 points"));
+            return Err(curve_err(
+                "thrust",
+                format!("{} points", thrust.len()),
+                "needs at least 2 points",
+            ));
         }
         if command.len() != thrust.len() {
             return Err(curve_err(
@@ -51,27 +93,51 @@ impl Curve {
         if let Some(w) = thrust.windows(2).position(|w| w[1] <= w[0]) {
             return Err(curve_err(
                 "thrust",
-                format!("{} N then {} N at index {}", thrust[w], thrust[w + 1], w + 1),
+                format!(
+                    "{} N then {} N at index {}",
+                    thrust[w],
+                    thrust[w + 1],
+                    w + 1
+                ),
                 "must be strictly increasing",
             ));
         }
         let increasing = command.windows(2).all(|w| w[1] >= w[0]);
         let decreasing = command.windows(2).all(|w| w[1] <= w[0]);
         if !(increasing || decreasing) || command.first() == command.last() {
-            return Err(curve_err("command", "the table", "must be monotone (all non-decreasing or all non-increasing) and not constant"));
+            return Err(curve_err(
+                "command",
+                "the table",
+                "must be monotone (all non-decreasing or all non-increasing) and not constant",
+            ));
         }
         if thrust[0] > 0.0 || thrust[thrust.len() - 1] < 0.0 {
-            return Err(curve_err("thrust", format!("[{}, {}] N", thrust[0], thrust[thrust.len() - 1]), "must span 0 N, so zero thrust has a command"));
+            return Err(curve_err(
+                "thrust",
+                format!("[{}, {}] N", thrust[0], thrust[thrust.len() - 1]),
+                "must span 0 N, so zero thrust has a command",
+            ));
         }
         check_deadband(deadband)?;
         let neutral = interpolate(&thrust, &command, 0.0);
-        Ok(Curve::Table { thrust, command, deadband, unit: unit.unwrap_or_else(|| "us".into()), neutral })
+        Ok(Curve::Table {
+            thrust,
+            command,
+            deadband,
+            unit: unit.unwrap_or_else(|| "us".into()),
+            neutral,
+        })
     }
 
     /// The command for a thrust in N. Always finite for a finite thrust.
     pub fn command(&self, f: f64) -> f64 {
         match self {
-            Curve::Quadratic { k_forward, k_reverse, deadband, .. } => {
+            Curve::Quadratic {
+                k_forward,
+                k_reverse,
+                deadband,
+                ..
+            } => {
                 if f.abs() <= *deadband {
                     0.0
                 } else if f >= 0.0 {
@@ -80,7 +146,13 @@ impl Curve {
                     -(-f / k_reverse).sqrt()
                 }
             }
-            Curve::Table { thrust, command, deadband, neutral, .. } => {
+            Curve::Table {
+                thrust,
+                command,
+                deadband,
+                neutral,
+                ..
+            } => {
                 if f.abs() <= *deadband {
                     *neutral
                 } else {
@@ -99,14 +171,25 @@ impl Curve {
     /// Parameters under `curves.<name>.`.
     pub fn to_params(&self) -> Vec<(&'static str, ParamValue)> {
         match self {
-            Curve::Quadratic { k_forward, k_reverse, deadband, unit } => vec![
+            Curve::Quadratic {
+                k_forward,
+                k_reverse,
+                deadband,
+                unit,
+            } => vec![
                 ("type", ParamValue::String("quadratic".into())),
                 ("k_forward", ParamValue::Double(*k_forward)),
                 ("k_reverse", ParamValue::Double(*k_reverse)),
                 ("deadband", ParamValue::Double(*deadband)),
                 ("unit", ParamValue::String(unit.clone())),
             ],
-            Curve::Table { thrust, command, deadband, unit, .. } => vec![
+            Curve::Table {
+                thrust,
+                command,
+                deadband,
+                unit,
+                ..
+            } => vec![
                 ("type", ParamValue::String("table".into())),
                 ("thrust", ParamValue::DoubleArray(thrust.clone())),
                 ("command", ParamValue::DoubleArray(command.clone())),
@@ -121,7 +204,11 @@ fn check_deadband(deadband: f64) -> Result<(), CurveError> {
     if deadband >= 0.0 && deadband.is_finite() {
         Ok(())
     } else {
-        Err(curve_err("deadband", format!("{deadband} N"), "must be >= 0 N"))
+        Err(curve_err(
+            "deadband",
+            format!("{deadband} N"),
+            "must be >= 0 N",
+        ))
     }
 }
 
@@ -158,7 +245,13 @@ mod tests {
     #[test]
     fn table_interpolates_clamps_and_has_a_deadband() {
         // Points (−10 N, 1100), (0, 1500), (10 N, 1900): 5 N → 1700, 20 N clamps to 1900.
-        let c = Curve::table(vec![-10.0, 0.0, 10.0], vec![1100.0, 1500.0, 1900.0], 0.5, None).unwrap();
+        let c = Curve::table(
+            vec![-10.0, 0.0, 10.0],
+            vec![1100.0, 1500.0, 1900.0],
+            0.5,
+            None,
+        )
+        .unwrap();
         assert!((c.command(5.0) - 1700.0).abs() < 1e-12);
         assert!((c.command(-5.0) - 1300.0).abs() < 1e-12);
         assert_eq!(c.command(20.0), 1900.0);

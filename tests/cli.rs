@@ -27,23 +27,48 @@ fn stderr(o: &Output) -> String {
 fn assert_user_error(args: &[&str], what: &str) {
     let o = run(args);
     let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: exit {:?}, stderr {err}", o.status.code());
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?}: exit {:?}, stderr {err}",
+        o.status.code()
+    );
     assert!(err.starts_with("error: "), "{args:?}: {err}");
     assert!(err.contains(what), "{args:?}: expected `{what}` in {err}");
-    assert!(!err.contains("panicked") && !err.contains("stack backtrace"), "{args:?}: {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("stack backtrace"),
+        "{args:?}: {err}"
+    );
 }
 
-const PAPER: &[&str] = &["allocate", "--params-file", "params/ukwial.yaml", "--wrench", "surge=300,sway=-50,yaw=10"];
+const PAPER: &[&str] = &[
+    "allocate",
+    "--params-file",
+    "params/ukwial.yaml",
+    "--wrench",
+    "surge=300,sway=-50,yaw=10",
+];
 
 #[test]
 fn allocate_prints_the_paper_example() {
     let o = run(PAPER);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    for (name, f) in [("hfl", "67.471"), ("hfr", "103.957"), ("hrl", "-119.018"), ("hrr", "-52.411")] {
-        let line = out.lines().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("no {name} row in\n{out}"));
+    for (name, f) in [
+        ("hfl", "67.471"),
+        ("hfr", "103.957"),
+        ("hrl", "-119.018"),
+        ("hrr", "-52.411"),
+    ] {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("no {name} row in\n{out}"));
         assert!(line.contains(f), "{line}");
-        assert!(line.contains("rev/s"), "the propeller curve is shown: {line}");
+        assert!(
+            line.contains("rev/s"),
+            "the propeller curve is shown: {line}"
+        );
     }
     assert!(out.contains("status: ok"), "{out}");
 }
@@ -56,13 +81,37 @@ fn allocate_json_has_the_documented_keys_and_values() {
         let o = run(&args);
         assert!(o.status.success(), "{method}: {}", stderr(&o));
         let v: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("one JSON object");
-        for key in ["method", "thrusters", "thrust", "command", "desired", "achieved", "unallocated", "saturated", "status"] {
+        for key in [
+            "method",
+            "thrusters",
+            "thrust",
+            "command",
+            "desired",
+            "achieved",
+            "unallocated",
+            "saturated",
+            "status",
+        ] {
             assert!(v.get(key).is_some(), "{method}: key {key} missing in {v}");
         }
         assert_eq!(v["method"], method);
-        assert_eq!(v["thrusters"], serde_json::json!(["hfl", "hfr", "hrl", "hrr", "vert"]));
-        let f: Vec<f64> = v["thrust"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-        let exact = [67.47121031992477, 103.95736110864667, -119.01760207250209, -52.410969356069344, 0.0];
+        assert_eq!(
+            v["thrusters"],
+            serde_json::json!(["hfl", "hfr", "hrl", "hrr", "vert"])
+        );
+        let f: Vec<f64> = v["thrust"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let exact = [
+            67.47121031992477,
+            103.95736110864667,
+            -119.01760207250209,
+            -52.410969356069344,
+            0.0,
+        ];
         for (a, b) in f.iter().zip(exact) {
             assert!((a - b).abs() < 1e-6, "{method}: {f:?}");
         }
@@ -70,7 +119,10 @@ fn allocate_json_has_the_documented_keys_and_values() {
         assert_eq!(v["desired"]["heave"], 0.0, "DOFs left out are 0");
         assert!((v["achieved"]["yaw"].as_f64().unwrap() - 10.0).abs() < 1e-6);
         assert_eq!(v["status"], "ok");
-        assert_eq!(v["saturated"], serde_json::json!([false, false, false, false, false]));
+        assert_eq!(
+            v["saturated"],
+            serde_json::json!([false, false, false, false, false])
+        );
     }
 }
 
@@ -79,17 +131,38 @@ fn allocate_reports_saturation_and_null_commands_without_curve() {
     let dir = std::env::temp_dir().join(format!("rta-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let nocurve = dir.join("nocurve.yaml");
-    let text = std::fs::read_to_string(repo("params/ukwial.yaml")).unwrap().replace("curve: ukwial_propeller", "curve: \"\"");
+    let text = std::fs::read_to_string(repo("params/ukwial.yaml"))
+        .unwrap()
+        .replace("curve: ukwial_propeller", "curve: \"\"");
     std::fs::write(&nocurve, text).unwrap();
-    let o = run(&["allocate", "--params-file", nocurve.to_str().unwrap(), "--wrench", "surge=2000", "--json"]);
+    let o = run(&[
+        "allocate",
+        "--params-file",
+        nocurve.to_str().unwrap(),
+        "--wrench",
+        "surge=2000",
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["status"], "saturated");
-    assert_eq!(v["command"], serde_json::json!([null, null, null, null, null]));
+    assert_eq!(
+        v["command"],
+        serde_json::json!([null, null, null, null, null])
+    );
     // 4 × 0.875 × 150 N = 525 N is the most surge there is.
-    assert!((v["achieved"]["surge"].as_f64().unwrap() - 525.0).abs() < 1e-6, "{v}");
-    assert!((v["unallocated"]["surge"].as_f64().unwrap() - 1475.0).abs() < 1e-6, "{v}");
-    assert_eq!(v["saturated"], serde_json::json!([true, true, true, true, false]));
+    assert!(
+        (v["achieved"]["surge"].as_f64().unwrap() - 525.0).abs() < 1e-6,
+        "{v}"
+    );
+    assert!(
+        (v["unallocated"]["surge"].as_f64().unwrap() - 1475.0).abs() < 1e-6,
+        "{v}"
+    );
+    assert_eq!(
+        v["saturated"],
+        serde_json::json!([true, true, true, true, false])
+    );
 }
 
 #[test]
@@ -100,54 +173,143 @@ fn inspect_prints_matrix_rank_walsh_and_ranges() {
     assert!(out.contains("rank: 4 of 4"), "{out}");
     assert!(out.contains("walsh: applies"), "{out}");
     assert!(out.contains("surge       0.8750"), "{out}");
-    let o = run(&["inspect", "--params-file", "params/bluerov2_heavy.yaml", "--json"]);
+    let o = run(&[
+        "inspect",
+        "--params-file",
+        "params/bluerov2_heavy.yaml",
+        "--json",
+    ]);
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["rank"], 6);
     assert_eq!(v["walsh_applies"], false);
     assert!(v["walsh_reason"].as_str().unwrap().contains("Walsh"), "{v}");
     // Four verticals of 51.5 N push up 206 N at most, 4 × 40 N down.
-    assert!((v["attainable"]["heave"]["max"].as_f64().unwrap() - 206.0).abs() < 1e-4, "{v}");
-    assert!((v["attainable"]["heave"]["min"].as_f64().unwrap() + 160.0).abs() < 1e-4, "{v}");
+    assert!(
+        (v["attainable"]["heave"]["max"].as_f64().unwrap() - 206.0).abs() < 1e-4,
+        "{v}"
+    );
+    assert!(
+        (v["attainable"]["heave"]["min"].as_f64().unwrap() + 160.0).abs() < 1e-4,
+        "{v}"
+    );
 }
 
 #[test]
 fn bad_params_file_is_an_error_naming_it() {
-    assert_user_error(&["allocate", "--params-file", "params/missing.yaml", "--wrench", "surge=1"], "params/missing.yaml: cannot read");
+    assert_user_error(
+        &[
+            "allocate",
+            "--params-file",
+            "params/missing.yaml",
+            "--wrench",
+            "surge=1",
+        ],
+        "params/missing.yaml: cannot read",
+    );
 }
 
 #[test]
 fn bad_method_flag_is_an_error_naming_the_choices() {
-    assert_user_error(&["allocate", "--params-file", "params/ukwial.yaml", "--method", "magic", "--wrench", "surge=1"], "method (\"magic\") is not a method; choose one of qp | wls");
+    assert_user_error(
+        &[
+            "allocate",
+            "--params-file",
+            "params/ukwial.yaml",
+            "--method",
+            "magic",
+            "--wrench",
+            "surge=1",
+        ],
+        "method (\"magic\") is not a method; choose one of qp | wls",
+    );
 }
 
 #[test]
 fn wrench_with_uncontrolled_dof_is_an_error() {
-    assert_user_error(&["allocate", "--params-file", "params/ukwial.yaml", "--wrench", "roll=5"], "roll is not controlled by this vehicle file");
+    assert_user_error(
+        &[
+            "allocate",
+            "--params-file",
+            "params/ukwial.yaml",
+            "--wrench",
+            "roll=5",
+        ],
+        "roll is not controlled by this vehicle file",
+    );
 }
 
 #[test]
 fn wrench_with_unknown_dof_is_an_error() {
-    assert_user_error(&["allocate", "--params-file", "params/ukwial.yaml", "--wrench", "thrust=5"], "`thrust` is not a DOF");
+    assert_user_error(
+        &[
+            "allocate",
+            "--params-file",
+            "params/ukwial.yaml",
+            "--wrench",
+            "thrust=5",
+        ],
+        "`thrust` is not a DOF",
+    );
 }
 
 #[test]
 fn wrench_with_non_number_is_an_error() {
-    assert_user_error(&["allocate", "--params-file", "params/ukwial.yaml", "--wrench", "surge=abc"], "surge = `abc` is not a number");
+    assert_user_error(
+        &[
+            "allocate",
+            "--params-file",
+            "params/ukwial.yaml",
+            "--wrench",
+            "surge=abc",
+        ],
+        "surge = `abc` is not a number",
+    );
 }
 
 #[test]
 fn wrench_with_nan_is_an_error() {
-    assert_user_error(&["allocate", "--params-file", "params/ukwial.yaml", "--wrench", "surge=NaN"], "surge (NaN) must be a finite number");
+    assert_user_error(
+        &[
+            "allocate",
+            "--params-file",
+            "params/ukwial.yaml",
+            "--wrench",
+            "surge=NaN",
+        ],
+        "surge (NaN) must be a finite number",
+    );
 }
 
 #[test]
 fn walsh_on_a_vehicle_without_structure_is_an_error() {
-    assert_user_error(&["allocate", "--params-file", "params/bluerov2_heavy.yaml", "--method", "walsh", "--wrench", "surge=1"], "cannot be used on this vehicle");
+    assert_user_error(
+        &[
+            "allocate",
+            "--params-file",
+            "params/bluerov2_heavy.yaml",
+            "--method",
+            "walsh",
+            "--wrench",
+            "surge=1",
+        ],
+        "cannot be used on this vehicle",
+    );
 }
 
 #[test]
 fn unknown_flag_is_a_usage_error() {
-    let o = run(&["allocate", "--params-file", "params/ukwial.yaml", "--wrench", "surge=1", "--bogus"]);
+    let o = run(&[
+        "allocate",
+        "--params-file",
+        "params/ukwial.yaml",
+        "--wrench",
+        "surge=1",
+        "--bogus",
+    ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).starts_with("error: unexpected argument '--bogus'"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).starts_with("error: unexpected argument '--bogus'"),
+        "{}",
+        stderr(&o)
+    );
 }

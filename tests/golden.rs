@@ -46,7 +46,8 @@ fn check_every_method(e: &Example) {
     let names: Vec<&str> = config.thrusters.iter().map(|t| t.name.as_str()).collect();
     assert_eq!(names, e.thrusters, "thruster order of {}", e.params_file);
     for method in ALL_METHODS {
-        let mut a = Allocator::new(&with_method(&config, method)).expect("ukwial builds for every method");
+        let mut a =
+            Allocator::new(&with_method(&config, method)).expect("ukwial builds for every method");
         let out = a.allocate_wrench(&wrench(e), None).expect("finite wrench");
         let tol = match method {
             Method::Qp | Method::Wls => e.iterative_tolerance,
@@ -54,16 +55,28 @@ fn check_every_method(e: &Example) {
         };
         for (i, name) in e.thrusters.iter().enumerate() {
             let f = out.thrust[i];
-            assert!((f - e.exact[i]).abs() <= tol, "{method}: {name} = {f} N, exact {} N (tol {tol})", e.exact[i]);
+            assert!(
+                (f - e.exact[i]).abs() <= tol,
+                "{method}: {name} = {f} N, exact {} N (tol {tol})",
+                e.exact[i]
+            );
             assert!(
                 (f - e.printed[i]).abs() <= e.printed_tolerance,
                 "{method}: {name} = {f} N, paper prints {} N",
                 e.printed[i]
             );
         }
-        assert!(out.thrust[4].abs() < 1e-9, "{method}: vertical thruster {} N", out.thrust[4]);
+        assert!(
+            out.thrust[4].abs() < 1e-9,
+            "{method}: vertical thruster {} N",
+            out.thrust[4]
+        );
         assert_eq!(out.status, Status::Ok, "{method}");
-        assert!(out.unallocated.iter().all(|u| u.abs() < 1e-6), "{method}: unallocated {:?}", out.unallocated);
+        assert!(
+            out.unallocated.iter().all(|u| u.abs() < 1e-6),
+            "{method}: unallocated {:?}",
+            out.unallocated
+        );
     }
 }
 
@@ -91,7 +104,10 @@ fn example1_singular_values_and_u_match_the_paper() {
     let want = e.singular_values.unwrap();
     let tol = e.singular_value_tolerance.unwrap();
     for (got, want) in sv.iter().zip(&want) {
-        assert!((got - want).abs() <= tol, "singular values {sv:?}, NOTES.md {want:?}");
+        assert!(
+            (got - want).abs() <= tol,
+            "singular values {sv:?}, NOTES.md {want:?}"
+        );
     }
     let u = svd.u.unwrap();
     let u_abs = e.u_abs.unwrap();
@@ -114,7 +130,9 @@ fn example2_walsh_matrix_is_the_sign_pattern_of_t() {
     let w = e.walsh.unwrap();
     assert_eq!(w[0], vec![1, 1, 1, 1]);
     for (r, row) in [0usize, 1, 3].iter().enumerate() {
-        let signs: Vec<i8> = (0..4).map(|j| if t[(*row, j)] >= 0.0 { 1 } else { -1 }).collect();
+        let signs: Vec<i8> = (0..4)
+            .map(|j| if t[(*row, j)] >= 0.0 { 1 } else { -1 })
+            .collect();
         assert_eq!(signs, w[r + 1], "sign row {r}");
     }
     // The paper's W is W4 with rows permuted: every row of it is a row of the sequency W4.
@@ -136,7 +154,11 @@ fn ukwial_matrix_equals_notes_to_three_decimals() {
     // Rows surge, sway, yaw of the 4-DOF matrix; columns the horizontal thrusters.
     for (r, row) in [0usize, 1, 3].into_iter().enumerate() {
         for j in 0..4 {
-            assert!((t[(row, j)] - notes[r][j]).abs() < 5e-4, "T[{row}][{j}] = {}", t[(row, j)]);
+            assert!(
+                (t[(row, j)] - notes[r][j]).abs() < 5e-4,
+                "T[{row}][{j}] = {}",
+                t[(row, j)]
+            );
         }
     }
 }

@@ -19,32 +19,63 @@ fn vehicle(equal_weights: bool) -> impl Strategy<Value = Vehicle> {
         Just(Dof::ALL.to_vec()),
         Just(vec![Dof::Surge, Dof::Sway, Dof::Yaw]),
         Just(vec![Dof::Surge, Dof::Sway, Dof::Heave, Dof::Yaw]),
-        Just(vec![Dof::Surge, Dof::Heave, Dof::Roll, Dof::Pitch, Dof::Yaw]),
+        Just(vec![
+            Dof::Surge,
+            Dof::Heave,
+            Dof::Roll,
+            Dof::Pitch,
+            Dof::Yaw
+        ]),
     ];
     dofs.prop_flat_map(move |dofs| {
         let m = dofs.len();
         let thruster = (
             prop::array::uniform3(-0.5f64..0.5),
-            prop::array::uniform3(-1.0f64..1.0).prop_filter("non-zero direction", |d| d.iter().map(|x| x * x).sum::<f64>() > 0.05),
+            prop::array::uniform3(-1.0f64..1.0).prop_filter("non-zero direction", |d| {
+                d.iter().map(|x| x * x).sum::<f64>() > 0.05
+            }),
             -100.0f64..-5.0,
             5.0f64..100.0,
-            if equal_weights { (1.0f64..=1.0).boxed() } else { (0.5f64..2.0).boxed() },
+            if equal_weights {
+                (1.0f64..=1.0).boxed()
+            } else {
+                (0.5f64..2.0).boxed()
+            },
         );
-        (Just(dofs), prop::collection::vec(thruster, m..m + 4), prop::option::of(50.0f64..500.0))
+        (
+            Just(dofs),
+            prop::collection::vec(thruster, m..m + 4),
+            prop::option::of(50.0f64..500.0),
+        )
     })
-    .prop_map(|(dofs, thrusters, max_rate)| Vehicle { dofs, thrusters, max_rate })
+    .prop_map(|(dofs, thrusters, max_rate)| Vehicle {
+        dofs,
+        thrusters,
+        max_rate,
+    })
     // A random layout that cannot control its DOFs is rejected at load time (tested in
     // config_errors.rs); keep the ones that load, so no property passes vacuously.
-    .prop_filter("controllable layout", |v| config(v, Method::Wls, SaturationPolicy::Clip).is_some())
+    .prop_filter("controllable layout", |v| {
+        config(v, Method::Wls, SaturationPolicy::Clip).is_some()
+    })
 }
 
 fn params(v: &Vehicle, method: Method, policy: SaturationPolicy, with_rate: bool) -> ParamMap {
     let mut p = ParamMap::new();
     p.insert("method".into(), ParamValue::String(method.as_str().into()));
-    p.insert("saturation".into(), ParamValue::String(policy.as_str().into()));
-    p.insert("dofs".into(), ParamValue::StringArray(v.dofs.iter().map(|d| d.name().to_string()).collect()));
+    p.insert(
+        "saturation".into(),
+        ParamValue::String(policy.as_str().into()),
+    );
+    p.insert(
+        "dofs".into(),
+        ParamValue::StringArray(v.dofs.iter().map(|d| d.name().to_string()).collect()),
+    );
     let names: Vec<String> = (0..v.thrusters.len()).map(|i| format!("t{i}")).collect();
-    p.insert("thruster_names".into(), ParamValue::StringArray(names.clone()));
+    p.insert(
+        "thruster_names".into(),
+        ParamValue::StringArray(names.clone()),
+    );
     for (name, (pos, dir, lo, hi, w)) in names.iter().zip(&v.thrusters) {
         let k = |f: &str| format!("thrusters.{name}.{f}");
         p.insert(k("position"), ParamValue::DoubleArray(pos.to_vec()));
@@ -66,7 +97,10 @@ fn config(v: &Vehicle, method: Method, policy: SaturationPolicy) -> Option<Confi
 
 /// Every method × policy combination that works on any layout.
 fn engines() -> Vec<(Method, SaturationPolicy)> {
-    let mut v = vec![(Method::Qp, SaturationPolicy::Redistribute), (Method::Wls, SaturationPolicy::Redistribute)];
+    let mut v = vec![
+        (Method::Qp, SaturationPolicy::Redistribute),
+        (Method::Wls, SaturationPolicy::Redistribute),
+    ];
     for m in [Method::Pseudoinverse, Method::Svd] {
         for p in SaturationPolicy::ALL {
             v.push((m, *p));
@@ -84,7 +118,12 @@ fn attainable(config: &Config, fractions: &[f64]) -> Vec<f64> {
                 .map(|j| {
                     let th = &config.thrusters[j];
                     let x = fractions[j % fractions.len()];
-                    t[(r, j)] * if x >= 0.0 { x * th.max_thrust } else { -x * th.min_thrust }
+                    t[(r, j)]
+                        * if x >= 0.0 {
+                            x * th.max_thrust
+                        } else {
+                            -x * th.min_thrust
+                        }
                 })
                 .sum()
         })
@@ -92,7 +131,12 @@ fn attainable(config: &Config, fractions: &[f64]) -> Vec<f64> {
 }
 
 fn wrench_for(config: &Config, raw: &[f64]) -> Vec<f64> {
-    config.dofs.iter().enumerate().map(|(i, _)| raw[i % raw.len()]).collect()
+    config
+        .dofs
+        .iter()
+        .enumerate()
+        .map(|(i, _)| raw[i % raw.len()])
+        .collect()
 }
 
 fn rel_close(a: f64, b: f64, tol: f64) -> bool {
@@ -292,11 +336,18 @@ fn non_finite_wrench_is_an_error_and_keeps_the_previous_output() {
     let c = common::load("params/ukwial.yaml");
     for method in common::ALL_METHODS {
         let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
-        let before = a.allocate(&[300.0, -50.0, 0.0, 10.0], None).unwrap().clone();
+        let before = a
+            .allocate(&[300.0, -50.0, 0.0, 10.0], None)
+            .unwrap()
+            .clone();
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             let err = a.allocate(&[bad, 0.0, 0.0, 0.0], None).unwrap_err();
             assert!(err.to_string().contains("surge"), "{err}");
-            assert_eq!(a.last(), &before, "{method}: output changed after a rejected wrench");
+            assert_eq!(
+                a.last(),
+                &before,
+                "{method}: output changed after a rejected wrench"
+            );
         }
     }
 }

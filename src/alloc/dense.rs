@@ -11,7 +11,13 @@ pub fn householder_least_squares(a: &mut [f64], rows: usize, cols: usize, b: &mu
 /// block (row `top + j` has its only entry in column j), as in regularised least squares. Below
 /// row `top + j` column j and all reflectors before it are zero there, so reflector j only spans
 /// rows `j ..= top + j`, which halves the work. `top = rows` is the general case.
-pub fn householder_least_squares_stacked(a: &mut [f64], rows: usize, cols: usize, top: usize, b: &mut [f64]) {
+pub fn householder_least_squares_stacked(
+    a: &mut [f64],
+    rows: usize,
+    cols: usize,
+    top: usize,
+    b: &mut [f64],
+) {
     for j in 0..cols {
         let end = (top + j + 1).min(rows);
         let col = j * rows;
@@ -76,7 +82,10 @@ mod tests {
         let (mut b1, mut b2) = ([1.0, 2.0, 0.0, 0.0], [1.0, 2.0, 0.0, 0.0]);
         householder_least_squares(&mut a1, 4, 2, &mut b1);
         householder_least_squares_stacked(&mut a2, 4, 2, 2, &mut b2);
-        assert!((b1[0] - b2[0]).abs() < 1e-14 && (b1[1] - b2[1]).abs() < 1e-14, "{b1:?} {b2:?}");
+        assert!(
+            (b1[0] - b2[0]).abs() < 1e-14 && (b1[1] - b2[1]).abs() < 1e-14,
+            "{b1:?} {b2:?}"
+        );
     }
 
     #[test]
@@ -90,6 +99,9 @@ mod tests {
         let mut a = [1.0, 0.0, 1.0, 0.0, 1.0, 1.0];
         let mut b = [1.0, 2.0, 3.0];
         householder_least_squares(&mut a, 3, 2, &mut b);
-        assert!((b[0] - 1.0).abs() < 1e-12 && (b[1] - 2.0).abs() < 1e-12, "{b:?}");
+        assert!(
+            (b[0] - 1.0).abs() < 1e-12 && (b[1] - 2.0).abs() < 1e-12,
+            "{b:?}"
+        );
     }
 }

@@ -20,7 +20,13 @@ pub const WALSH_TOLERANCE: f64 = 1e-9;
 /// are equal). When `T H⁻¹ Tᵀ` is singular (a DOF lost to a thruster fault) it is the weighted
 /// least-squares minimum-norm inverse `H^{-1/2} (T H^{-1/2})⁺` instead, computed by SVD.
 pub fn weighted_pseudoinverse(t: &DMatrix<f64>, weights: &[f64]) -> DMatrix<f64> {
-    let hinv = DMatrix::from_fn(t.ncols(), t.ncols(), |i, j| if i == j { 1.0 / weights[i] } else { 0.0 });
+    let hinv = DMatrix::from_fn(t.ncols(), t.ncols(), |i, j| {
+        if i == j {
+            1.0 / weights[i]
+        } else {
+            0.0
+        }
+    });
     let hinv_tt = &hinv * t.transpose();
     let gram = t * &hinv_tt;
     if let Some(chol) = gram.clone().cholesky() {
@@ -31,7 +37,13 @@ pub fn weighted_pseudoinverse(t: &DMatrix<f64>, weights: &[f64]) -> DMatrix<f64>
             return hinv_tt * inv;
         }
     }
-    let sqrt_hinv = DMatrix::from_fn(t.ncols(), t.ncols(), |i, j| if i == j { 1.0 / weights[i].sqrt() } else { 0.0 });
+    let sqrt_hinv = DMatrix::from_fn(t.ncols(), t.ncols(), |i, j| {
+        if i == j {
+            1.0 / weights[i].sqrt()
+        } else {
+            0.0
+        }
+    });
     let scaled = t * &sqrt_hinv;
     sqrt_hinv * svd_inverse(&scaled, crate::geometry::RANK_TOLERANCE)
 }
@@ -66,7 +78,10 @@ pub fn svd_inverse(t: &DMatrix<f64>, floor: f64) -> DMatrix<f64> {
 /// −Hₙ]]`, `H₁ = [1]`, rows reordered by sequency (number of sign changes), as in the paper's
 /// appendix A.
 pub fn walsh_matrix(n: usize) -> Vec<Vec<i8>> {
-    assert!(n.is_power_of_two(), "Walsh matrix order must be a power of two");
+    assert!(
+        n.is_power_of_two(),
+        "Walsh matrix order must be a power of two"
+    );
     let mut h: Vec<Vec<i8>> = vec![vec![1]];
     while h.len() < n {
         let size = h.len();
@@ -91,7 +106,11 @@ pub fn walsh_matrix(n: usize) -> Vec<Vec<i8>> {
 /// entries, like the paper's horizontal and vertical subsystems); each group must be one
 /// thruster for one DOF, or exactly 4 thrusters whose rows are `qᵢ · wᵢ`, with wᵢ distinct
 /// non-constant rows of W₄ (which makes T row-orthogonal).
-pub fn walsh_inverse(t: &DMatrix<f64>, dofs: &[Dof], thruster_names: &[&str]) -> Result<DMatrix<f64>, String> {
+pub fn walsh_inverse(
+    t: &DMatrix<f64>,
+    dofs: &[Dof],
+    thruster_names: &[&str],
+) -> Result<DMatrix<f64>, String> {
     let (m, k) = t.shape();
     let scale = t.amax().max(f64::MIN_POSITIVE);
     let nz = |i: usize, j: usize| t[(i, j)].abs() > WALSH_TOLERANCE * scale;
@@ -127,14 +146,21 @@ pub fn walsh_inverse(t: &DMatrix<f64>, dofs: &[Dof], thruster_names: &[&str]) ->
         groups += 1;
     }
     if let Some(j) = col_group.iter().position(|&g| g == usize::MAX) {
-        return Err(format!("thruster {} acts on none of the configured DOFs", thruster_names[j]));
+        return Err(format!(
+            "thruster {} acts on none of the configured DOFs",
+            thruster_names[j]
+        ));
     }
     for g in 0..groups {
         let rows: Vec<usize> = (0..m).filter(|&i| row_group[i] == g).collect();
         let cols: Vec<usize> = (0..k).filter(|&j| col_group[j] == g).collect();
         let row_names: Vec<&str> = rows.iter().map(|&i| dofs[i].name()).collect();
         let col_names: Vec<&str> = cols.iter().map(|&j| thruster_names[j]).collect();
-        let what = format!("the group {{{}}} driven by {{{}}}", row_names.join(", "), col_names.join(", "));
+        let what = format!(
+            "the group {{{}}} driven by {{{}}}",
+            row_names.join(", "),
+            col_names.join(", ")
+        );
         if rows.len() == 1 && cols.len() == 1 {
             p[(cols[0], rows[0])] = 1.0 / t[(rows[0], cols[0])];
             continue;
@@ -146,13 +172,22 @@ pub fn walsh_inverse(t: &DMatrix<f64>, dofs: &[Dof], thruster_names: &[&str]) ->
             ));
         }
         if rows.len() > 3 {
-            return Err(format!("{what} has {} DOFs; 4 thrusters give at most 3 independent Walsh rows", rows.len()));
+            return Err(format!(
+                "{what} has {} DOFs; 4 thrusters give at most 3 independent Walsh rows",
+                rows.len()
+            ));
         }
         let mut used = [false; 4];
         for &i in &rows {
             let q = t[(i, cols[0])].abs();
-            let signs: Vec<i8> = cols.iter().map(|&j| if t[(i, j)] >= 0.0 { 1 } else { -1 }).collect();
-            if cols.iter().any(|&j| (t[(i, j)].abs() - q).abs() > WALSH_TOLERANCE * q.max(scale)) {
+            let signs: Vec<i8> = cols
+                .iter()
+                .map(|&j| if t[(i, j)] >= 0.0 { 1 } else { -1 })
+                .collect();
+            if cols
+                .iter()
+                .any(|&j| (t[(i, j)].abs() - q).abs() > WALSH_TOLERANCE * q.max(scale))
+            {
                 let vals: Vec<String> = cols.iter().map(|&j| format!("{:.4}", t[(i, j)])).collect();
                 return Err(format!(
                     "row {} of {what} is [{}]: the Walsh method needs entries of equal magnitude (identical, symmetrically placed thrusters)",
@@ -204,7 +239,12 @@ pub struct LinearEngine {
 }
 
 impl LinearEngine {
-    pub fn new(p: &DMatrix<f64>, b: &DMatrix<f64>, weights: Vec<f64>, policy: SaturationPolicy) -> LinearEngine {
+    pub fn new(
+        p: &DMatrix<f64>,
+        b: &DMatrix<f64>,
+        weights: Vec<f64>,
+        policy: SaturationPolicy,
+    ) -> LinearEngine {
         let (k, m) = p.shape();
         let bmax = b.amax();
         let hmax = weights.iter().cloned().fold(f64::MIN_POSITIVE, f64::max);
@@ -297,7 +337,13 @@ impl LinearEngine {
                         }
                         self.qr[c * rows + m + c] = self.damping[j];
                     }
-                    householder_least_squares_stacked(&mut self.qr[..rows * nf], rows, nf, m, &mut self.rhs[..rows]);
+                    householder_least_squares_stacked(
+                        &mut self.qr[..rows * nf],
+                        rows,
+                        nf,
+                        m,
+                        &mut self.rhs[..rows],
+                    );
                     for (c, &j) in self.free.iter().enumerate() {
                         f[j] = self.rhs[c];
                     }
@@ -324,7 +370,12 @@ mod tests {
         assert_eq!(walsh_matrix(2), vec![vec![1, 1], vec![1, -1]]);
         assert_eq!(
             walsh_matrix(4),
-            vec![vec![1, 1, 1, 1], vec![1, 1, -1, -1], vec![1, -1, -1, 1], vec![1, -1, 1, -1]]
+            vec![
+                vec![1, 1, 1, 1],
+                vec![1, 1, -1, -1],
+                vec![1, -1, -1, 1],
+                vec![1, -1, 1, -1]
+            ]
         );
         let w8 = as_i8(&[
             [1, 1, 1, 1, 1, 1, 1, 1],

@@ -59,8 +59,14 @@ impl std::fmt::Display for FallbackReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             FallbackReason::QpFailed(failure) => write!(f, "{failure}; used wls"),
-            FallbackReason::BadOutput(m) => write!(f, "{m} returned a non-finite or out-of-limit thrust; used the scaled pseudoinverse"),
-            FallbackReason::WalshStructureLost => write!(f, "walsh does not apply with these thrusters disabled; used pseudoinverse"),
+            FallbackReason::BadOutput(m) => write!(
+                f,
+                "{m} returned a non-finite or out-of-limit thrust; used the scaled pseudoinverse"
+            ),
+            FallbackReason::WalshStructureLost => write!(
+                f,
+                "walsh does not apply with these thrusters disabled; used pseudoinverse"
+            ),
         }
     }
 }
@@ -157,20 +163,40 @@ impl Allocator {
         let t = geometry::allocation_matrix(config);
         let (m, k) = t.shape();
         let enabled = config.enabled_indices();
-        let weights: Vec<f64> = enabled.iter().map(|&i| config.thrusters[i].weight).collect();
-        let priority: Vec<f64> = config.dofs.iter().map(|d| config.dof_priority[d.index()]).collect();
+        let weights: Vec<f64> = enabled
+            .iter()
+            .map(|&i| config.thrusters[i].weight)
+            .collect();
+        let priority: Vec<f64> = config
+            .dofs
+            .iter()
+            .map(|d| config.dof_priority[d.index()])
+            .collect();
         let t_rows: Vec<f64> = (0..m * k).map(|x| t[(x / k, x % k)]).collect();
-        let names: Vec<&str> = enabled.iter().map(|&i| config.thrusters[i].name.as_str()).collect();
+        let names: Vec<&str> = enabled
+            .iter()
+            .map(|&i| config.thrusters[i].name.as_str())
+            .collect();
         let pinv = linear::weighted_pseudoinverse(&t, &weights);
 
         let mut degraded = None;
         let engine = match config.method {
             Method::Qp => Engine::Qp(Box::new(
-                QpEngine::new(&t_rows, m, k, &weights, &priority)
-                    .map_err(|e| ConfigError::Invalid { key: "method".into(), value: "\"qp\"".into(), reason: e })?,
+                QpEngine::new(&t_rows, m, k, &weights, &priority).map_err(|e| {
+                    ConfigError::Invalid {
+                        key: "method".into(),
+                        value: "\"qp\"".into(),
+                        reason: e,
+                    }
+                })?,
             )),
             Method::Wls => Engine::Wls(WlsEngine::new(&t_rows, m, k, &weights, &priority)),
-            Method::Pseudoinverse => Engine::Linear(LinearEngine::new(&pinv, &t, weights.clone(), config.saturation)),
+            Method::Pseudoinverse => Engine::Linear(LinearEngine::new(
+                &pinv,
+                &t,
+                weights.clone(),
+                config.saturation,
+            )),
             Method::Svd => Engine::Linear(LinearEngine::new(
                 &linear::svd_inverse(&t, config.svd_floor),
                 &t,
@@ -188,21 +214,48 @@ impl Allocator {
                         });
                     }
                     degraded = Some(format!("walsh does not apply with thrusters disabled: {reason}; using pseudoinverse"));
-                    Engine::Linear(LinearEngine::new(&pinv, &t, weights.clone(), config.saturation))
+                    Engine::Linear(LinearEngine::new(
+                        &pinv,
+                        &t,
+                        weights.clone(),
+                        config.saturation,
+                    ))
                 }
             },
         };
-        let fallback_wls = matches!(config.method, Method::Qp).then(|| WlsEngine::new(&t_rows, m, k, &weights, &priority));
-        let fallback_scaled = LinearEngine::new(&pinv, &t, weights.clone(), SaturationPolicy::Scale);
+        let fallback_wls = matches!(config.method, Method::Qp)
+            .then(|| WlsEngine::new(&t_rows, m, k, &weights, &priority));
+        let fallback_scaled =
+            LinearEngine::new(&pinv, &t, weights.clone(), SaturationPolicy::Scale);
 
         let full_m = geometry::full_matrix(config);
         let n = config.thrusters.len();
-        let full_enabled: Vec<f64> = (0..6 * k).map(|x| full_m[(x % 6, enabled[x / 6])]).collect();
-        let units = (0..n).map(|i| config.curve_of(i).map_or("N".to_string(), |c| c.unit().to_string())).collect();
+        let full_enabled: Vec<f64> = (0..6 * k)
+            .map(|x| full_m[(x % 6, enabled[x / 6])])
+            .collect();
+        let units = (0..n)
+            .map(|i| {
+                config
+                    .curve_of(i)
+                    .map_or("N".to_string(), |c| c.unit().to_string())
+            })
+            .collect();
         let uncontrollable = geometry::analyse(&t, &config.dofs).uncontrollable;
-        let method_used = if degraded.is_some() { Method::Pseudoinverse } else { config.method };
-        let th = |f: fn(&crate::config::ThrusterConfig) -> f64| enabled.iter().map(|&i| f(&config.thrusters[i])).collect::<Vec<f64>>();
-        let rate: Vec<Option<f64>> = enabled.iter().map(|&i| config.thrusters[i].max_rate).collect();
+        let method_used = if degraded.is_some() {
+            Method::Pseudoinverse
+        } else {
+            config.method
+        };
+        let th = |f: fn(&crate::config::ThrusterConfig) -> f64| {
+            enabled
+                .iter()
+                .map(|&i| f(&config.thrusters[i]))
+                .collect::<Vec<f64>>()
+        };
+        let rate: Vec<Option<f64>> = enabled
+            .iter()
+            .map(|&i| config.thrusters[i].max_rate)
+            .collect();
         let (min, max) = (th(|t| t.min_thrust), th(|t| t.max_thrust));
         let saturation_tol = th(|t| SATURATION_TOLERANCE * (t.max_thrust - t.min_thrust));
         Ok(Allocator {
@@ -321,10 +374,17 @@ impl Allocator {
 
     /// Allocates a full body wrench `[Fx, Fy, Fz, Mx, My, Mz]`; components of DOFs that are not
     /// configured are not allocated (they show in `desired6 − achieved6`).
-    pub fn allocate_wrench(&mut self, wrench: &[f64; 6], dt: Option<f64>) -> Result<&Allocation, AllocError> {
+    pub fn allocate_wrench(
+        &mut self,
+        wrench: &[f64; 6],
+        dt: Option<f64>,
+    ) -> Result<&Allocation, AllocError> {
         for d in Dof::ALL {
             if !wrench[d.index()].is_finite() {
-                return Err(AllocError::NonFinite { dof: d, value: wrench[d.index()] });
+                return Err(AllocError::NonFinite {
+                    dof: d,
+                    value: wrench[d.index()],
+                });
             }
         }
         for (i, &row) in self.dof_rows.iter().enumerate() {
@@ -337,11 +397,17 @@ impl Allocator {
     /// call) enables the rate limits; `None` ignores them.
     pub fn allocate(&mut self, tau: &[f64], dt: Option<f64>) -> Result<&Allocation, AllocError> {
         if tau.len() != self.dof_rows.len() {
-            return Err(AllocError::Dimension { expected: self.dof_rows.len(), got: tau.len() });
+            return Err(AllocError::Dimension {
+                expected: self.dof_rows.len(),
+                got: tau.len(),
+            });
         }
         for (i, &v) in tau.iter().enumerate() {
             if !v.is_finite() {
-                return Err(AllocError::NonFinite { dof: self.config.dofs[i], value: v });
+                return Err(AllocError::NonFinite {
+                    dof: self.config.dofs[i],
+                    value: v,
+                });
             }
         }
         self.tau.copy_from_slice(tau);
@@ -371,10 +437,21 @@ impl Allocator {
             }
             _ => false,
         };
-        let (lb, ub) = if rate_limited { (&self.lb[..], &self.ub[..]) } else { (&self.min[..], &self.max[..]) };
+        let (lb, ub) = if rate_limited {
+            (&self.lb[..], &self.ub[..])
+        } else {
+            (&self.min[..], &self.max[..])
+        };
 
-        let mut fallback = self.degraded.as_ref().map(|_| FallbackReason::WalshStructureLost);
-        let mut method_used = if self.degraded.is_some() { Method::Pseudoinverse } else { self.method };
+        let mut fallback = self
+            .degraded
+            .as_ref()
+            .map(|_| FallbackReason::WalshStructureLost);
+        let mut method_used = if self.degraded.is_some() {
+            Method::Pseudoinverse
+        } else {
+            self.method
+        };
         let (iterations, iterative) = match &mut self.engine {
             // Finite and within bounds by construction (the final clamp below also maps a NaN
             // from an overflowing τ to a bound-respecting value).
@@ -396,9 +473,15 @@ impl Allocator {
         // Last line of defence for the iterative solvers: a non-finite or clearly
         // out-of-bounds answer is replaced by the scaled pseudo-inverse.
         if iterative {
-            let bad = self.f.iter().zip(lb.iter().zip(ub)).any(|(&f, (&lo, &hi))| {
-                !f.is_finite() || f < lo - BOUND_SLACK * (1.0 + lo.abs()) || f > hi + BOUND_SLACK * (1.0 + hi.abs())
-            });
+            let bad = self
+                .f
+                .iter()
+                .zip(lb.iter().zip(ub))
+                .any(|(&f, (&lo, &hi))| {
+                    !f.is_finite()
+                        || f < lo - BOUND_SLACK * (1.0 + lo.abs())
+                        || f > hi + BOUND_SLACK * (1.0 + hi.abs())
+                });
             if bad {
                 fallback = Some(FallbackReason::BadOutput(method_used));
                 method_used = Method::Pseudoinverse;
@@ -414,13 +497,20 @@ impl Allocator {
         }
         let k = self.f.len();
         for ((f, &lo), &hi) in self.f.iter_mut().zip(lb).zip(ub) {
-            let v = if f.is_nan() { 0.0f64.clamp(lo, hi) } else { f.clamp(lo, hi) };
+            let v = if f.is_nan() {
+                0.0f64.clamp(lo, hi)
+            } else {
+                f.clamp(lo, hi)
+            };
             *f = v;
         }
         if k == out.thrust.len() {
             out.thrust.copy_from_slice(&self.f);
-            for ((sat, (&f, &tol)), (&lo, &hi)) in
-                out.saturated.iter_mut().zip(self.f.iter().zip(&self.saturation_tol)).zip(lb.iter().zip(ub))
+            for ((sat, (&f, &tol)), (&lo, &hi)) in out
+                .saturated
+                .iter_mut()
+                .zip(self.f.iter().zip(&self.saturation_tol))
+                .zip(lb.iter().zip(ub))
             {
                 *sat = (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
             }
@@ -429,7 +519,8 @@ impl Allocator {
                 let (f, lo, hi, tol) = (self.f[c], lb[c], ub[c], self.saturation_tol[c]);
                 let i = self.enabled[c];
                 out.thrust[i] = f;
-                out.saturated[i] = (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
+                out.saturated[i] =
+                    (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
             }
         }
         let mut achieved = [0.0; 6];
@@ -470,8 +561,17 @@ impl Allocator {
     pub fn objective(&self, tau: &[f64], thrust: &[f64]) -> f64 {
         let t = geometry::allocation_matrix(&self.config);
         let (m, k) = t.shape();
-        let weights: Vec<f64> = self.enabled.iter().map(|&i| self.config.thrusters[i].weight).collect();
-        let priority: Vec<f64> = self.config.dofs.iter().map(|d| self.config.dof_priority[d.index()]).collect();
+        let weights: Vec<f64> = self
+            .enabled
+            .iter()
+            .map(|&i| self.config.thrusters[i].weight)
+            .collect();
+        let priority: Vec<f64> = self
+            .config
+            .dofs
+            .iter()
+            .map(|d| self.config.dof_priority[d.index()])
+            .collect();
         let t_rows: Vec<f64> = (0..m * k).map(|x| t[(x / k, x % k)]).collect();
         let f: Vec<f64> = self.enabled.iter().map(|&i| thrust[i]).collect();
         WlsEngine::new(&t_rows, m, k, &weights, &priority).objective(tau, &f)

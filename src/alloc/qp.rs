@@ -44,7 +44,11 @@ pub struct QpFailure {
 
 impl std::fmt::Display for QpFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "clarabel stage {} ended with status {:?}", self.stage, self.status)
+        write!(
+            f,
+            "clarabel stage {} ended with status {:?}",
+            self.stage, self.status
+        )
     }
 }
 
@@ -97,7 +101,13 @@ fn csc(rows: usize, cols: usize, mut entries: Vec<(usize, usize, f64)>) -> CscMa
 
 impl QpEngine {
     /// `t`: m × k row-major; `weights`: H diagonal; `priority`: per DOF row.
-    pub fn new(t: &[f64], m: usize, k: usize, weights: &[f64], priority: &[f64]) -> Result<QpEngine, String> {
+    pub fn new(
+        t: &[f64],
+        m: usize,
+        k: usize,
+        weights: &[f64],
+        priority: &[f64],
+    ) -> Result<QpEngine, String> {
         let hmax = weights.iter().cloned().fold(0.0, f64::max);
         let gamma0 = SLACK_PENALTY * hmax;
         // Constraint rows shared by both stages: [T f (+ s) = τ] then [f ≤ ub] then [−f ≤ −lb].
@@ -114,16 +124,27 @@ impl QpEngine {
             a_exact.push((m + k + j, j, -1.0));
         }
         let rows = m + 2 * k;
-        let cones = [SupportedConeT::ZeroConeT(m), SupportedConeT::NonnegativeConeT(2 * k)];
+        let cones = [
+            SupportedConeT::ZeroConeT(m),
+            SupportedConeT::NonnegativeConeT(2 * k),
+        ];
         let b0 = vec![0.0; rows];
 
         // Stage 1: x = f, objective fᵀHf = ½ xᵀ(2H)x.
         let p_exact = csc(k, k, (0..k).map(|j| (j, j, 2.0 * weights[j])).collect());
-        let exact = DefaultSolver::new(&p_exact, &vec![0.0; k], &csc(rows, k, a_exact.clone()), &b0, &cones, settings()?)
-            .map_err(|e| format!("clarabel setup (exact stage): {e}"))?;
+        let exact = DefaultSolver::new(
+            &p_exact,
+            &vec![0.0; k],
+            &csc(rows, k, a_exact.clone()),
+            &b0,
+            &cones,
+            settings()?,
+        )
+        .map_err(|e| format!("clarabel setup (exact stage): {e}"))?;
 
         // Stage 2: x = [f; s], objective (fᵀHf + sᵀΓs)/Γ₀.
-        let mut p_slack: Vec<(usize, usize, f64)> = (0..k).map(|j| (j, j, 2.0 * weights[j] / gamma0)).collect();
+        let mut p_slack: Vec<(usize, usize, f64)> =
+            (0..k).map(|j| (j, j, 2.0 * weights[j] / gamma0)).collect();
         p_slack.extend((0..m).map(|r| (k + r, k + r, 2.0 * priority[r])));
         let mut a_slack = a_exact;
         a_slack.extend((0..m).map(|r| (r, k + r, 1.0)));
@@ -152,7 +173,13 @@ impl QpEngine {
 
     /// Solves for τ within `[lb, ub]` into `out` (k). Returns the total interior-point
     /// iterations, or why neither stage produced a solution.
-    pub fn solve(&mut self, tau: &[f64], lb: &[f64], ub: &[f64], out: &mut [f64]) -> Result<u32, QpFailure> {
+    pub fn solve(
+        &mut self,
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        out: &mut [f64],
+    ) -> Result<u32, QpFailure> {
         let (m, k) = (self.m, self.k);
         for b in [&mut self.b_exact, &mut self.b_slack] {
             b[..m].copy_from_slice(&tau[..m]);
@@ -161,11 +188,17 @@ impl QpEngine {
                 b[m + k + j] = -lb[j];
             }
         }
-        let usable = |s: SolverStatus| matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved);
+        let usable =
+            |s: SolverStatus| matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved);
 
         // Data updates cannot fail here: presolve is off and the structure never changes.
-        if self.exact.update_b(&self.b_exact).is_err() || self.slack.update_b(&self.b_slack).is_err() {
-            return Err(QpFailure { stage: 0, status: SolverStatus::NumericalError });
+        if self.exact.update_b(&self.b_exact).is_err()
+            || self.slack.update_b(&self.b_slack).is_err()
+        {
+            return Err(QpFailure {
+                stage: 0,
+                status: SolverStatus::NumericalError,
+            });
         }
         self.probe.solve(tau, lb, ub, &mut self.probe_f);
         let mut worst: f64 = 0.0;
@@ -191,6 +224,9 @@ impl QpEngine {
             out[..k].copy_from_slice(&self.slack.solution.x[..k]);
             return Ok(iterations);
         }
-        Err(QpFailure { stage: 2, status: self.slack.solution.status })
+        Err(QpFailure {
+            stage: 2,
+            status: self.slack.solution.status,
+        })
     }
 }

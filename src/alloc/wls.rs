@@ -206,7 +206,13 @@ impl WlsEngine {
             self.rhs[r] = self.sqrt_gamma[r] * self.rho[r];
         }
         self.rhs[m..rows].iter_mut().for_each(|x| *x = 0.0);
-        householder_least_squares_stacked(&mut self.qr[..rows * nf], rows, nf, m, &mut self.rhs[..rows]);
+        householder_least_squares_stacked(
+            &mut self.qr[..rows * nf],
+            rows,
+            nf,
+            m,
+            &mut self.rhs[..rows],
+        );
         for (c, &j) in self.free.iter().enumerate() {
             self.target[j] = self.rhs[c];
         }

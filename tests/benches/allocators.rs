@@ -12,7 +12,9 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use criterion::Criterion;
-use rov_thrust_allocator::config::{load_param_files, Config, Method, ParamValue, SaturationPolicy};
+use rov_thrust_allocator::config::{
+    load_param_files, Config, Method, ParamValue, SaturationPolicy,
+};
 use rov_thrust_allocator::{cli, geometry, Allocator};
 use wls_alloc::wls::ControlAllocator;
 use wls_alloc::{MatA, VecN};
@@ -25,12 +27,27 @@ fn repo(p: &str) -> PathBuf {
 
 /// The two benchmark vehicles: ukwial's horizontal subsystem (3 × 4) and the BlueROV2 Heavy.
 fn vehicles() -> Vec<(&'static str, Config)> {
-    let mut ukwial = load_param_files(&[repo("params/ukwial.yaml")], "thrust_allocator", "/").unwrap();
-    ukwial.insert("dofs".into(), ParamValue::StringArray(vec!["surge".into(), "sway".into(), "yaw".into()]));
-    ukwial.insert("thruster_names".into(), ParamValue::StringArray(["hfl", "hfr", "hrl", "hrr"].map(String::from).to_vec()));
+    let mut ukwial =
+        load_param_files(&[repo("params/ukwial.yaml")], "thrust_allocator", "/").unwrap();
+    ukwial.insert(
+        "dofs".into(),
+        ParamValue::StringArray(vec!["surge".into(), "sway".into(), "yaw".into()]),
+    );
+    ukwial.insert(
+        "thruster_names".into(),
+        ParamValue::StringArray(["hfl", "hfr", "hrl", "hrr"].map(String::from).to_vec()),
+    );
     ukwial.retain(|k, _| !k.starts_with("thrusters.vert.") && k != "dof_priority.heave");
-    let heavy = load_param_files(&[repo("params/bluerov2_heavy.yaml")], "thrust_allocator", "/").unwrap();
-    vec![("ukwial_3x4", Config::from_params(&ukwial).unwrap()), ("bluerov2_heavy_6x8", Config::from_params(&heavy).unwrap())]
+    let heavy = load_param_files(
+        &[repo("params/bluerov2_heavy.yaml")],
+        "thrust_allocator",
+        "/",
+    )
+    .unwrap();
+    vec![
+        ("ukwial_3x4", Config::from_params(&ukwial).unwrap()),
+        ("bluerov2_heavy_6x8", Config::from_params(&heavy).unwrap()),
+    ]
 }
 
 /// Deterministic wrenches: each DOF at a fraction of its attainable range (feasible: within
@@ -51,7 +68,11 @@ fn wrenches(config: &Config, lo: f64, hi: f64) -> Vec<Vec<f64>> {
                 .map(|i| {
                     let (_, max, min) = ranges[i];
                     let frac = (lo + (hi - lo) * next()) / (m as f64).sqrt();
-                    if next() < 0.5 { frac * max } else { frac * min }
+                    if next() < 0.5 {
+                        frac * max
+                    } else {
+                        frac * min
+                    }
                 })
                 .collect()
         })
@@ -62,11 +83,31 @@ fn cases() -> Vec<(Method, SaturationPolicy, &'static str)> {
     vec![
         (Method::Qp, SaturationPolicy::Redistribute, "qp"),
         (Method::Wls, SaturationPolicy::Redistribute, "wls"),
-        (Method::Pseudoinverse, SaturationPolicy::Clip, "pseudoinverse+clip"),
-        (Method::Pseudoinverse, SaturationPolicy::Scale, "pseudoinverse+scale"),
-        (Method::Pseudoinverse, SaturationPolicy::Redistribute, "pseudoinverse+redistribute"),
-        (Method::Svd, SaturationPolicy::Redistribute, "svd+redistribute"),
-        (Method::Walsh, SaturationPolicy::Redistribute, "walsh+redistribute"),
+        (
+            Method::Pseudoinverse,
+            SaturationPolicy::Clip,
+            "pseudoinverse+clip",
+        ),
+        (
+            Method::Pseudoinverse,
+            SaturationPolicy::Scale,
+            "pseudoinverse+scale",
+        ),
+        (
+            Method::Pseudoinverse,
+            SaturationPolicy::Redistribute,
+            "pseudoinverse+redistribute",
+        ),
+        (
+            Method::Svd,
+            SaturationPolicy::Redistribute,
+            "svd+redistribute",
+        ),
+        (
+            Method::Walsh,
+            SaturationPolicy::Redistribute,
+            "walsh+redistribute",
+        ),
     ]
 }
 
@@ -80,18 +121,42 @@ fn peer(config: &Config) -> Peer {
     let t = geometry::allocation_matrix(config);
     let (m, k) = t.shape();
     let rows: Vec<f32> = (0..m * k).map(|x| t[(x / k, x % k)] as f32).collect();
-    let lo: Vec<f32> = config.thrusters.iter().map(|t| t.min_thrust as f32).collect();
-    let hi: Vec<f32> = config.thrusters.iter().map(|t| t.max_thrust as f32).collect();
-    let wv: Vec<f32> = config.dofs.iter().map(|d| config.dof_priority[d.index()] as f32).collect();
+    let lo: Vec<f32> = config
+        .thrusters
+        .iter()
+        .map(|t| t.min_thrust as f32)
+        .collect();
+    let hi: Vec<f32> = config
+        .thrusters
+        .iter()
+        .map(|t| t.max_thrust as f32)
+        .collect();
+    let wv: Vec<f32> = config
+        .dofs
+        .iter()
+        .map(|d| config.dof_priority[d.index()] as f32)
+        .collect();
     let wu: Vec<f32> = config.thrusters.iter().map(|t| t.weight as f32).collect();
     match (m, k) {
         (3, 4) => Peer::Ukwial(
-            Box::new(ControlAllocator::new(&MatA::<3, 4>::from_row_slice(&rows), &VecN::<3>::from_column_slice(&wv), VecN::<4>::from_column_slice(&wu), 2e-9, 4e5)),
+            Box::new(ControlAllocator::new(
+                &MatA::<3, 4>::from_row_slice(&rows),
+                &VecN::<3>::from_column_slice(&wv),
+                VecN::<4>::from_column_slice(&wu),
+                2e-9,
+                4e5,
+            )),
             VecN::<4>::from_column_slice(&lo),
             VecN::<4>::from_column_slice(&hi),
         ),
         (6, 8) => Peer::Heavy(
-            Box::new(ControlAllocator::new(&MatA::<6, 8>::from_row_slice(&rows), &VecN::<6>::from_column_slice(&wv), VecN::<8>::from_column_slice(&wu), 2e-9, 4e5)),
+            Box::new(ControlAllocator::new(
+                &MatA::<6, 8>::from_row_slice(&rows),
+                &VecN::<6>::from_column_slice(&wv),
+                VecN::<8>::from_column_slice(&wu),
+                2e-9,
+                4e5,
+            )),
             VecN::<8>::from_column_slice(&lo),
             VecN::<8>::from_column_slice(&hi),
         ),
@@ -100,11 +165,15 @@ fn peer(config: &Config) -> Peer {
 }
 
 fn peer_wrenches3(ws: &[Vec<f64>]) -> Vec<VecN<3>> {
-    ws.iter().map(|w| VecN::<3>::from_iterator(w.iter().map(|&x| x as f32))).collect()
+    ws.iter()
+        .map(|w| VecN::<3>::from_iterator(w.iter().map(|&x| x as f32)))
+        .collect()
 }
 
 fn peer_wrenches6(ws: &[Vec<f64>]) -> Vec<VecN<6>> {
-    ws.iter().map(|w| VecN::<6>::from_iterator(w.iter().map(|&x| x as f32))).collect()
+    ws.iter()
+        .map(|w| VecN::<6>::from_iterator(w.iter().map(|&x| x as f32)))
+        .collect()
 }
 
 /// Runs `f` on each wrench in turn, `calls` times, timing each call.
@@ -119,7 +188,11 @@ fn distribution(calls: usize, mut f: impl FnMut(usize)) -> (Duration, Duration, 
         samples.push(t0.elapsed());
     }
     samples.sort();
-    (samples[calls / 2], samples[calls * 99 / 100], samples[calls - 1])
+    (
+        samples[calls / 2],
+        samples[calls * 99 / 100],
+        samples[calls - 1],
+    )
 }
 
 fn main() {
@@ -137,12 +210,18 @@ fn main() {
                 let mut c = config.clone();
                 c.method = method;
                 c.saturation = policy;
-                let Ok(mut a) = Allocator::new(&c) else { continue }; // walsh on the Heavy
+                let Ok(mut a) = Allocator::new(&c) else {
+                    continue;
+                }; // walsh on the Heavy
                 group.bench_function(label, |b| {
                     let mut i = 0;
                     b.iter(|| {
                         i = (i + 1) % WRENCHES;
-                        black_box(a.allocate(black_box(&ws[i]), None).map(|o| o.thrust[0]).unwrap_or(0.0))
+                        black_box(
+                            a.allocate(black_box(&ws[i]), None)
+                                .map(|o| o.thrust[0])
+                                .unwrap_or(0.0),
+                        )
                     })
                 });
                 if matches!(method, Method::Qp | Method::Wls) {
@@ -191,11 +270,22 @@ fn main() {
     }
 
     println!("\nper-call latency (individually timed calls, includes ~20-40 ns timer overhead):");
-    println!("{:<20} {:<11} {:<16} {:>10} {:>10} {:>10} {:>12}", "vehicle", "wrenches", "allocator", "p50", "p99", "max", "p50/peer");
+    println!(
+        "{:<20} {:<11} {:<16} {:>10} {:>10} {:>10} {:>12}",
+        "vehicle", "wrenches", "allocator", "p50", "p99", "max", "p50/peer"
+    );
     for (v, s, label, (p50, p99, max)) in &table {
-        let peer = table.iter().find(|r| r.0 == *v && r.1 == *s && r.2 == "peer:wls-alloc").map(|r| r.3 .0);
-        let ratio = peer.map_or("-".to_string(), |p| format!("{:.2}", p50.as_secs_f64() / p.as_secs_f64()));
-        println!("{:<20} {:<11} {:<16} {:>10.2?} {:>10.2?} {:>10.2?} {:>12}", v, s, label, p50, p99, max, ratio);
+        let peer = table
+            .iter()
+            .find(|r| r.0 == *v && r.1 == *s && r.2 == "peer:wls-alloc")
+            .map(|r| r.3 .0);
+        let ratio = peer.map_or("-".to_string(), |p| {
+            format!("{:.2}", p50.as_secs_f64() / p.as_secs_f64())
+        });
+        println!(
+            "{:<20} {:<11} {:<16} {:>10.2?} {:>10.2?} {:>10.2?} {:>12}",
+            v, s, label, p50, p99, max, ratio
+        );
     }
     criterion.final_summary();
 }

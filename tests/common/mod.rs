@@ -11,7 +11,8 @@ pub fn repo(path: &str) -> PathBuf {
 
 /// Loads a shipped params file as the node would (node name `thrust_allocator`, root ns).
 pub fn load(path: &str) -> Config {
-    Config::from_files(&[repo(path)], "thrust_allocator", "/").unwrap_or_else(|e| panic!("{path}: {e}"))
+    Config::from_files(&[repo(path)], "thrust_allocator", "/")
+        .unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
 /// The same file's parameters, to edit before validating.
@@ -30,4 +31,10 @@ pub fn set(map: &mut ParamMap, key: &str, value: ParamValue) {
     map.insert(key.to_string(), value);
 }
 
-pub const ALL_METHODS: [Method; 5] = [Method::Qp, Method::Wls, Method::Pseudoinverse, Method::Svd, Method::Walsh];
+pub const ALL_METHODS: [Method; 5] = [
+    Method::Qp,
+    Method::Wls,
+    Method::Pseudoinverse,
+    Method::Svd,
+    Method::Walsh,
+];

@@ -1,0 +1,154 @@
+//! The ROS 2 node (cargo feature `node`): message mirrors, ROS argument parsing and the
+//! DDS wiring around the numerical core. Nothing outside this module imports
+//! ros2-client.
+//!
+//! Layers, one way:
+//!
+//! * [`args`], [`names`]: the command line as rcl reads it, name expansion and remaps (pure);
+//! * [`core`]: the only place that calls the core (load, validate, allocate, check);
+//! * [`params`]: the parameter services' store, validated by the core (pure);
+//! * [`supervisor`]: screening, watchdog, status and diagnostics with time passed in (pure);
+//! * [`node`]: DDS entities and the event loop.
+//!
+//! # Interface
+//!
+//! | direction | topic (relative, so namespace and remaps apply) | type |
+//! |---|---|---|
+//! | in | `wrench` | `geometry_msgs/msg/WrenchStamped` (best-effort reader: matches reliable and best-effort writers) |
+//! | out | `thrust_command` | `rov_thrust_allocator_msgs/msg/ThrustCommand` |
+//! | out | `allocation_status` | `rov_thrust_allocator_msgs/msg/AllocationStatus` |
+//! | out | `achieved_wrench` | `geometry_msgs/msg/WrenchStamped` |
+//! | out | `/diagnostics` | `diagnostic_msgs/msg/DiagnosticArray`, 1 Hz |
+//! | out | `thrusters/<name>/cmd_thrust` | `std_msgs/msg/Float64` (N), if `publish_thruster_topics` |
+//!
+//! Parameter services: `get_parameters`, `get_parameter_types`, `set_parameters`,
+//! `set_parameters_atomically`, `list_parameters`, `describe_parameters` under the
+//! node's name, so `ros2 param list/get/set/describe/dump` work.
+
+pub mod args;
+pub mod core;
+pub mod log;
+pub mod msgs;
+pub mod names;
+pub mod node;
+pub mod params;
+pub mod supervisor;
+
+use std::thread::JoinHandle;
+
+/// Where the node's DDS participant talks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Network {
+    /// DDS domain (`ROS_DOMAIN_ID`).
+    pub domain_id: u16,
+    /// Advertise and use only the loopback interface
+    /// (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, or `ROS_LOCALHOST_ONLY=1`).
+    pub localhost_only: bool,
+}
+
+impl Network {
+    /// From `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_LOCALHOST_ONLY`.
+    pub fn from_env() -> Result<Network, String> {
+        let var = |k: &str| std::env::var(k).ok();
+        Ok(Network {
+            domain_id: args::domain_id_from_env(var("ROS_DOMAIN_ID").as_deref())?,
+            localhost_only: args::localhost_only_from_env(
+                var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref(),
+                var("ROS_LOCALHOST_ONLY").as_deref(),
+            )?,
+        })
+    }
+}
+
+/// Runs the node with the command line `args` (everything after the program name) until
+/// SIGINT or SIGTERM, then commands zero thrust and returns `Ok`. The network comes from
+/// the environment ([`Network::from_env`]). `Err` carries a user-facing message for bad
+/// arguments, parameters or files; `main` prints it as `error: {msg}` and exits 2.
+pub fn run(args: Vec<String>) -> Result<(), String> {
+    let network = Network::from_env()?;
+    // Check the command line and files before installing handlers or touching DDS.
+    node::plan(&args)?;
+    let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
+    let mut signals = signal_hook::iterator::Signals::new([
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+    ])
+    .map_err(|e| format!("cannot install SIGINT/SIGTERM handlers: {e}"))?;
+    let signal_thread = std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            let mut pending = signals.forever();
+            if pending.next().is_some() {
+                let _ = stop_tx.send_blocking(());
+            }
+            // A second signal while the node is shutting down ends the process at once.
+            if pending.next().is_some() {
+                eprintln!("error: second signal during shutdown; exiting immediately");
+                std::process::exit(2);
+            }
+        })
+        .map_err(|e| format!("cannot start the signal thread: {e}"))?;
+    drop(signal_thread);
+    node::run(&args, network, stop_rx, |_| {})
+}
+
+/// A node running in a thread of this process (for tests and embedding). Dropping the
+/// handle stops the node as a signal would.
+pub struct NodeHandle {
+    stop: Option<smol::channel::Sender<()>>,
+    thread: Option<JoinHandle<Result<(), String>>>,
+}
+
+/// Starts the node in a thread on `network` (the environment is not read) and returns
+/// once it is up, or with its start-up error.
+pub fn spawn(args: Vec<String>, network: Network) -> Result<NodeHandle, String> {
+    let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let thread = std::thread::Builder::new()
+        .name("thrust_allocator".into())
+        .spawn(move || {
+            node::run(&args, network, stop_rx, move |r| {
+                let _ = ready_tx.send(r);
+            })
+        })
+        .map_err(|e| format!("cannot start the node thread: {e}"))?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(NodeHandle {
+            stop: Some(stop_tx),
+            thread: Some(thread),
+        }),
+        Ok(Err(e)) => {
+            let _ = thread.join();
+            Err(e)
+        }
+        Err(_) => Err(match thread.join() {
+            Ok(Err(e)) => e,
+            _ => "the node thread ended before it was up".to_string(),
+        }),
+    }
+}
+
+impl NodeHandle {
+    /// Stops the node (zero thrust is published first) and waits for it.
+    pub fn shutdown(mut self) -> Result<(), String> {
+        self.stop_and_join()
+    }
+
+    fn stop_and_join(&mut self) -> Result<(), String> {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send_blocking(());
+        }
+        match self.thread.take() {
+            Some(t) => t
+                .join()
+                .unwrap_or_else(|_| Err("the node thread panicked".to_string())),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for NodeHandle {
+    fn drop(&mut self) {
+        let _ = self.stop_and_join();
+    }
+}

@@ -1,0 +1,516 @@
+//! DDS wiring: creates the node, its topics and parameter services, and runs the loop
+//! that feeds [`Supervisor`] and publishes what it decides.
+
+use std::net::{IpAddr, Ipv4Addr};
+use std::time::{Duration, Instant};
+
+use futures::{pin_mut, FutureExt, StreamExt};
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{History, QosProfile};
+use ros2_client::rcl_interfaces::{
+    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
+    GetParameterTypesResponse, GetParametersRequest, GetParametersResponse, ListParametersRequest,
+    ListParametersResponse, SetParametersAtomicallyResponse, SetParametersRequest,
+    SetParametersResponse,
+};
+use ros2_client::{
+    Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, Publisher,
+    Server, ServiceMapping, ServiceTypeName, Subscription,
+};
+use serde::Serialize;
+
+use super::args::{self, LogLevel, RosArgs};
+use super::core::{self, Engine};
+use super::log::Logger;
+use super::msgs::{
+    AllocationStatus, DiagnosticArray, Float64, ThrustCommand, Time, WrenchStamped, MSGS_PACKAGE,
+};
+use super::names::NodeIdentity;
+use super::params::{self, ParamStore, SetOutcome};
+use super::supervisor::{Outputs, Supervisor, LOG_THROTTLE};
+use super::Network;
+
+/// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
+pub const TICK_PERIOD: Duration = Duration::from_millis(20);
+
+/// Period of `/diagnostics`.
+pub const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
+
+/// Time given to DDS to deliver the final zero command before the node exits.
+pub const SHUTDOWN_FLUSH: Duration = Duration::from_millis(300);
+
+/// History depth of the node's topics (the ROS default profile's).
+pub const QOS_DEPTH: usize = 10;
+
+/// Reliable, volatile, keep last 10: the ROS default for publishers.
+fn reliable_qos() -> QosProfile {
+    QosProfile::publisher_default().history(History::KeepLast { depth: QOS_DEPTH })
+}
+
+/// Best effort, volatile, keep last 10: matches both reliable (`ros2 topic pub`,
+/// rclcpp default) and best-effort (sensor-data) writers.
+fn wrench_qos() -> QosProfile {
+    QosProfile::subscription_default().history(History::KeepLast { depth: QOS_DEPTH })
+}
+
+/// Everything about the node that is known before DDS is touched.
+pub struct Plan {
+    pub args: RosArgs,
+    pub id: NodeIdentity,
+    pub engine: Engine,
+    pub topics: Topics,
+}
+
+/// Fully qualified names of the node's topics, after remapping.
+pub struct Topics {
+    pub wrench: String,
+    pub thrust_command: String,
+    pub allocation_status: String,
+    pub achieved_wrench: String,
+    pub diagnostics: String,
+    /// `thrusters/<name>/cmd_thrust`, one per thruster, if `publish_thruster_topics`.
+    pub thruster_commands: Vec<String>,
+}
+
+/// Parses the command line, loads and validates the configuration and resolves the
+/// topic names. Every user error surfaces here, before any DDS entity exists.
+pub fn plan(argv: &[String]) -> Result<Plan, String> {
+    let args = args::parse(argv).map_err(|e| e.to_string())?;
+    let id = NodeIdentity::from_args(&args)?;
+    let map = core::startup_params(&args, &id)?;
+    let engine = Engine::build(&map)?;
+    let resolve = |name: &str| id.resolve_topic(name, &args.remaps);
+    let thruster_commands = if engine.settings().publish_thruster_topics {
+        engine
+            .names()
+            .iter()
+            .map(|n| resolve(&format!("thrusters/{n}/cmd_thrust")))
+            .collect::<Result<_, _>>()?
+    } else {
+        Vec::new()
+    };
+    let topics = Topics {
+        wrench: resolve("wrench")?,
+        thrust_command: resolve("thrust_command")?,
+        allocation_status: resolve("allocation_status")?,
+        achieved_wrench: resolve("achieved_wrench")?,
+        diagnostics: resolve("/diagnostics")?,
+        thruster_commands,
+    };
+    Ok(Plan {
+        args,
+        id,
+        engine,
+        topics,
+    })
+}
+
+/// The DDS participant; `localhost_only` advertises and multicasts on loopback only.
+///
+/// Known limitation (RustDDS 0.15.1): a fragmented sample that carries inline QoS is
+/// written malformed, and every service reply carries the request identity in inline
+/// QoS. So a reply larger than one datagram (~1.3 KB towards a peer reached over a
+/// 1500-byte-MTU interface: `ros2 param list`/`dump` of this node) never arrives. Peers
+/// that advertise only loopback locators get 64 KB datagrams and are not affected
+/// (a loopback-only network namespace, or RustDDS peers with `localhost_only`).
+fn create_context(network: Network) -> Result<Context, String> {
+    let Network {
+        domain_id,
+        localhost_only,
+    } = network;
+    let what = || format!("a DDS participant in domain {domain_id}");
+    let mut builder = DomainParticipantBuilder::new(domain_id);
+    if localhost_only {
+        builder = builder.with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
+    }
+    let participant = builder.build().map_err(|e| dds_error(&what(), e))?;
+    Context::from_domain_participant(participant).map_err(|e| dds_error(&what(), e))
+}
+
+fn dds_error(what: &str, e: impl std::fmt::Display) -> String {
+    format!("cannot create {what}: {e}")
+}
+
+fn ros_name(full: &str) -> Result<Name, String> {
+    Name::parse(full).map_err(|e| format!("topic name '{full}': {e}"))
+}
+
+fn publisher<M: Serialize>(
+    node: &mut Node,
+    full_name: &str,
+    package: &str,
+    type_name: &str,
+) -> Result<Publisher<M>, String> {
+    let topic = node
+        .create_topic(
+            &ros_name(full_name)?,
+            MessageTypeName::new(package, type_name),
+            &reliable_qos(),
+        )
+        .map_err(|e| dds_error(&format!("topic {full_name}"), e))?;
+    node.create_publisher(&topic, Some(reliable_qos()))
+        .map_err(|e| dds_error(&format!("publisher {full_name}"), e))
+}
+
+fn server<Req, Resp>(
+    node: &mut Node,
+    fqn: &str,
+    service: &str,
+    type_name: &str,
+) -> Result<Server<Req, Resp>, String>
+where
+    Req: Message + Clone + 'static,
+    Resp: Message + 'static,
+{
+    let name = Name::new(fqn, service).map_err(|e| format!("service name {fqn}/{service}: {e}"))?;
+    node.create_server(
+        ServiceMapping::Enhanced,
+        &name,
+        &ServiceTypeName::new("rcl_interfaces", type_name),
+        reliable_qos(),
+        reliable_qos(),
+    )
+    .map_err(|e| dds_error(&format!("service {fqn}/{service}"), e))
+}
+
+struct Publishers {
+    command: Publisher<ThrustCommand>,
+    status: Publisher<AllocationStatus>,
+    achieved: Publisher<WrenchStamped>,
+    diagnostics: Publisher<DiagnosticArray>,
+    thrusters: Vec<Publisher<Float64>>,
+}
+
+impl Publishers {
+    fn publish(&self, out: Outputs, log: &mut Logger) {
+        for event in &out.logs {
+            match event.throttle {
+                Some(period) => log.throttled(event.key, period, event.level, &event.message),
+                None => log.log(event.level, &event.message),
+            }
+        }
+        if let Some(cmd) = out.command {
+            for (p, f) in self.thrusters.iter().zip(&cmd.thrust) {
+                report(
+                    p.publish(Float64 { data: *f }),
+                    "thrusters/<name>/cmd_thrust",
+                    log,
+                );
+            }
+            report(self.command.publish(cmd), "thrust_command", log);
+        }
+        if let Some(status) = out.status {
+            report(self.status.publish(status), "allocation_status", log);
+        }
+        if let Some(achieved) = out.achieved {
+            report(self.achieved.publish(achieved), "achieved_wrench", log);
+        }
+    }
+}
+
+fn report<T, E: std::fmt::Display>(result: Result<T, E>, topic: &'static str, log: &mut Logger) {
+    if let Err(e) = result {
+        log.throttled(
+            topic,
+            LOG_THROTTLE,
+            LogLevel::Warn,
+            &format!("cannot publish {topic}: {e}"),
+        );
+    }
+}
+
+fn now_stamp(node: &Node) -> Time {
+    Time::from_nanos(node.time_now().to_nanos())
+}
+
+/// Runs the node until `stop` yields or closes. `ready` is called once: with `Ok` when
+/// the node is up, or with the start-up error (which is also returned).
+pub fn run(
+    argv: &[String],
+    network: Network,
+    stop: smol::channel::Receiver<()>,
+    ready: impl FnOnce(Result<(), String>),
+) -> Result<(), String> {
+    let setup = plan(argv).and_then(|plan| {
+        let mut log = Logger::new(&plan.id.logger_name(), &plan.args);
+        let context = create_context(network)?;
+        let declared = plan.engine.params();
+        let mut options = NodeOptions::new()
+            .enable_rosout(plan.args.rosout_logs)
+            // Our own services answer (see `params`); ros2-client's store only mirrors the
+            // values so that /parameter_events are published.
+            .start_parameter_services(false);
+        for (name, value) in &declared {
+            options = options.declare_parameter(name, params::to_ros(value));
+        }
+        let node_name = NodeName::new(&plan.id.namespace, &plan.id.name)
+            .map_err(|e| format!("node name {}: {e}", plan.id.fully_qualified_name()))?;
+        let node = context
+            .new_node(node_name, options)
+            .map_err(|e| dds_error(&format!("node {}", plan.id.fully_qualified_name()), e))?;
+        if plan.args.rosout_logs {
+            log.attach_rosout(node.logging_handle());
+        }
+        Ok((plan, context, node, log, declared))
+    });
+    let (plan, _context, mut node, mut log, declared) = match setup {
+        Ok(s) => s,
+        Err(e) => {
+            ready(Err(e.clone()));
+            return Err(e);
+        }
+    };
+    let mut ready = Some(ready);
+    let result = smol::block_on(serve(
+        plan,
+        &mut node,
+        &mut log,
+        ParamStore::new(declared),
+        &stop,
+        &mut ready,
+    ));
+    if let Some(ready) = ready.take() {
+        ready(result.clone());
+    }
+    result
+}
+
+async fn serve(
+    plan: Plan,
+    node: &mut Node,
+    log: &mut Logger,
+    mut store: ParamStore,
+    stop: &smol::channel::Receiver<()>,
+    ready: &mut Option<impl FnOnce(Result<(), String>)>,
+) -> Result<(), String> {
+    let Plan {
+        id, engine, topics, ..
+    } = plan;
+    let fqn = id.fully_qualified_name();
+    let spinner = node
+        .spinner()
+        .map_err(|e| dds_error("the node's spinner", e))?;
+
+    let wrench_topic = node
+        .create_topic(
+            &ros_name(&topics.wrench)?,
+            MessageTypeName::new("geometry_msgs", "WrenchStamped"),
+            &wrench_qos(),
+        )
+        .map_err(|e| dds_error(&format!("topic {}", topics.wrench), e))?;
+    let wrench_sub: Subscription<WrenchStamped> = node
+        .create_subscription(&wrench_topic, Some(wrench_qos()))
+        .map_err(|e| dds_error(&format!("subscription {}", topics.wrench), e))?;
+    let pubs = Publishers {
+        command: publisher(node, &topics.thrust_command, MSGS_PACKAGE, "ThrustCommand")?,
+        status: publisher(
+            node,
+            &topics.allocation_status,
+            MSGS_PACKAGE,
+            "AllocationStatus",
+        )?,
+        achieved: publisher(
+            node,
+            &topics.achieved_wrench,
+            "geometry_msgs",
+            "WrenchStamped",
+        )?,
+        diagnostics: publisher(
+            node,
+            &topics.diagnostics,
+            "diagnostic_msgs",
+            "DiagnosticArray",
+        )?,
+        thrusters: topics
+            .thruster_commands
+            .iter()
+            .map(|t| publisher(node, t, "std_msgs", "Float64"))
+            .collect::<Result<_, _>>()?,
+    };
+    let get_srv: Server<GetParametersRequest, GetParametersResponse> =
+        server(node, &fqn, "get_parameters", "GetParameters")?;
+    let types_srv: Server<GetParameterTypesRequest, GetParameterTypesResponse> =
+        server(node, &fqn, "get_parameter_types", "GetParameterTypes")?;
+    let set_srv: Server<SetParametersRequest, SetParametersResponse> =
+        server(node, &fqn, "set_parameters", "SetParameters")?;
+    let atomic_srv: Server<SetParametersRequest, SetParametersAtomicallyResponse> = server(
+        node,
+        &fqn,
+        "set_parameters_atomically",
+        "SetParametersAtomically",
+    )?;
+    let list_srv: Server<ListParametersRequest, ListParametersResponse> =
+        server(node, &fqn, "list_parameters", "ListParameters")?;
+    let describe_srv: Server<DescribeParametersRequest, DescribeParametersResponse> =
+        server(node, &fqn, "describe_parameters", "DescribeParameters")?;
+
+    let started = Instant::now();
+    let (mut sup, first) = Supervisor::new(engine, &id.name, started, now_stamp(node));
+    pubs.publish(first, log);
+    log.log(
+        LogLevel::Info,
+        &format!(
+            "{fqn} up (domain {}): wrench on {}, method {}, {} thrusters; zero thrust commanded until a wrench arrives",
+            node.domain_id(),
+            topics.wrench,
+            sup.engine().method(),
+            sup.engine().names().len()
+        ),
+    );
+    if let Some(ready) = ready.take() {
+        ready(Ok(()));
+    }
+
+    let spin = async {
+        if let Err(e) = spinner.spin().await {
+            // Discovery bookkeeping stops; publishing and services keep working.
+            log_detached(&format!("ros2-client spinner stopped: {e}"));
+        }
+        futures::future::pending::<()>().await
+    }
+    .fuse();
+    let wrenches = wrench_sub.async_stream();
+    let ticks = StreamExt::fuse(smol::Timer::interval(TICK_PERIOD));
+    let get_reqs = get_srv.receive_request_stream();
+    let types_reqs = types_srv.receive_request_stream();
+    let set_reqs = set_srv.receive_request_stream();
+    let atomic_reqs = atomic_srv.receive_request_stream();
+    let list_reqs = list_srv.receive_request_stream();
+    let describe_reqs = describe_srv.receive_request_stream();
+    let stop_stream = stop.clone();
+    pin_mut!(
+        spin,
+        wrenches,
+        ticks,
+        get_reqs,
+        types_reqs,
+        set_reqs,
+        atomic_reqs,
+        list_reqs,
+        describe_reqs,
+        stop_stream
+    );
+    let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
+
+    loop {
+        futures::select! {
+            _ = spin => {}
+            _ = stop_stream.next() => break,
+            sample = wrenches.select_next_some() => {
+                let now = Instant::now();
+                // Act on the newest sample only: drain what queued behind this one.
+                let mut latest = sample;
+                let mut superseded = 0u64;
+                loop {
+                    match wrench_sub.take() {
+                        Ok(Some(newer)) => { latest = Ok(newer); superseded += 1; }
+                        Ok(None) => break,
+                        Err(e) => { latest = Err(e); superseded += 1; }
+                    }
+                }
+                let out = match latest {
+                    Ok((msg, _info)) => sup.on_wrench(&msg, superseded, now),
+                    Err(e) => sup.on_undecodable(&e.to_string(), now_stamp(node)),
+                };
+                pubs.publish(out, log);
+            }
+            _ = ticks.select_next_some() => {
+                let now = Instant::now();
+                let out = sup.on_tick(now, now_stamp(node));
+                pubs.publish(out, log);
+                if now >= next_diagnostics {
+                    next_diagnostics = now + DIAGNOSTICS_PERIOD;
+                    let diag = sup.diagnostics(now, now_stamp(node));
+                    report(pubs.diagnostics.publish(diag), "/diagnostics", log);
+                }
+            }
+            req = get_reqs.select_next_some() => if let Ok((id, req)) = req {
+                let values = store.get(&req.names);
+                report(get_srv.send_response(id, GetParametersResponse { values }), "get_parameters response", log);
+            },
+            req = types_reqs.select_next_some() => if let Ok((id, req)) = req {
+                let values = store.types(&req.names);
+                report(types_srv.send_response(id, GetParameterTypesResponse { values }), "get_parameter_types response", log);
+            },
+            req = list_reqs.select_next_some() => if let Ok((id, req)) = req {
+                let result = store.list(&req.prefixes, req.depth);
+                report(list_srv.send_response(id, ListParametersResponse { result }), "list_parameters response", log);
+            },
+            req = describe_reqs.select_next_some() => if let Ok((id, req)) = req {
+                let values = store.describe(&req.names);
+                report(describe_srv.send_response(id, DescribeParametersResponse { values }), "describe_parameters response", log);
+            },
+            req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
+                let outcome = store.set_each(requested(req), Engine::rebuild);
+                let results = apply(outcome, &mut sup, node, &pubs, log);
+                report(set_srv.send_response(id, SetParametersResponse { results }), "set_parameters response", log);
+            },
+            req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
+                let outcome = store.set_atomically(requested(req), Engine::rebuild);
+                let mut results = apply(outcome, &mut sup, node, &pubs, log);
+                let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
+                    successful: false,
+                    reason: "empty request".into(),
+                });
+                report(atomic_srv.send_response(id, SetParametersAtomicallyResponse { result }), "set_parameters_atomically response", log);
+            },
+        }
+    }
+
+    let out = sup.shutdown(Instant::now(), now_stamp(node));
+    pubs.publish(out, log);
+    log.log(LogLevel::Info, "shutting down: zero thrust commanded");
+    smol::Timer::after(SHUTDOWN_FLUSH).await;
+    Ok(())
+}
+
+fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterValue)> {
+    req.parameter
+        .into_iter()
+        .map(|p| {
+            let p = Parameter::from(p);
+            (p.name, p.value)
+        })
+        .collect()
+}
+
+/// Swaps in an accepted configuration, mirrors changed values into ros2-client's store
+/// (which publishes /parameter_events), logs, and converts the results for the wire.
+fn apply(
+    outcome: SetOutcome<Engine>,
+    sup: &mut Supervisor,
+    node: &Node,
+    pubs: &Publishers,
+    log: &mut Logger,
+) -> Vec<ros2_client::parameters::raw::SetParametersResult> {
+    let SetOutcome {
+        results,
+        accepted,
+        changed,
+    } = outcome;
+    for (name, value) in &changed {
+        if let Err(e) = node.set_parameter(name, params::to_ros(value)) {
+            log.log(
+                LogLevel::Debug,
+                &format!("parameter event for {name} not published: {e}"),
+            );
+        }
+        log.log(LogLevel::Info, &format!("parameter {name} set to {value}"));
+    }
+    for reason in results.iter().filter_map(|r| r.as_ref().err()) {
+        log.log(
+            LogLevel::Warn,
+            &format!("parameter change refused: {reason}"),
+        );
+    }
+    if let Some(engine) = accepted {
+        let out = sup.reconfigure(engine, Instant::now(), now_stamp(node));
+        pubs.publish(out, log);
+    }
+    results.into_iter().map(Into::into).collect()
+}
+
+/// For the rare message that has no logger at hand.
+fn log_detached(message: &str) {
+    eprintln!("[WARN] [thrust_allocator]: {message}");
+}
