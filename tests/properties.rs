@@ -351,3 +351,62 @@ fn non_finite_wrench_is_an_error_and_keeps_the_previous_output() {
         }
     }
 }
+
+#[test]
+fn a_fault_that_loses_a_dof_is_reported_and_the_rest_is_still_allocated() {
+    let c = common::load("params/ukwial.yaml");
+    for method in common::ALL_METHODS {
+        let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
+        a.set_enabled("vert", false).unwrap();
+        assert_eq!(a.uncontrollable_dofs(), &[Dof::Heave], "{method}");
+        // heave = 20 N cannot be produced any more; the horizontal wrench still is.
+        let out = a
+            .allocate(&[300.0, -50.0, 20.0, 10.0], None)
+            .unwrap()
+            .clone();
+        assert_eq!(out.thrust[4], 0.0, "{method}");
+        assert!(
+            (out.unallocated[2] - 20.0).abs() < 1e-9,
+            "{method}: {:?}",
+            out.unallocated
+        );
+        for i in [0, 1, 3] {
+            assert!(
+                out.unallocated[i].abs() < 1e-6,
+                "{method}: {:?}",
+                out.unallocated
+            );
+        }
+        if method == Method::Walsh {
+            // 4 horizontal + 0 vertical keeps the Walsh structure: no fallback needed.
+            assert_eq!(out.method_used, Method::Walsh);
+        }
+        a.set_enabled("vert", true).unwrap();
+        assert!(a.uncontrollable_dofs().is_empty());
+    }
+}
+
+#[test]
+fn walsh_falls_back_to_the_pseudoinverse_and_says_so_when_a_fault_breaks_its_structure() {
+    let c = common::with_method(&common::load("params/ukwial.yaml"), Method::Walsh);
+    let mut a = Allocator::new(&c).unwrap();
+    a.set_enabled("hrr", false).unwrap();
+    let out = a.allocate(&[100.0, 0.0, 0.0, 0.0], None).unwrap().clone();
+    assert!(
+        matches!(out.status, Status::Fallback { .. }),
+        "{:?}",
+        out.status
+    );
+    assert_eq!(out.method_used, Method::Pseudoinverse);
+    assert!(
+        a.degraded_reason().unwrap().contains("3 enabled thrusters"),
+        "{:?}",
+        a.degraded_reason()
+    );
+    assert_eq!(out.thrust[3], 0.0);
+    assert!(
+        out.unallocated.iter().all(|u| u.abs() < 1e-6),
+        "3 thrusters still make surge: {:?}",
+        out.unallocated
+    );
+}

@@ -161,6 +161,11 @@ pub fn walsh_inverse(
             row_names.join(", "),
             col_names.join(", ")
         );
+        if cols.is_empty() {
+            // A DOF no enabled thruster acts on (after a fault): nothing to allocate to it; the
+            // allocator reports it as uncontrollable.
+            continue;
+        }
         if rows.len() == 1 && cols.len() == 1 {
             p[(cols[0], rows[0])] = 1.0 / t[(rows[0], cols[0])];
             continue;
