@@ -410,3 +410,62 @@ fn walsh_falls_back_to_the_pseudoinverse_and_says_so_when_a_fault_breaks_its_str
         out.unallocated
     );
 }
+
+proptest! {
+    #[test]
+    fn planar_mounting_gives_the_same_column_as_position_and_direction(
+        alpha in -360.0f64..360.0,
+        distance in 0.0f64..2.0,
+        phi in -360.0f64..360.0,
+        z in -1.0f64..1.0,
+    ) {
+        use rov_thrust_allocator::config::Mounting;
+        let planar = Mounting::Planar { alpha_deg: alpha, distance, phi_deg: phi, z }.column();
+        let (a, p) = (alpha.to_radians(), phi.to_radians());
+        let vector = Mounting::Vector {
+            position: [distance * p.cos(), distance * p.sin(), z],
+            direction: [a.cos(), a.sin(), 0.0],
+        }
+        .column();
+        for (x, y) in planar.iter().zip(&vector) {
+            prop_assert!((x - y).abs() < 1e-12);
+        }
+        // The paper's yaw entry: d sin(α − φ).
+        prop_assert!((planar[5] - distance * (a - p).sin()).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn dof_priorities_decide_which_axis_gives_way_when_saturated() {
+    // Far more surge and yaw than ukwial can make together: with yaw ranked 100× higher, the
+    // yaw error must shrink and the surge error grow, for qp and wls alike.
+    let tau = [600.0, 0.0, 0.0, 150.0];
+    for method in [Method::Qp, Method::Wls] {
+        let base = common::with_method(&common::load("params/ukwial.yaml"), method);
+        let mut yaw_first = base.clone();
+        yaw_first.dof_priority[Dof::Yaw.index()] = 100.0;
+        let even = Allocator::new(&base)
+            .unwrap()
+            .allocate(&tau, None)
+            .unwrap()
+            .clone();
+        let ranked = Allocator::new(&yaw_first)
+            .unwrap()
+            .allocate(&tau, None)
+            .unwrap()
+            .clone();
+        assert_eq!(even.status, Status::Saturated);
+        assert!(
+            ranked.unallocated[3].abs() < 0.2 * even.unallocated[3].abs(),
+            "{method}: yaw {:?} vs {:?}",
+            ranked.unallocated,
+            even.unallocated
+        );
+        assert!(
+            ranked.unallocated[0].abs() > even.unallocated[0].abs(),
+            "{method}: surge {:?} vs {:?}",
+            ranked.unallocated,
+            even.unallocated
+        );
+    }
+}
