@@ -1,6 +1,63 @@
 //! Small dense kernels on caller-owned buffers, so that the hot path does not allocate.
 //! Matrices are row-major slices unless a function says otherwise.
 
+/// Work buffers of [`free_columns_least_squares`] for an m × k matrix.
+#[derive(Clone, Debug)]
+pub struct StackedWork {
+    qr: Vec<f64>,
+    rhs: Vec<f64>,
+}
+
+impl StackedWork {
+    pub fn new(m: usize, k: usize) -> StackedWork {
+        StackedWork {
+            qr: vec![0.0; (m + k) * k],
+            rhs: vec![0.0; m + k],
+        }
+    }
+}
+
+/// The regularised least squares over the columns `free` of the m × k row-major `t`:
+///
+/// ```text
+/// min ‖ [S T_F; D_F] x − [S ρ; 0] ‖,   S = diag(row_scale),  D = diag(diagonal)
+/// ```
+///
+/// by the banded QR below, calling `out(j, xⱼ)` for each free column j. Used by the active-set
+/// step (S = Γ^½, D = H^½) and by the redistribution (S = I, D = (μH)^½).
+#[allow(clippy::too_many_arguments)]
+pub fn free_columns_least_squares(
+    t: &[f64],
+    m: usize,
+    k: usize,
+    free: &[usize],
+    row_scale: Option<&[f64]>,
+    diagonal: &[f64],
+    rho: &[f64],
+    work: &mut StackedWork,
+    mut out: impl FnMut(usize, f64),
+) {
+    let nf = free.len();
+    let rows = m + nf;
+    let scale = |r: usize| row_scale.map_or(1.0, |s| s[r]);
+    let (qr, rhs) = (&mut work.qr[..rows * nf], &mut work.rhs[..rows]);
+    qr.iter_mut().for_each(|x| *x = 0.0);
+    for (c, &j) in free.iter().enumerate() {
+        for r in 0..m {
+            qr[c * rows + r] = scale(r) * t[r * k + j];
+        }
+        qr[c * rows + m + c] = diagonal[j];
+    }
+    for r in 0..m {
+        rhs[r] = scale(r) * rho[r];
+    }
+    rhs[m..].iter_mut().for_each(|x| *x = 0.0);
+    householder_least_squares_stacked(qr, rows, nf, m, rhs);
+    for (c, &j) in free.iter().enumerate() {
+        out(j, rhs[c]);
+    }
+}
+
 /// Least squares `min ‖A x − b‖` by Householder QR, for a column-major `rows × cols` matrix `a`
 /// (rows ≥ cols, full column rank), overwriting `a` and `b`; the solution is left in `b[..cols]`.
 pub fn householder_least_squares(a: &mut [f64], rows: usize, cols: usize, b: &mut [f64]) {

@@ -4,7 +4,7 @@
 
 use nalgebra::DMatrix;
 
-use super::dense::householder_least_squares_stacked;
+use super::dense::{free_columns_least_squares, StackedWork};
 use crate::config::{Dof, SaturationPolicy};
 
 /// Regularisation μ of the redistribution re-solve, relative to max|T|² / max H: the free
@@ -239,8 +239,8 @@ pub struct LinearEngine {
     damping: Vec<f64>,
     fixed: Vec<bool>,
     free: Vec<usize>,
-    qr: Vec<f64>,
-    rhs: Vec<f64>,
+    residual: Vec<f64>,
+    work: StackedWork,
 }
 
 impl LinearEngine {
@@ -264,8 +264,8 @@ impl LinearEngine {
             damping,
             fixed: vec![false; k],
             free: Vec::with_capacity(k),
-            qr: vec![0.0; (m + k) * k],
-            rhs: vec![0.0; m + k],
+            residual: vec![0.0; m],
+            work: StackedWork::new(m, k),
         }
     }
 
@@ -323,8 +323,6 @@ impl LinearEngine {
                     // least-norm answer when T_F still spans τ_r).
                     self.free.clear();
                     self.free.extend((0..k).filter(|&j| !self.fixed[j]));
-                    let nf = self.free.len();
-                    let rows = m + nf;
                     for r in 0..m {
                         let mut s = tau[r];
                         for j in 0..k {
@@ -332,26 +330,19 @@ impl LinearEngine {
                                 s -= self.b[r * k + j] * f[j];
                             }
                         }
-                        self.rhs[r] = s;
+                        self.residual[r] = s;
                     }
-                    self.rhs[m..rows].iter_mut().for_each(|x| *x = 0.0);
-                    self.qr[..rows * nf].iter_mut().for_each(|x| *x = 0.0);
-                    for (c, &j) in self.free.iter().enumerate() {
-                        for r in 0..m {
-                            self.qr[c * rows + r] = self.b[r * k + j];
-                        }
-                        self.qr[c * rows + m + c] = self.damping[j];
-                    }
-                    householder_least_squares_stacked(
-                        &mut self.qr[..rows * nf],
-                        rows,
-                        nf,
+                    free_columns_least_squares(
+                        &self.b,
                         m,
-                        &mut self.rhs[..rows],
+                        k,
+                        &self.free,
+                        None,
+                        &self.damping,
+                        &self.residual,
+                        &mut self.work,
+                        |j, x| f[j] = x,
                     );
-                    for (c, &j) in self.free.iter().enumerate() {
-                        f[j] = self.rhs[c];
-                    }
                 }
             }
         }

@@ -24,7 +24,7 @@
 //! `min ‖[Γ^½ T_F; H_F^½] f_F − [Γ^½ ρ; 0]‖` solved by Householder QR, which loses no precision
 //! to Γ.
 
-use super::dense::householder_least_squares_stacked;
+use super::dense::{free_columns_least_squares, StackedWork};
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
 /// With it an attainable wrench is met to ≈ |τ| / (Γ σ_min²), ~1e-9 relative even for a
@@ -65,8 +65,7 @@ pub struct WlsEngine {
     gram: Vec<f64>,
     target: Vec<f64>,
     free: Vec<usize>,
-    qr: Vec<f64>,
-    rhs: Vec<f64>,
+    work: StackedWork,
 }
 
 impl WlsEngine {
@@ -90,8 +89,7 @@ impl WlsEngine {
             gram: vec![0.0; m * m],
             target: vec![0.0; k],
             free: Vec::with_capacity(k),
-            qr: vec![0.0; (m + k) * k],
-            rhs: vec![0.0; m + k],
+            work: StackedWork::new(m, k),
         }
     }
 
@@ -193,29 +191,18 @@ impl WlsEngine {
             return;
         }
         // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
-        let nf = self.free.len();
-        let rows = m + nf;
-        self.qr[..rows * nf].iter_mut().for_each(|x| *x = 0.0);
-        for (c, &j) in self.free.iter().enumerate() {
-            for r in 0..m {
-                self.qr[c * rows + r] = self.sqrt_gamma[r] * self.t[r * k + j];
-            }
-            self.qr[c * rows + m + c] = self.sqrt_h[j];
-        }
-        for r in 0..m {
-            self.rhs[r] = self.sqrt_gamma[r] * self.rho[r];
-        }
-        self.rhs[m..rows].iter_mut().for_each(|x| *x = 0.0);
-        householder_least_squares_stacked(
-            &mut self.qr[..rows * nf],
-            rows,
-            nf,
+        let target = &mut self.target;
+        free_columns_least_squares(
+            &self.t,
             m,
-            &mut self.rhs[..rows],
+            k,
+            &self.free,
+            Some(&self.sqrt_gamma),
+            &self.sqrt_h,
+            &self.rho,
+            &mut self.work,
+            |j, x| target[j] = x,
         );
-        for (c, &j) in self.free.iter().enumerate() {
-            self.target[j] = self.rhs[c];
-        }
         for r in 0..m {
             let row = &self.t[r * k..(r + 1) * k];
             let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
