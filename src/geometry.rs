@@ -13,6 +13,10 @@ use crate::config::{Config, Dof};
 /// zero when the rank is computed.
 pub const RANK_TOLERANCE: f64 = 1e-9;
 
+/// A DOF counts as uncontrollable when this fraction (squared) of its unit vector lies outside
+/// the range of T.
+pub const UNCONTROLLABLE_TOLERANCE: f64 = 1e-6;
+
 /// `[u; r × u]` for position `r` (m) and direction `u` (normalised here).
 pub fn column(r: [f64; 3], u: [f64; 3]) -> [f64; 6] {
     let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
@@ -77,34 +81,39 @@ pub fn analyse(t: &DMatrix<f64>, dofs: &[Dof]) -> Controllability {
             uncontrollable: dofs.to_vec(),
         };
     }
-    // Work on T Tᵀ (m × m), whose eigenvalues are σ², so that the left singular vectors are
-    // complete even when T has fewer columns than rows.
-    let ttt = t * t.transpose();
-    let eig = nalgebra::SymmetricEigen::new(ttt);
-    let mut pairs: Vec<(f64, usize)> = eig
-        .eigenvalues
+    // SVD of [T 0] (m zero columns appended), so that U is complete (m × m) even when T has
+    // fewer columns than rows; the zero columns change no singular value. Singular values are
+    // accurate to ~eps·σ_max, so a rank-deficient T shows zeros near 1e-16, not the 1e-8 that
+    // the eigenvalues of T Tᵀ would give.
+    let k = t.ncols();
+    let padded = DMatrix::from_fn(m, k + m, |i, j| if j < k { t[(i, j)] } else { 0.0 });
+    let svd = padded.svd(true, false);
+    let mut pairs: Vec<(f64, usize)> = svd
+        .singular_values
         .iter()
         .enumerate()
-        .map(|(i, &l)| (l.max(0.0).sqrt(), i))
+        .map(|(i, &s)| (s, i))
         .collect();
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let sigma: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+    let sigma: Vec<f64> = pairs.iter().map(|p| p.0).take(m).collect();
     let smax = sigma.first().copied().unwrap_or(0.0);
     let tol = RANK_TOLERANCE * smax.max(f64::MIN_POSITIVE);
     let rank = sigma.iter().filter(|&&s| s > tol).count();
     // A DOF e_d is controllable iff it lies in range(T) = span of the left singular vectors with
-    // σ > tol, i.e. iff its component in the null space of Tᵀ vanishes.
+    // σ > tol, i.e. iff its component in the left null space vanishes.
     let mut uncontrollable = Vec::new();
-    for (row, dof) in dofs.iter().enumerate() {
-        let mut null_part = 0.0;
-        for &(s, idx) in &pairs {
-            if s <= tol {
-                let v = eig.eigenvectors[(row, idx)];
-                null_part += v * v;
+    if let Some(u) = svd.u.as_ref() {
+        for (row, dof) in dofs.iter().enumerate() {
+            let mut null_part = 0.0;
+            for &(s, idx) in pairs.iter().take(m) {
+                if s <= tol {
+                    let v = u[(row, idx)];
+                    null_part += v * v;
+                }
             }
-        }
-        if null_part > 1e-6 {
-            uncontrollable.push(*dof);
+            if null_part > UNCONTROLLABLE_TOLERANCE {
+                uncontrollable.push(*dof);
+            }
         }
     }
     let condition_number = match sigma.last() {

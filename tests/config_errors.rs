@@ -459,3 +459,80 @@ fn shipped_vehicles_load_and_round_trip_through_parameters() {
         Allocator::new(&c).unwrap();
     }
 }
+
+#[test]
+fn config_rejects_thrusters_whose_lines_all_meet_in_one_point() {
+    // Four thrusters whose thrust lines all pass through (0.3, 0.1): no yaw independent of the
+    // forces, so T has rank 2 for 3 DOFs (an eigenvalue-based rank would call it 3).
+    let mut p = rov_thrust_allocator::config::ParamMap::new();
+    set(
+        &mut p,
+        "dofs",
+        ParamValue::StringArray(vec!["surge".into(), "sway".into(), "yaw".into()]),
+    );
+    set(
+        &mut p,
+        "thruster_names",
+        ParamValue::StringArray(["a", "b", "c", "d"].map(String::from).to_vec()),
+    );
+    for (name, dir) in [
+        ("a", [1.0, 0.0]),
+        ("b", [0.0, 1.0]),
+        ("c", [1.0, 1.0]),
+        ("d", [1.0, -1.0]),
+    ] {
+        // position = (0.3, 0.1) − 0.5 · direction: on the line through the common point.
+        let pos = vec![0.3 - 0.5 * dir[0], 0.1 - 0.5 * dir[1], 0.0];
+        set(
+            &mut p,
+            &format!("thrusters.{name}.position"),
+            ParamValue::DoubleArray(pos),
+        );
+        set(
+            &mut p,
+            &format!("thrusters.{name}.direction"),
+            ParamValue::DoubleArray(vec![dir[0], dir[1], 0.0]),
+        );
+        set(&mut p, &format!("thrusters.{name}.min_thrust"), d(-10.0));
+        set(&mut p, &format!("thrusters.{name}.max_thrust"), d(10.0));
+    }
+    let msg = Config::from_params(&p).unwrap_err().to_string();
+    assert!(
+        msg.contains("configuration matrix has rank 2 for 3 DOFs"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn config_names_every_dof_lost_and_the_true_rank_when_three_thrusters_are_off() {
+    let msg = ukwial_with(|p| {
+        for t in ["hfl", "hfr", "hrl"] {
+            set(
+                p,
+                &format!("thrusters.{t}.enabled"),
+                ParamValue::Bool(false),
+            );
+        }
+    });
+    assert!(msg.starts_with("the enabled thrusters cannot control surge, sway, yaw: the configuration matrix has rank 2 for 4 DOFs"), "{msg}");
+}
+
+#[test]
+fn walsh_refuses_an_unstructured_vehicle_even_with_a_thruster_disabled_in_the_file() {
+    let mut p = params("params/bluerov2_heavy.yaml");
+    set(&mut p, "method", s("walsh"));
+    set(
+        &mut p,
+        "thrusters.vertical_rear_port.enabled",
+        ParamValue::Bool(false),
+    );
+    let c = Config::from_params(&p).unwrap();
+    let msg = Allocator::new(&c)
+        .err()
+        .expect("walsh must refuse")
+        .to_string();
+    assert!(
+        msg.starts_with("method (\"walsh\") cannot be used on this vehicle:"),
+        "{msg}"
+    );
+}

@@ -469,3 +469,20 @@ fn dof_priorities_decide_which_axis_gives_way_when_saturated() {
         );
     }
 }
+
+#[test]
+fn a_one_way_thruster_held_at_zero_is_flagged_only_while_the_wrench_is_not_met() {
+    let mut p = common::params("params/ukwial.yaml");
+    common::set(&mut p, "thrusters.vert.min_thrust", ParamValue::Double(0.0));
+    let c = Config::from_params(&p).unwrap();
+    for method in [Method::Wls, Method::Qp, Method::Pseudoinverse] {
+        let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
+        // heave −20 N: the one-way vertical thruster stays at 0 N, its limit.
+        let out = a.allocate(&[0.0, 0.0, -20.0, 0.0], None).unwrap().clone();
+        assert_eq!(out.status, Status::Saturated, "{method}");
+        assert!(out.saturated[4], "{method}: {:?}", out.saturated);
+        // No heave asked: at 0 N but not limiting anything.
+        let out = a.allocate(&[100.0, 0.0, 0.0, 0.0], None).unwrap().clone();
+        assert!(!out.saturated[4], "{method}: {:?}", out.saturated);
+    }
+}

@@ -28,7 +28,8 @@ pub const ACHIEVED_TOLERANCE: f64 = 1e-6;
 /// tolerance) and is then clamped; a larger violation is treated as a defect and replaced.
 pub const BOUND_SLACK: f64 = 1e-6;
 
-/// A thruster counts as saturated when within this × (max − min) of a non-zero bound.
+/// A thruster counts as saturated when within this × (max − min) of a bound (a 0 N bound only
+/// when it is a one-way thruster's limit and the wrench is not met).
 pub const SATURATION_TOLERANCE: f64 = 1e-7;
 
 /// Outcome of one allocation.
@@ -206,7 +207,20 @@ impl Allocator {
             Method::Walsh => match linear::walsh_inverse(&t, &config.dofs, &names) {
                 Ok(p) => Engine::Linear(LinearEngine::new(&p, &t, vec![1.0; k], config.saturation)),
                 Err(reason) => {
-                    if enabled.len() == config.thrusters.len() {
+                    // Refuse a vehicle that lacks the structure; only a vehicle that has it with
+                    // every thruster running and lost it to a fault degrades to pseudoinverse.
+                    let mut whole = config.clone();
+                    whole.thrusters.iter_mut().for_each(|t| t.enabled = true);
+                    let all_names: Vec<&str> =
+                        whole.thrusters.iter().map(|t| t.name.as_str()).collect();
+                    let structured = enabled.len() < config.thrusters.len()
+                        && linear::walsh_inverse(
+                            &geometry::allocation_matrix(&whole),
+                            &whole.dofs,
+                            &all_names,
+                        )
+                        .is_ok();
+                    if !structured {
                         return Err(ConfigError::Invalid {
                             key: "method".into(),
                             value: "\"walsh\"".into(),
@@ -353,11 +367,28 @@ impl Allocator {
         t.enabled = enabled;
         let mut rebuilt = Allocator::new(&config)?;
         // Keep the rate-limit origin: the thrusters that still run continue from where they were.
-        for (i, th) in config.thrusters.iter().enumerate() {
-            rebuilt.prev[i] = if th.enabled { self.prev[i] } else { 0.0 };
-        }
+        rebuilt.continue_from(self);
         *self = rebuilt;
         Ok(())
+    }
+
+    /// Starts from where `previous` (an allocator of an earlier configuration of the same
+    /// vehicle) left the thrusters: the rate-limit origin becomes its last thrust, matched by
+    /// thruster name and clamped to this configuration's limits; disabled thrusters start at 0.
+    pub fn continue_from(&mut self, previous: &Allocator) {
+        for (i, th) in self.config.thrusters.iter().enumerate() {
+            let last = previous
+                .config
+                .thrusters
+                .iter()
+                .position(|p| p.name == th.name)
+                .map_or(0.0, |j| previous.prev[j]);
+            self.prev[i] = if th.enabled {
+                last.clamp(th.min_thrust, th.max_thrust)
+            } else {
+                0.0
+            };
+        }
     }
 
     /// Forgets the previous thrust (the rate-limit origin and warm start) and sets it to zero,
@@ -506,21 +537,9 @@ impl Allocator {
         }
         if k == out.thrust.len() {
             out.thrust.copy_from_slice(&self.f);
-            for ((sat, (&f, &tol)), (&lo, &hi)) in out
-                .saturated
-                .iter_mut()
-                .zip(self.f.iter().zip(&self.saturation_tol))
-                .zip(lb.iter().zip(ub))
-            {
-                *sat = (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
-            }
         } else {
-            for c in 0..k {
-                let (f, lo, hi, tol) = (self.f[c], lb[c], ub[c], self.saturation_tol[c]);
-                let i = self.enabled[c];
+            for (&f, &i) in self.f.iter().zip(&self.enabled) {
                 out.thrust[i] = f;
-                out.saturated[i] =
-                    (lo.abs() > tol && f - lo <= tol) || (hi.abs() > tol && hi - f <= tol);
             }
         }
         let mut achieved = [0.0; 6];
@@ -540,11 +559,21 @@ impl Allocator {
             worst = worst.max((tau - achieved).abs());
             scale = scale.max(tau.abs());
         }
+        let met = worst <= ACHIEVED_TOLERANCE * (1.0 + scale);
         out.status = match fallback {
             Some(reason) => Status::Fallback { reason },
-            None if worst <= ACHIEVED_TOLERANCE * (1.0 + scale) => Status::Ok,
+            None if met => Status::Ok,
             None => Status::Saturated,
         };
+        // Saturation flags: at a bound. A bound of 0 N is the neutral command of a two-way
+        // thruster, not a limit, unless it is the thruster's own limit (a one-way thruster) and
+        // the wrench is not met.
+        for c in 0..k {
+            let (f, lo, hi, tol) = (self.f[c], lb[c], ub[c], self.saturation_tol[c]);
+            let limit = |bound: f64, own: f64| bound.abs() > tol || (own == 0.0 && !met);
+            out.saturated[self.enabled[c]] = (f - lo <= tol && limit(lo, self.min[c]))
+                || (hi - f <= tol && limit(hi, self.max[c]));
+        }
         out.method_used = method_used;
         out.iterations = iterations;
         self.prev.copy_from_slice(&self.out.thrust);

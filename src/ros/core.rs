@@ -175,6 +175,12 @@ impl Engine {
         }
     }
 
+    /// Takes over the previous engine's thrust as the rate-limit origin (after a parameter
+    /// change rebuilt the allocator).
+    pub fn continue_from(&mut self, previous: &Engine) {
+        self.allocator.continue_from(&previous.allocator);
+    }
+
     /// Forgets the previous thrust (rate-limit origin), after zero thrust was commanded.
     pub fn reset(&mut self) {
         self.allocator.reset();

@@ -9,6 +9,7 @@
 //! A rejected wrench (non-finite, or a frame other than `body_frame`) changes nothing
 //! but the counters and the status: the previous command stands until the watchdog acts.
 
+use crate::config::Dof;
 use std::time::{Duration, Instant};
 
 use super::args::LogLevel;
@@ -178,9 +179,11 @@ impl Supervisor {
                         message: "valid wrenches resumed; watchdog cleared".into(),
                     });
                 }
-                // The thrusters were commanded to zero: rate limits start from there.
+                // The thrusters were commanded to zero: rate limits start from there, over
+                // the time since that zero command went out.
                 self.engine.reset();
-                None
+                self.zero_sent_at
+                    .map(|t| now.saturating_duration_since(t).as_secs_f64())
             }
         };
         self.mode = Mode::Active;
@@ -230,7 +233,27 @@ impl Supervisor {
     /// Status code, text and optional log line for the standing solution.
     fn describe_outcome(&self) -> (u8, String, Option<LogEvent>) {
         let s = &self.last_solution;
+        // A commanded DOF that the vehicle does not control is unallocated, not ok.
+        let uncontrolled: Vec<&str> = Dof::ALL
+            .iter()
+            .filter(|d| !self.engine.dof_indices().contains(&d.index()))
+            .filter(|d| self.last_desired[d.index()] != 0.0)
+            .map(|d| d.name())
+            .collect();
         match &s.outcome {
+            Outcome::Ok if !uncontrolled.is_empty() => {
+                let text = format!(
+                    "unallocated: {} not controlled by this vehicle (see unallocated); the controlled DOFs are met",
+                    uncontrolled.join(", ")
+                );
+                let log = LogEvent {
+                    level: LogLevel::Warn,
+                    key: "uncontrolled",
+                    throttle: Some(LOG_THROTTLE),
+                    message: text.clone(),
+                };
+                (AllocationStatus::STATUS_SATURATED, text, Some(log))
+            }
             Outcome::Ok => (AllocationStatus::STATUS_OK, "ok".into(), None),
             Outcome::Saturated => {
                 let text = format!(
@@ -285,14 +308,13 @@ impl Supervisor {
         }
     }
 
-    /// Largest |desired − achieved| over the configured DOFs, N or N·m.
+    /// Largest |desired − achieved| over all six DOFs (a commanded DOF the vehicle does not
+    /// control counts), N or N·m.
     fn worst_residual(&self) -> f64 {
-        self.engine
-            .dof_indices()
+        self.last_desired
             .iter()
-            .filter_map(|&i| {
-                Some((self.last_desired.get(i)? - self.last_solution.achieved.get(i)?).abs())
-            })
+            .zip(&self.last_solution.achieved)
+            .map(|(d, a)| (d - a).abs())
             .fold(0.0, f64::max)
     }
 
@@ -410,7 +432,9 @@ impl Supervisor {
 
     /// Swaps in a new configuration (a parameter set was accepted) and republishes: the
     /// last valid wrench re-allocated when active, zero thrust otherwise.
-    pub fn reconfigure(&mut self, engine: Engine, now: Instant, stamp: Time) -> Outputs {
+    pub fn reconfigure(&mut self, mut engine: Engine, now: Instant, stamp: Time) -> Outputs {
+        // The thrusters are where the old allocator left them: rate limits continue from there.
+        engine.continue_from(&self.engine);
         self.engine = engine;
         match (self.mode, self.last_input.clone()) {
             (Mode::Active, Some((msg, _))) => {
@@ -883,5 +907,112 @@ mod tests {
         let out = s.shutdown(ms(t0, 2), Time::default());
         assert_eq!(out.command.unwrap().thrust, vec![0.0; 5]);
         assert!(out.status.unwrap().status_text.contains("shutting down"));
+    }
+
+    fn rate_limited(rate: f64) -> Vec<(String, crate::config::ParamValue)> {
+        ["hfl", "hfr", "hrl", "hrr", "vert"]
+            .iter()
+            .map(|n| {
+                (
+                    format!("thrusters.{n}.max_rate"),
+                    crate::config::ParamValue::Double(rate),
+                )
+            })
+            .collect()
+    }
+
+    fn engine_with(extra: &[(String, crate::config::ParamValue)]) -> Engine {
+        let refs: Vec<(&str, crate::config::ParamValue)> =
+            extra.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+        engine(&refs)
+    }
+
+    #[test]
+    fn a_commanded_dof_the_vehicle_does_not_control_is_reported_not_ok() {
+        let (mut s, _, t0) = start();
+        let mut w = wrench(3, 300.0, -50.0, 10.0, "");
+        w.wrench.torque.x = 50.0; // roll: ukwial has no roll row
+        let status = s.on_wrench(&w, 0, ms(t0, 1)).status.unwrap();
+        assert_eq!(
+            status.status,
+            AllocationStatus::STATUS_SATURATED,
+            "{}",
+            status.status_text
+        );
+        assert!(
+            status.status_text.contains("roll not controlled"),
+            "{}",
+            status.status_text
+        );
+        assert!((status.unallocated.torque.x - 50.0).abs() < 1e-9);
+        assert!(
+            (status.achieved.force.x - 300.0).abs() < 1e-6,
+            "the controlled DOFs are still met"
+        );
+    }
+
+    #[test]
+    fn the_first_wrench_after_start_up_is_rate_limited_from_zero() {
+        let t0 = Instant::now();
+        let (mut s, _) = Supervisor::new(
+            engine_with(&rate_limited(100.0)),
+            "alloc",
+            t0,
+            Time::default(),
+        );
+        // 100 ms after the start-up zero command, at 100 N/s: at most 10 N per thruster.
+        let cmd = s
+            .on_wrench(&wrench(2, 300.0, -50.0, 10.0, ""), 0, ms(t0, 100))
+            .command
+            .unwrap();
+        assert!(
+            cmd.thrust.iter().all(|f| f.abs() <= 10.0 + 1e-9),
+            "{:?}",
+            cmd.thrust
+        );
+        assert!(cmd.thrust.iter().any(|f| f.abs() > 9.0), "{:?}", cmd.thrust);
+    }
+
+    #[test]
+    fn a_parameter_change_continues_from_the_standing_thrust() {
+        let t0 = Instant::now();
+        let (mut s, _) = Supervisor::new(
+            engine_with(&rate_limited(1000.0)),
+            "alloc",
+            t0,
+            Time::default(),
+        );
+        // Ramp up to the paper's wrench (≤ 119 N needs 0.12 s at 1000 N/s).
+        let mut last = Vec::new();
+        for i in 1..=40 {
+            last = s
+                .on_wrench(&wrench(2, 300.0, -50.0, 10.0, ""), 0, ms(t0, 10 * i))
+                .command
+                .unwrap()
+                .thrust;
+        }
+        assert!((last[0] - 67.471).abs() < 1e-2, "{last:?}");
+        // Switch method 10 ms later: the new allocator may move each thruster by 10 N at most.
+        let mut next = rate_limited(1000.0);
+        next.push((
+            "method".into(),
+            crate::config::ParamValue::String("wls".into()),
+        ));
+        let cmd = s
+            .reconfigure(engine_with(&next), ms(t0, 410), Time::default())
+            .command
+            .unwrap();
+        for (a, b) in cmd.thrust.iter().zip(&last) {
+            assert!(
+                (a - b).abs() <= 10.0 + 1e-6,
+                "{:?} after {last:?}",
+                cmd.thrust
+            );
+        }
+        assert!(
+            (cmd.thrust[0] - 67.471).abs() < 1e-2,
+            "it keeps the standing thrust: {:?}",
+            cmd.thrust
+        );
     }
 }

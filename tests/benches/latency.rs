@@ -24,7 +24,7 @@
 //! 4. the rclpy peer (venv of `tests/ros2/setup_env.sh`, namespace `/bench`), after the node
 //!    is stopped: 400 Hz and 1 kHz as in 1. Skipped, with a note, if the venv is missing.
 //!
-//! Then one table. `cargo test --all-targets` runs this binary without `--bench`: it then
+//! The probe's readers are reliable unless `LATENCY_READER_QOS=best_effort`. Then one table. `cargo test --all-targets` runs this binary without `--bench`: it then
 //! only says so and exits.
 
 use std::collections::HashMap;
@@ -265,6 +265,33 @@ struct Probe {
     publish_errors: u64,
 }
 
+/// QoS of the probe's readers (`thrust_command`, `allocation_status`, the hop), from
+/// `LATENCY_READER_QOS`: `reliable` (default: what an rclcpp/rclpy consumer of the node's
+/// reliable topics gets by default) or `best_effort`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ReaderQos {
+    Reliable,
+    BestEffort,
+}
+
+impl ReaderQos {
+    fn from_env() -> Result<ReaderQos, String> {
+        match std::env::var("LATENCY_READER_QOS").as_deref() {
+            Err(_) | Ok("") | Ok("reliable") => Ok(ReaderQos::Reliable),
+            Ok("best_effort") => Ok(ReaderQos::BestEffort),
+            Ok(v) => Err(format!(
+                "LATENCY_READER_QOS={v}: expected reliable or best_effort"
+            )),
+        }
+    }
+    fn label(self) -> &'static str {
+        match self {
+            ReaderQos::Reliable => "reliable",
+            ReaderQos::BestEffort => "best_effort",
+        }
+    }
+}
+
 fn qos_reliable(depth: usize) -> QosProfile {
     QosProfile::publisher_default().history(History::KeepLast { depth })
 }
@@ -285,7 +312,7 @@ fn new_context(domain_id: u16) -> Result<Context, String> {
 }
 
 impl Probe {
-    fn new(domain_id: u16) -> Result<Probe, String> {
+    fn new(domain_id: u16, reader_qos: ReaderQos) -> Result<Probe, String> {
         let dds =
             |what: &str, e: &dyn std::fmt::Display| format!("probe: cannot create {what}: {e}");
         let context = new_context(domain_id)?;
@@ -298,7 +325,12 @@ impl Probe {
             .map_err(|e| dds("the probe node", &e))?;
         // ros2 topic pub: reliable, volatile, keep last 10.
         let pub_qos = qos_reliable(10);
-        let sub_qos = qos_reliable(1000);
+        let sub_qos = match reader_qos {
+            ReaderQos::Reliable => qos_reliable(1000),
+            ReaderQos::BestEffort => {
+                QosProfile::subscription_default().history(History::KeepLast { depth: 1000 })
+            }
+        };
         let mut wrench = Vec::new();
         let mut commands: Vec<Subscription<ThrustCommand>> = Vec::new();
         let wrench_type = || MessageTypeName::new("geometry_msgs", "WrenchStamped");
@@ -813,8 +845,13 @@ fn run() -> Result<(), String> {
         params.display(),
         logs.display()
     );
+    let reader_qos = ReaderQos::from_env()?;
+    println!(
+        "probe: wrench writers reliable keep-last 10; readers {} keep-last 1000 (LATENCY_READER_QOS)",
+        reader_qos.label()
+    );
 
-    let mut probe = Probe::new(domain)?;
+    let mut probe = Probe::new(domain, reader_qos)?;
     let mut tags = Tags(1000);
     let mut rows = Vec::new();
     let mut notes = Vec::new();
@@ -896,6 +933,8 @@ fn run() -> Result<(), String> {
     // ---- RSS after 10^5 and 10^6 wrenches (cumulative, all phases)
     let mut rss_lines = vec![(0u64, rss_start)];
     let mut stalls = 0u64;
+    let mut curve: Vec<u64> = Vec::new();
+    let mut next_sample = 100_000u64;
     let t_rss = Instant::now();
     let mut tag = tags.next();
     let mut seq: u32 = 0;
@@ -933,6 +972,10 @@ fn run() -> Result<(), String> {
             }
             if probe.col.replies[0].len() > 200_000 {
                 probe.col.replies[0].clear();
+            }
+            if probe.sent[0] >= next_sample {
+                next_sample += 100_000;
+                curve.push(rss_kb(node.pid())?.0);
             }
         }
         p_settle(&mut probe, Duration::from_millis(300));
@@ -996,7 +1039,12 @@ fn run() -> Result<(), String> {
 
     // ---- report
     let mut out = String::new();
-    let _ = writeln!(out, "\nend-to-end latency, wrench publish -> thrust_command receipt (µs); drop = no command within {} ms", DROP_AFTER.as_millis());
+    let _ = writeln!(
+        out,
+        "\nend-to-end latency, wrench publish -> thrust_command receipt (µs); drop = no command within {} ms; probe readers {}",
+        DROP_AFTER.as_millis(),
+        reader_qos.label()
+    );
     let _ = writeln!(
         out,
         "{:<18} {:<11} {:>6} {:>8} {:>8} {:>8} {:>8} {:>6} {:>8} {:>8}",
@@ -1090,6 +1138,15 @@ fn run() -> Result<(), String> {
             );
         }
     }
+    let _ = writeln!(
+        out,
+        "node VmRSS every 10^5 wrenches of the RSS phase (MB): {}",
+        curve
+            .iter()
+            .map(|kb| format!("{:.1}", *kb as f64 / 1024.0))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
     let _ = writeln!(
         out,
         "node VmHWM (peak RSS) {}; RSS phase {:.1} s, {} bursts of {BURST} without a command within {} ms; node skipped_count total {}",
