@@ -101,9 +101,18 @@ fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Confi
             map.insert((*key).to_string(), ParamValue::String((*v).clone()));
         }
     }
-    let from = |e: config::ConfigError| match files.params_file.as_slice() {
-        [one] => format!("{}: {e}", one.display()),
-        _ => e.to_string(),
+    // Say where the error came from: a flag that overrides the file, or the file.
+    let from = |e: config::ConfigError| {
+        if let Some(key) = e
+            .key()
+            .filter(|k| overrides.iter().any(|(o, v)| o == k && v.is_some()))
+        {
+            return format!("--{key}: {e}");
+        }
+        match files.params_file.as_slice() {
+            [one] => format!("{}: {e}", one.display()),
+            _ => e.to_string(),
+        }
     };
     Config::from_params(&map).map_err(from)
 }
@@ -338,7 +347,8 @@ pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String>
                 SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x[k],
                 other => {
                     return Err(format!(
-                        "attainable range of {dof}: clarabel ended with status {other:?}"
+                        "attainable range of {dof}: clarabel ended with status {}",
+                        crate::alloc::qp::status_text(other)
                     ))
                 }
             };

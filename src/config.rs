@@ -33,6 +33,14 @@ pub const MAX_DOF_PRIORITY: f64 = 1e4;
 /// Directions shorter than this (before normalisation) are rejected as zero-length.
 pub const MIN_DIRECTION_NORM: f64 = 1e-9;
 
+/// Plausibility bounds: values beyond them are typos (or unit mix-ups) that would overflow the
+/// matrix arithmetic, so they are refused with the parameter named.
+pub const MAX_POSITION: f64 = 1e3; // m, per component
+pub const MAX_DIRECTION_COMPONENT: f64 = 1e6;
+pub const MAX_EFFECTIVENESS: f64 = 1e3; // N or N·m per N, per component
+pub const MAX_THRUST: f64 = 1e7; // N, |min_thrust| and max_thrust
+pub const WEIGHT_RANGE: (f64, f64) = (1e-6, 1e6);
+
 // ---------------------------------------------------------------------------------------------
 // Literal parameters
 // ---------------------------------------------------------------------------------------------
@@ -88,11 +96,13 @@ impl fmt::Display for ParamValue {
         match self {
             ParamValue::Bool(b) => write!(f, "{b}"),
             ParamValue::Integer(i) => write!(f, "{i}"),
-            ParamValue::Double(d) => write!(f, "{d}"),
+            ParamValue::Double(d) => write!(f, "{}", fmt_num(*d)),
             ParamValue::String(s) => write!(f, "\"{s}\""),
             ParamValue::BoolArray(v) => list(f, v),
             ParamValue::IntegerArray(v) => list(f, v),
-            ParamValue::DoubleArray(v) => list(f, v),
+            ParamValue::DoubleArray(v) => {
+                list(f, &v.iter().map(|x| fmt_num(*x)).collect::<Vec<_>>())
+            }
             ParamValue::StringArray(v) => {
                 let quoted: Vec<String> = v.iter().map(|s| format!("\"{s}\"")).collect();
                 list(f, &quoted)
@@ -200,11 +210,15 @@ fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut ParamMap) -> Result<()
                     serde_yaml::Value::String(s) => s.clone(),
                     serde_yaml::Value::Number(n) => n.to_string(),
                     serde_yaml::Value::Bool(b) => b.to_string(),
-                    _ => {
+                    other => {
                         return Err(ConfigError::Invalid {
-                            key: prefix.to_string(),
-                            value: "a map".into(),
-                            reason: "has a key that is not a name".into(),
+                            key: if prefix.is_empty() {
+                                "ros__parameters".into()
+                            } else {
+                                prefix.to_string()
+                            },
+                            value: yaml_inline(other),
+                            reason: "is used as a key, which must be a parameter name".into(),
                         })
                     }
                 };
@@ -230,9 +244,17 @@ fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut ParamMap) -> Result<()
 }
 
 fn yaml_inline(v: &serde_yaml::Value) -> String {
-    serde_yaml::to_string(v)
-        .map(|s| s.trim().replace('\n', " "))
-        .unwrap_or_else(|_| "?".into())
+    match v {
+        serde_yaml::Value::Sequence(items) => {
+            format!(
+                "[{}]",
+                items.iter().map(yaml_inline).collect::<Vec<_>>().join(", ")
+            )
+        }
+        other => serde_yaml::to_string(other)
+            .map(|s| s.trim().replace('\n', " "))
+            .unwrap_or_else(|_| "?".into()),
+    }
 }
 
 /// Normalises a node namespace to rcl's form: a leading `/`, no trailing one (`/` for root).
@@ -313,9 +335,11 @@ pub fn parse_params_yaml(
             serde_yaml::Value::Mapping(m) => m.get("ros__parameters"),
             _ => None,
         };
-        let Some(params) = params else {
+        let Some(params) = params.filter(|p| p.is_mapping()) else {
             return Err(ConfigError::Yaml {
-                reason: format!("section `{key}` has no `ros__parameters` map"),
+                reason: format!(
+                    "section `{key}` has no `ros__parameters` map (parameter names to values)"
+                ),
             });
         };
         flatten("", params, &mut map)?;
@@ -390,6 +414,18 @@ impl ConfigError {
             key: key.into(),
             value: value.to_string(),
             reason: reason.into(),
+        }
+    }
+
+    /// The parameter the error is about, if it is about one.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            ConfigError::Missing { key, .. }
+            | ConfigError::Unknown { key, .. }
+            | ConfigError::WrongType { key, .. }
+            | ConfigError::Invalid { key, .. } => Some(key),
+            ConfigError::InFile { inner, .. } => inner.key(),
+            _ => None,
         }
     }
 
@@ -864,8 +900,13 @@ fn finite(key: &str, x: f64) -> Result<f64, ConfigError> {
     }
 }
 
-fn fmt_num(x: f64) -> String {
-    format!("{x}")
+/// A number for a message: plain for everyday magnitudes, scientific beyond them.
+pub fn fmt_num(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e7).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 impl Config {
@@ -1241,6 +1282,13 @@ fn read_thruster(
         ));
     }
     let mounting = if let Some(c) = effectiveness {
+        if c.iter().any(|x| x.abs() > MAX_EFFECTIVENESS) {
+            return Err(ConfigError::invalid(
+                k("effectiveness"),
+                ParamValue::DoubleArray(c.to_vec()),
+                format!("has an entry beyond {MAX_EFFECTIVENESS} (N or N·m per N of thrust)"),
+            ));
+        }
         if c.iter().all(|x| *x == 0.0) {
             return Err(ConfigError::invalid(
                 k("effectiveness"),
@@ -1257,6 +1305,13 @@ fn read_thruster(
             })
         };
         let distance = need(distance, "distance")?;
+        if distance > MAX_POSITION || z.is_some_and(|z| z.abs() > MAX_POSITION) {
+            return Err(ConfigError::invalid(
+                format!("thrusters.{name}"),
+                format!("distance {distance} m, z {} m", z.unwrap_or(0.0)),
+                format!("puts the thruster beyond {MAX_POSITION} m from the centre of gravity; distances are in metres"),
+            ));
+        }
         if distance < 0.0 {
             return Err(ConfigError::invalid(
                 k("distance"),
@@ -1279,6 +1334,20 @@ fn read_thruster(
             key: k("direction"),
             hint: "the thrust axis [x, y, z] in the body frame".into(),
         })?;
+        if position.iter().any(|x| x.abs() > MAX_POSITION) {
+            return Err(ConfigError::invalid(
+                k("position"),
+                ParamValue::DoubleArray(position.to_vec()),
+                format!("is beyond {MAX_POSITION} m from the centre of gravity; positions are in metres"),
+            ));
+        }
+        if d.iter().any(|x| x.abs() > MAX_DIRECTION_COMPONENT) {
+            return Err(ConfigError::invalid(
+                k("direction"),
+                ParamValue::DoubleArray(d.to_vec()),
+                format!("has a component beyond {MAX_DIRECTION_COMPONENT:e}; give the axis as a (roughly) unit vector"),
+            ));
+        }
         let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         if norm < MIN_DIRECTION_NORM {
             return Err(ConfigError::invalid(
@@ -1315,6 +1384,18 @@ fn read_thruster(
             "must be >= 0 N: zero thrust must be allowed, it is the safe command",
         ));
     }
+    if min_thrust < -MAX_THRUST || max_thrust > MAX_THRUST {
+        let (key, v) = if max_thrust > MAX_THRUST {
+            ("max_thrust", max_thrust)
+        } else {
+            ("min_thrust", min_thrust)
+        };
+        return Err(ConfigError::invalid(
+            k(key),
+            format!("{} N", fmt_num(v)),
+            format!("is beyond {MAX_THRUST:e} N; thrust limits are in newtons"),
+        ));
+    }
     if max_thrust <= min_thrust {
         return Err(ConfigError::invalid(
             k("max_thrust"),
@@ -1326,6 +1407,13 @@ fn read_thruster(
         ));
     }
     let weight = r.f64_or(&k("weight"), 1.0)?;
+    if weight > WEIGHT_RANGE.1 || (weight > 0.0 && weight < WEIGHT_RANGE.0) {
+        return Err(ConfigError::invalid(
+            k("weight"),
+            fmt_num(weight),
+            format!("must be in [{:e}, {:e}]: weights are relative, and beyond that range the solvers lose precision", WEIGHT_RANGE.0, WEIGHT_RANGE.1),
+        ));
+    }
     if weight <= 0.0 {
         return Err(ConfigError::invalid(
             k("weight"),

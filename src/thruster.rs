@@ -107,7 +107,7 @@ impl Curve {
         if !(increasing || decreasing) || command.first() == command.last() {
             return Err(curve_err(
                 "command",
-                "the table",
+                ParamValue::DoubleArray(command.clone()),
                 "must be monotone (all non-decreasing or all non-increasing) and not constant",
             ));
         }

@@ -276,7 +276,7 @@ fn config_rejects_non_monotone_curve_table() {
     );
     let msg = Config::from_params(&p).unwrap_err().to_string();
     assert!(
-        msg.starts_with("curves.t200.command (the table) must be monotone"),
+        msg.starts_with("curves.t200.command ([1100, 1160, 1240, 1330, 1430, 1500, 1570, 1660, 1740, 1800, 1790, 1900]) must be monotone"),
         "{msg}"
     );
 }
@@ -535,4 +535,121 @@ fn walsh_refuses_an_unstructured_vehicle_even_with_a_thruster_disabled_in_the_fi
         msg.starts_with("method (\"walsh\") cannot be used on this vehicle:"),
         "{msg}"
     );
+}
+
+#[test]
+fn config_rejects_a_position_in_millimetres() {
+    let msg = ukwial_with(|p| {
+        set(
+            p,
+            "thrusters.vert.position",
+            ParamValue::DoubleArray(vec![0.0, 0.0, 1e300]),
+        )
+    });
+    assert!(
+        msg.starts_with(
+            "thrusters.vert.position ([0, 0, 1e300]) is beyond 1000 m from the centre of gravity"
+        ),
+        "{msg}"
+    );
+}
+
+#[test]
+fn config_rejects_an_absurd_thrust_limit() {
+    let msg = ukwial_with(|p| set(p, "thrusters.vert.max_thrust", d(1e300)));
+    assert!(
+        msg.starts_with("thrusters.vert.max_thrust (1e300 N) is beyond 1e7 N"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn config_rejects_an_absurd_weight() {
+    let msg = ukwial_with(|p| set(p, "thrusters.vert.weight", d(1e300)));
+    assert!(
+        msg.starts_with("thrusters.vert.weight (1e300) must be in [1e-6, 1e6]"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn config_rejects_an_all_zero_effectiveness() {
+    let msg = ukwial_with(|p| {
+        set(
+            p,
+            "thrusters.hfl.effectiveness",
+            ParamValue::DoubleArray(vec![0.0; 6]),
+        )
+    });
+    assert_eq!(msg, "thrusters.hfl.effectiveness ([0, 0, 0, 0, 0, 0]) is all zeros: the thruster would do nothing");
+}
+
+#[test]
+fn config_rejects_svd_floor_out_of_range() {
+    let msg = ukwial_with(|p| set(p, "svd_floor", d(1.5)));
+    assert_eq!(msg, "svd_floor (1.5) must be in [0, 1)");
+}
+
+#[test]
+fn config_rejects_a_curve_table_that_does_not_span_zero() {
+    let msg = ukwial_with(|p| {
+        set(p, "curves.ukwial_propeller.type", s("table"));
+        for k in ["k_forward", "k_reverse"] {
+            p.remove(&format!("curves.ukwial_propeller.{k}"));
+        }
+        set(
+            p,
+            "curves.ukwial_propeller.thrust",
+            ParamValue::DoubleArray(vec![1.0, 2.0]),
+        );
+        set(
+            p,
+            "curves.ukwial_propeller.command",
+            ParamValue::DoubleArray(vec![1600.0, 1700.0]),
+        );
+    });
+    assert_eq!(
+        msg,
+        "curves.ukwial_propeller.thrust ([1, 2] N) must span 0 N, so zero thrust has a command"
+    );
+}
+
+#[test]
+fn config_rejects_a_negative_deadband() {
+    let msg = ukwial_with(|p| set(p, "curves.ukwial_propeller.deadband", d(-1.0)));
+    assert_eq!(
+        msg,
+        "curves.ukwial_propeller.deadband (-1 N) must be >= 0 N"
+    );
+}
+
+#[test]
+fn config_rejects_an_empty_dof_list() {
+    let msg = ukwial_with(|p| set(p, "dofs", ParamValue::StringArray(vec![])));
+    assert_eq!(msg, "dofs ([]) must list at least one DOF");
+}
+
+#[test]
+fn config_rejects_a_list_of_mixed_types() {
+    let e = parse_params_yaml(
+        "/**:\n  ros__parameters:\n    dofs: [surge, 3]\n",
+        "thrust_allocator",
+        "/",
+    )
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "dofs ([surge, 3]) mixes types in one list, which ROS parameters cannot hold"
+    );
+}
+
+#[test]
+fn params_section_that_is_not_a_map_is_rejected() {
+    let e = parse_params_yaml(
+        "thrust_allocator:\n  ros__parameters:\n",
+        "thrust_allocator",
+        "/",
+    )
+    .unwrap_err();
+    assert_eq!(e.to_string(), "invalid YAML: section `thrust_allocator` has no `ros__parameters` map (parameter names to values)");
 }

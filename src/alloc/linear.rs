@@ -208,9 +208,9 @@ pub fn walsh_inverse(
             });
             let Some(r) = found else {
                 return Err(format!(
-                    "row {} of {what} has sign pattern {:?}, which is not an unused non-constant row of the Walsh matrix W4, so T is not row-orthogonal",
+                    "row {} of {what} has sign pattern [{}], which is not an unused non-constant row of the Walsh matrix W4, so T is not row-orthogonal",
                     dofs[i].name(),
-                    signs
+                    signs.iter().map(|&x| if x > 0 { "+" } else { "-" }).collect::<Vec<_>>().join(", ")
                 ));
             };
             used[r] = true;

@@ -46,9 +46,28 @@ impl std::fmt::Display for QpFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "clarabel stage {} ended with status {:?}",
-            self.stage, self.status
+            "clarabel stage {} ended with status {}",
+            self.stage,
+            status_text(self.status)
         )
+    }
+}
+
+/// Clarabel's status in words, for messages.
+pub fn status_text(status: SolverStatus) -> &'static str {
+    match status {
+        SolverStatus::Unsolved => "unsolved",
+        SolverStatus::Solved => "solved",
+        SolverStatus::AlmostSolved => "almost solved",
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            "primal infeasible"
+        }
+        SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => "dual infeasible",
+        SolverStatus::MaxIterations => "iteration limit reached",
+        SolverStatus::MaxTime => "time limit reached",
+        SolverStatus::NumericalError => "numerical error",
+        SolverStatus::InsufficientProgress => "insufficient progress",
+        SolverStatus::CallbackTerminated => "stopped by callback",
     }
 }
 

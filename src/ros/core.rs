@@ -33,6 +33,21 @@ pub fn startup_params(args: &RosArgs, id: &NodeIdentity) -> Result<ParamMap, Str
     Ok(map)
 }
 
+/// Says where a start-up configuration error came from: a `-p name:=value` override, or the
+/// params file when there is one.
+pub fn attribute(e: &config::ConfigError, args: &RosArgs) -> String {
+    if let Some(p) = e
+        .key()
+        .and_then(|k| args.params.iter().rev().find(|p| p.name == k))
+    {
+        return format!("-p {}:={}: {e}", p.name, p.value);
+    }
+    match args.params_files.as_slice() {
+        [one] => format!("{}: {e}", one.display()),
+        _ => e.to_string(),
+    }
+}
+
 /// How one allocation ended, as the node reports it.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Outcome {

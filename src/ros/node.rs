@@ -78,6 +78,9 @@ pub fn plan(argv: &[String]) -> Result<Plan, String> {
     let args = args::parse(argv).map_err(|e| e.to_string())?;
     let id = NodeIdentity::from_args(&args)?;
     let map = core::startup_params(&args, &id)?;
+    if let Err(e) = crate::config::Config::from_params(&map) {
+        return Err(core::attribute(&e, &args));
+    }
     let engine = Engine::build(&map)?;
     let resolve = |name: &str| id.resolve_topic(name, &args.remaps);
     let thruster_commands = if engine.settings().publish_thruster_topics {
