@@ -5,13 +5,14 @@
 # measure your own vehicle for precise work.
 thrust_allocator:
   ros__parameters:
-    method: wls                         # qp | wls | pseudoinverse | svd | walsh
-    saturation: redistribute            # clip | scale | redistribute (pseudoinverse, svd, walsh)
+    method: wls                         # qp | wls | pseudoinverse | svd | walsh; default wls
+    saturation: redistribute            # clip | scale | redistribute (pseudoinverse, svd, walsh); default redistribute
+    svd_floor: 1.0e-9                   # svd: singular values below this x the largest count as 0; default 1e-9
     dofs: [surge, sway, heave, roll, pitch, yaw]
     body_frame: base_link               # frame_id of incoming wrenches ("" is accepted too)
-    wrench_timeout: 0.5                 # s without a valid wrench before zero thrust
-    publish_thruster_topics: false      # true: also thrusters/<name>/cmd_thrust for gz-sim
-    dof_priority:                       # larger = gives way last when saturated (qp, wls)
+    wrench_timeout: 0.5                 # s without a valid wrench before zero thrust; default 0.5
+    publish_thruster_topics: false      # also thrusters/<name>/cmd_thrust (std_msgs/Float64, N, gz-sim); default false
+    dof_priority:                       # larger = gives way last when saturated (qp, wls); default 1.0 each
       surge: 1.0
       sway: 1.0
       heave: 2.0
@@ -28,12 +29,14 @@ thrust_allocator:
         command: [1100.0, 1160.0, 1240.0, 1330.0, 1430.0, 1500.0, 1570.0, 1660.0, 1740.0, 1800.0, 1850.0, 1900.0]   # us
     thrusters:
       front_starboard:                 # horizontal, 45 deg, pushes forward-left
-        position: [0.14, -0.10, 0.0]
+        position: [0.14, -0.10, 0.0]    # m, body frame (FLU), from the centre of gravity
         direction: [1.0, 1.0, 0.0]          # normalised on load
         min_thrust: -40.0               # N (T200 reverse at 16 V)
         max_thrust: 51.5                # N (T200 forward at 16 V)
-        weight: 1.0
-        curve: t200
+        weight: 1.0                     # diagonal of H (larger = used less); default 1.0
+        curve: t200                     # curves.<name> block; "" (default) = command is the thrust in N
+        enabled: true                   # false = faulted, gets 0 N; default true
+        max_rate: 0.0                   # N/s, 0 (default) = no rate limit
       front_port:                      # horizontal, -45 deg, pushes forward-right
         position: [0.14, 0.10, 0.0]
         direction: [1.0, -1.0, 0.0]          # normalised on load

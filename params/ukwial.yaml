@@ -20,12 +20,14 @@
 # which gives T to 3 decimals (tests/data/ukwial_planar.yaml, checked by the tests).
 thrust_allocator:
   ros__parameters:
-    method: wls                         # qp | wls | pseudoinverse | svd | walsh
-    saturation: redistribute            # clip | scale | redistribute (pseudoinverse, svd, walsh)
+    method: wls                         # qp | wls | pseudoinverse | svd | walsh; default wls
+    saturation: redistribute            # clip | scale | redistribute (pseudoinverse, svd, walsh); default redistribute
+    svd_floor: 1.0e-9                   # svd: singular values below this x the largest count as 0; default 1e-9
     dofs: [surge, sway, heave, yaw]     # the rows of T
     body_frame: base_link_frd           # frame_id of incoming wrenches ("" is accepted too)
-    wrench_timeout: 0.5                 # s without a valid wrench before zero thrust
-    dof_priority:                       # which axis gives way last when saturated (qp, wls)
+    publish_thruster_topics: false      # also thrusters/<name>/cmd_thrust (std_msgs/Float64, N); default false
+    wrench_timeout: 0.5                 # s without a valid wrench before zero thrust; default 0.5
+    dof_priority:                       # larger = gives way last when saturated (qp, wls); default 1.0 each
       surge: 1.0
       sway: 1.0
       heave: 1.0
@@ -42,8 +44,10 @@ thrust_allocator:
         effectiveness: [0.875, 0.485, 0.0, 0.0, 0.0, 0.332]     # [Fx, Fy, Fz, Mx, My, Mz] per N
         min_thrust: -150.0              # N
         max_thrust: 150.0               # N
-        weight: 1.0                     # diagonal of H
-        curve: ukwial_propeller
+        weight: 1.0                     # diagonal of H (larger = used less); default 1.0
+        curve: ukwial_propeller         # curves.<name> block; "" (default) = command is the thrust in N
+        enabled: true                   # false = faulted, gets 0 N; default true
+        max_rate: 0.0                   # N/s, 0 (default) = no rate limit
       hfr:
         effectiveness: [0.875, -0.485, 0.0, 0.0, 0.0, -0.332]
         min_thrust: -150.0

@@ -23,7 +23,8 @@ struct Example {
     printed_tolerance: f64,
     singular_values: Option<Vec<f64>>,
     singular_value_tolerance: Option<f64>,
-    u_abs: Option<Vec<Vec<f64>>>,
+    u: Option<Vec<Vec<f64>>>,
+    v_first: Option<Vec<f64>>,
     walsh: Option<Vec<Vec<i8>>>,
 }
 
@@ -109,12 +110,16 @@ fn example1_singular_values_and_u_match_the_paper() {
             "singular values {sv:?}, NOTES.md {want:?}"
         );
     }
-    let u = svd.u.unwrap();
-    let u_abs = e.u_abs.unwrap();
-    // nalgebra orders singular values descending here; compare |U| entry by entry.
+    let u = svd.u.clone().unwrap();
+    let v_t = svd.v_t.clone().unwrap();
+    let (want_u, v_first) = (e.u.unwrap(), e.v_first.unwrap());
+    // Each singular pair (uᵢ, vᵢ) is unique up to a common sign: take the sign that gives vᵢ
+    // the paper's first entry, then U must be the paper's diag(1, −1, 1).
     for i in 0..3 {
-        for j in 0..3 {
-            assert!((u[(i, j)].abs() - u_abs[i][j]).abs() < 1e-9, "U = {u}");
+        let sign = (v_t[(i, 0)] * v_first[i]).signum();
+        assert!((v_t[(i, 0)] * sign - v_first[i]).abs() < 1e-3, "Vᵀ = {v_t}");
+        for r in 0..3 {
+            assert!((u[(r, i)] * sign - want_u[r][i]).abs() < 1e-9, "U = {u} (pair {i} signed {sign})");
         }
     }
     // And U S Vᵀ is T again, so the signs are consistent.

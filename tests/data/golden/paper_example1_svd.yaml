@@ -7,11 +7,15 @@ wrench: {surge: 300.0, sway: -50.0, yaw: 10.0}
 thrusters: [hfl, hfr, hrl, hrr, vert]
 exact: [67.47121031992477, 103.95736110864667, -119.01760207250209, -52.410969356069344, 0.0]
 closed_form_tolerance: 1.0e-9   # N: double-precision rounding of a 3x4 solve
-iterative_tolerance: 1.0e-6     # N: wls (slack penalty 1e10, ~1e-8 N) and qp (Clarabel tol 1e-10)
+iterative_tolerance: 1.0e-6     # N: wls (slack penalty 1e12, ~1e-9 N) and qp (Clarabel tolerance 1e-9)
 printed: [67.5, 104.0, -119.1, -52.4, 0.0]
 printed_tolerance: 0.1          # N: the paper rounds, and used rounded singular values (119.1)
 # Singular values of the horizontal T; the paper prints 1.749, 0.967, 0.664.
 singular_values: [1.750, 0.970, 0.664]
 singular_value_tolerance: 5.0e-4
-# U = diag(1, -1, 1) up to the sign convention of each singular pair.
-u_abs: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+# U = diag(1, -1, 1) (NOTES.md), for V's columns signed so that they match the paper's
+# solution: each singular pair (u, v) is defined up to a common sign, so the test fixes the sign
+# of each pair by v's first entry and then compares U itself.
+u: [[1, 0, 0], [0, -1, 0], [0, 0, 1]]
+# First entries of the paper's right singular vectors, V^T = S^-1 U^T T: [0.5, -0.5, 0.5].
+v_first: [0.5, -0.5, 0.5]
