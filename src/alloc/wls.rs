@@ -21,16 +21,19 @@
 //!
 //! solved by Cholesky. When the free thrusters no longer span every DOF that m × m matrix is
 //! as ill-conditioned as Γ is large, and the step is instead the stacked least-squares problem
-//! `min ‖[Γ^½ T_F; H_F^½] f_F − [Γ^½ ρ; 0]‖` solved by Householder QR, which loses no precision
-//! to Γ.
+//! `min ‖[Γ^½ T_F; H_F^½] f_F − [Γ^½ ρ; 0]‖` solved by Householder QR. That step is backward
+//! stable, but its residual is large (the wrench is not met) and its condition ~Γ^½, so the part
+//! of f_F that only the small H term decides — the null space of T_F — carries an error of
+//! ~κ²·eps·|residual|: about 0.01 N on the BlueROV2 Heavy far beyond its limits (the
+//! achieved wrench is not affected, and `qp` puts exactly 0 there).
 
 use super::dense::{free_columns_least_squares, StackedWork};
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
 /// With it an attainable wrench is met to ≈ |τ| / (Γ σ_min²), ~1e-9 relative even for a
 /// poorly conditioned T (σ_min = 0.01), well inside the 1e-6 the allocators promise. The
-/// range-space step only adds Γ⁻¹ to a diagonal and the QR step is backward stable, so the
-/// large Γ costs no precision.
+/// range-space step only adds Γ⁻¹ to a diagonal, so there the large Γ costs no precision (for
+/// the QR step, see the module doc).
 pub const SLACK_PENALTY: f64 = 1e12;
 
 /// Active-set iterations before the method stops with its current feasible point.
