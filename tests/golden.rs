@@ -119,7 +119,10 @@ fn example1_singular_values_and_u_match_the_paper() {
         let sign = (v_t[(i, 0)] * v_first[i]).signum();
         assert!((v_t[(i, 0)] * sign - v_first[i]).abs() < 1e-3, "Vᵀ = {v_t}");
         for r in 0..3 {
-            assert!((u[(r, i)] * sign - want_u[r][i]).abs() < 1e-9, "U = {u} (pair {i} signed {sign})");
+            assert!(
+                (u[(r, i)] * sign - want_u[r][i]).abs() < 1e-9,
+                "U = {u} (pair {i} signed {sign})"
+            );
         }
     }
     // And U S Vᵀ is T again, so the signs are consistent.

@@ -19,6 +19,10 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
 
+# Every test's output also goes to a log, so that the last line can count them all.
+LOG="$(mktemp -t rov-tests.XXXXXX)"
+trap 'rm -f "$LOG"' EXIT
+
 step "cargo build --release --all-targets"
 cargo build --release --all-targets
 
@@ -26,9 +30,12 @@ step "tests/ros2/setup_env.sh (ROS 2 Kilted venv + rov_thrust_allocator_msgs)"
 tests/ros2/setup_env.sh
 
 step "cargo test --release (in a loopback-only network namespace)"
-tests/ros2/netns.sh cargo test --release --offline
+tests/ros2/netns.sh cargo test --release --offline 2>&1 | tee -a "$LOG"
 
 step "tests/ros2/run.sh (rclpy against the node)"
-THRUST_ALLOCATOR_BIN="$PWD/target/release/thrust_allocator" tests/ros2/run.sh
+THRUST_ALLOCATOR_BIN="$PWD/target/release/thrust_allocator" tests/ros2/run.sh 2>&1 | tee -a "$LOG"
 
-printf '\nall tests passed\n'
+# cargo: "test result: ok. N passed; M failed; ..."; pytest: "N passed in 9.1s".
+passed=$(grep -hoE '^(test result: [a-zA-Z]+\. )?[0-9]+ passed' "$LOG" | grep -oE '[0-9]+' | awk '{s+=$1} END {print s+0}')
+failed=$(grep -hoE '[0-9]+ failed' "$LOG" | grep -oE '[0-9]+' | awk '{s+=$1} END {print s+0}')
+printf '\nall tests passed\n%s passed, %s failed\n' "$passed" "$failed"

@@ -42,6 +42,11 @@ pub const SHUTDOWN_FLUSH: Duration = Duration::from_millis(300);
 /// History depth of the node's topics (the ROS default profile's).
 pub const QOS_DEPTH: usize = 10;
 
+/// Wrenches found waiting at once, up to this many, are each allocated in order (a short
+/// scheduling stall must not drop one); beyond it the node acts on the newest only and counts
+/// the rest in `skipped_count`, which keeps latency bounded under a flood.
+pub const IN_ORDER_BACKLOG: usize = 3;
+
 /// Reliable, volatile, keep last 10: the ROS default for publishers.
 fn reliable_qos() -> QosProfile {
     QosProfile::publisher_default().history(History::KeepLast { depth: QOS_DEPTH })
@@ -394,6 +399,7 @@ async fn serve(
         stop_stream
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
+    let mut backlog: Vec<Result<WrenchStamped, String>> = Vec::with_capacity(QOS_DEPTH + 1);
 
     loop {
         futures::select! {
@@ -401,21 +407,28 @@ async fn serve(
             _ = stop_stream.next() => break,
             sample = wrenches.select_next_some() => {
                 let now = Instant::now();
-                // Act on the newest sample only: drain what queued behind this one.
-                let mut latest = sample;
-                let mut superseded = 0u64;
+                // Drain what queued behind this sample. A short backlog (a scheduling hiccup)
+                // is processed in order, so every wrench gets its command; a longer one means
+                // the node fell behind, and it acts on the newest only, counting the rest as
+                // skipped. Either way the last command is for the newest wrench.
+                backlog.clear();
+                backlog.push(sample.map(|(msg, _)| msg).map_err(|e| e.to_string()));
                 loop {
                     match wrench_sub.take() {
-                        Ok(Some(newer)) => { latest = Ok(newer); superseded += 1; }
+                        Ok(Some((msg, _))) => backlog.push(Ok(msg)),
                         Ok(None) => break,
-                        Err(e) => { latest = Err(e); superseded += 1; }
+                        Err(e) => backlog.push(Err(e.to_string())),
                     }
                 }
-                let out = match latest {
-                    Ok((msg, _info)) => sup.on_wrench(&msg, superseded, now),
-                    Err(e) => sup.on_undecodable(&e.to_string(), now_stamp(node)),
-                };
-                pubs.publish(out, log);
+                let skip = if backlog.len() <= IN_ORDER_BACKLOG { 0 } else { backlog.len() - 1 };
+                for (i, sample) in backlog.drain(..).enumerate().skip(skip) {
+                    let superseded = if i == skip { skip as u64 } else { 0 };
+                    let out = match sample {
+                        Ok(msg) => sup.on_wrench(&msg, superseded, now),
+                        Err(e) => sup.on_undecodable(&e, now_stamp(node)),
+                    };
+                    pubs.publish(out, log);
+                }
             }
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
