@@ -486,3 +486,51 @@ fn a_one_way_thruster_held_at_zero_is_flagged_only_while_the_wrench_is_not_met()
         assert!(!out.saturated[4], "{method}: {:?}", out.saturated);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// Random symmetric 4-thruster layouts (the Walsh structure of the paper's vehicle): walsh
+    /// equals the Moore–Penrose answer when nothing saturates, and stays within limits always.
+    #[test]
+    fn walsh_matches_the_pseudoinverse_on_symmetric_layouts_and_respects_limits(
+        a in 0.05f64..1.0,
+        b in 0.05f64..1.0,
+        alpha_deg in 5.0f64..85.0,
+        limit in 10.0f64..200.0,
+        raw in prop::collection::vec(prop_oneof![-50.0f64..50.0, -2000.0f64..2000.0], 3),
+    ) {
+        let (c, s) = (alpha_deg.to_radians().cos(), alpha_deg.to_radians().sin());
+        // hfl, hfr, hrl, hrr as in params/ukwial.yaml (FRD): toe-in vectored corners.
+        let layout = [([a, -b], [c, s]), ([a, b], [c, -s]), ([-a, -b], [-c, s]), ([-a, b], [-c, -s])];
+        let mut p = ParamMap::new();
+        p.insert("dofs".into(), ParamValue::StringArray(vec!["surge".into(), "sway".into(), "yaw".into()]));
+        p.insert("thruster_names".into(), ParamValue::StringArray(["t0", "t1", "t2", "t3"].map(String::from).to_vec()));
+        for (i, (pos, dir)) in layout.iter().enumerate() {
+            let k = |f: &str| format!("thrusters.t{i}.{f}");
+            p.insert(k("position"), ParamValue::DoubleArray(vec![pos[0], pos[1], 0.0]));
+            p.insert(k("direction"), ParamValue::DoubleArray(vec![dir[0], dir[1], 0.0]));
+            p.insert(k("min_thrust"), ParamValue::Double(-limit));
+            p.insert(k("max_thrust"), ParamValue::Double(limit));
+        }
+        let base = Config::from_params(&p).unwrap();
+        for policy in SaturationPolicy::ALL {
+            let mut walsh = base.clone();
+            walsh.method = Method::Walsh;
+            walsh.saturation = *policy;
+            let mut pinv = walsh.clone();
+            pinv.method = Method::Pseudoinverse;
+            let fw = Allocator::new(&walsh).expect("symmetric layout has the Walsh structure").allocate(&raw, None).unwrap().clone();
+            let fp = Allocator::new(&pinv).unwrap().allocate(&raw, None).unwrap().clone();
+            for f in &fw.thrust {
+                prop_assert!(f.is_finite() && f.abs() <= limit);
+            }
+            if fw.saturated.iter().all(|s| !s) {
+                for (x, y) in fw.thrust.iter().zip(&fp.thrust) {
+                    prop_assert!(rel_close(*x, *y, 1e-9), "{policy}: walsh {:?} vs pinv {:?}", fw.thrust, fp.thrust);
+                }
+                prop_assert_eq!(&fw.status, &Status::Ok);
+            }
+        }
+    }
+}
