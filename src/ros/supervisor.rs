@@ -232,7 +232,16 @@ impl Supervisor {
 
     /// Status code, text and optional log line for the standing solution.
     fn describe_outcome(&self) -> (u8, String, Option<LogEvent>) {
-        let s = &self.last_solution;
+        // Everything but OK is also logged, throttled, under its own key.
+        let logged = |code: u8, level: LogLevel, key: &'static str, text: String| {
+            let log = LogEvent {
+                level,
+                key,
+                throttle: Some(LOG_THROTTLE),
+                message: text.clone(),
+            };
+            (code, text, Some(log))
+        };
         // A commanded DOF that the vehicle does not control is unallocated, not ok.
         let uncontrolled: Vec<&str> = Dof::ALL
             .iter()
@@ -240,55 +249,39 @@ impl Supervisor {
             .filter(|d| self.last_desired[d.index()] != 0.0)
             .map(|d| d.name())
             .collect();
-        match &s.outcome {
-            Outcome::Ok if !uncontrolled.is_empty() => {
-                let text = format!(
+        match &self.last_solution.outcome {
+            Outcome::Ok if !uncontrolled.is_empty() => logged(
+                AllocationStatus::STATUS_SATURATED,
+                LogLevel::Warn,
+                "uncontrolled",
+                format!(
                     "unallocated: {} not controlled by this vehicle (see unallocated); the controlled DOFs are met",
                     uncontrolled.join(", ")
-                );
-                let log = LogEvent {
-                    level: LogLevel::Warn,
-                    key: "uncontrolled",
-                    throttle: Some(LOG_THROTTLE),
-                    message: text.clone(),
-                };
-                (AllocationStatus::STATUS_SATURATED, text, Some(log))
-            }
+                ),
+            ),
             Outcome::Ok => (AllocationStatus::STATUS_OK, "ok".into(), None),
-            Outcome::Saturated => {
-                let text = format!(
+            Outcome::Saturated => logged(
+                AllocationStatus::STATUS_SATURATED,
+                LogLevel::Warn,
+                "saturated",
+                format!(
                     "saturated: {} at a limit; worst unallocated {:.3} (N or N·m)",
                     self.saturated_names(),
                     self.worst_residual()
-                );
-                let log = LogEvent {
-                    level: LogLevel::Warn,
-                    key: "saturated",
-                    throttle: Some(LOG_THROTTLE),
-                    message: text.clone(),
-                };
-                (AllocationStatus::STATUS_SATURATED, text, Some(log))
-            }
-            Outcome::Fallback(reason) => {
-                let text = format!("fallback: {reason}");
-                let log = LogEvent {
-                    level: LogLevel::Warn,
-                    key: "fallback",
-                    throttle: Some(LOG_THROTTLE),
-                    message: text.clone(),
-                };
-                (AllocationStatus::STATUS_FALLBACK, text, Some(log))
-            }
-            Outcome::Failed(reason) => {
-                let text = format!("allocation failed: {reason}; zero thrust commanded");
-                let log = LogEvent {
-                    level: LogLevel::Error,
-                    key: "failed",
-                    throttle: Some(LOG_THROTTLE),
-                    message: text.clone(),
-                };
-                (AllocationStatus::STATUS_FALLBACK, text, Some(log))
-            }
+                ),
+            ),
+            Outcome::Fallback(reason) => logged(
+                AllocationStatus::STATUS_FALLBACK,
+                LogLevel::Warn,
+                "fallback",
+                format!("fallback: {reason}"),
+            ),
+            Outcome::Failed(reason) => logged(
+                AllocationStatus::STATUS_FALLBACK,
+                LogLevel::Error,
+                "failed",
+                format!("allocation failed: {reason}; zero thrust commanded"),
+            ),
         }
     }
 
