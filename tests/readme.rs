@@ -39,3 +39,42 @@ fn readme_parameter_tables_match_the_code() {
         );
     }
 }
+
+#[test]
+fn readme_allocate_examples_are_what_the_binary_prints() {
+    let readme = std::fs::read_to_string(common::repo("README.md")).expect("README.md");
+    for args in [
+        &[
+            "allocate",
+            "--params-file",
+            "params/ukwial.yaml",
+            "--wrench",
+            "surge=300,sway=-50,yaw=10",
+        ][..],
+        &[
+            "allocate",
+            "--params-file",
+            "params/bluerov2_heavy.yaml",
+            "--method",
+            "qp",
+            "--wrench",
+            "surge=150,heave=50,yaw=5",
+        ][..],
+    ] {
+        let command = format!("$ cargo run --release -- {}", args.join(" "));
+        assert!(
+            readme.contains(&command),
+            "README.md no longer shows `{command}`"
+        );
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_thrust_allocator"))
+            .args(args)
+            .current_dir(common::repo(""))
+            .output()
+            .expect("the binary runs");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            readme.contains(text.trim_end()),
+            "README.md shows other output for `{command}`; now it prints:\n{text}"
+        );
+    }
+}
