@@ -111,13 +111,9 @@ fn cases() -> Vec<(Method, SaturationPolicy, &'static str)> {
     ]
 }
 
-/// The peer: wls-alloc on the same matrix, limits and weights (f32, its own γ choice).
-enum Peer {
-    Ukwial(Box<ControlAllocator<4, 3, 7>>, VecN<4>, VecN<4>),
-    Heavy(Box<ControlAllocator<8, 6, 14>>, VecN<8>, VecN<8>),
-}
-
-fn peer(config: &Config) -> Peer {
+/// The peer: wls-alloc on the same matrix, limits, weights and wrenches (f32, its own γ
+/// choice), as a call `solve(i)` on wrench i (one virtual call, ~1 ns, against ≥ 300 ns).
+fn peer(config: &Config, wrenches: &[Vec<f64>]) -> Box<dyn FnMut(usize)> {
     let t = geometry::allocation_matrix(config);
     let (m, k) = t.shape();
     let rows: Vec<f32> = (0..m * k).map(|x| t[(x / k, x % k)] as f32).collect();
@@ -137,43 +133,34 @@ fn peer(config: &Config) -> Peer {
         .map(|d| config.dof_priority[d.index()] as f32)
         .collect();
     let wu: Vec<f32> = config.thrusters.iter().map(|t| t.weight as f32).collect();
+    macro_rules! peer_of {
+        ($nu:literal, $nv:literal, $nc:literal) => {{
+            let mut alloc = ControlAllocator::<$nu, $nv, $nc>::new(
+                &MatA::<$nv, $nu>::from_row_slice(&rows),
+                &VecN::<$nv>::from_column_slice(&wv),
+                VecN::<$nu>::from_column_slice(&wu),
+                2e-9,
+                4e5,
+            );
+            let (lo, hi) = (
+                VecN::<$nu>::from_column_slice(&lo),
+                VecN::<$nu>::from_column_slice(&hi),
+            );
+            let ud = VecN::<$nu>::zeros();
+            let ws: Vec<VecN<$nv>> = wrenches
+                .iter()
+                .map(|w| VecN::<$nv>::from_iterator(w.iter().map(|&x| x as f32)))
+                .collect();
+            Box::new(move |i: usize| {
+                black_box(alloc.solve(black_box(&ws[i]), &ud, &lo, &hi, 100));
+            })
+        }};
+    }
     match (m, k) {
-        (3, 4) => Peer::Ukwial(
-            Box::new(ControlAllocator::new(
-                &MatA::<3, 4>::from_row_slice(&rows),
-                &VecN::<3>::from_column_slice(&wv),
-                VecN::<4>::from_column_slice(&wu),
-                2e-9,
-                4e5,
-            )),
-            VecN::<4>::from_column_slice(&lo),
-            VecN::<4>::from_column_slice(&hi),
-        ),
-        (6, 8) => Peer::Heavy(
-            Box::new(ControlAllocator::new(
-                &MatA::<6, 8>::from_row_slice(&rows),
-                &VecN::<6>::from_column_slice(&wv),
-                VecN::<8>::from_column_slice(&wu),
-                2e-9,
-                4e5,
-            )),
-            VecN::<8>::from_column_slice(&lo),
-            VecN::<8>::from_column_slice(&hi),
-        ),
+        (3, 4) => peer_of!(4, 3, 7),
+        (6, 8) => peer_of!(8, 6, 14),
         _ => unreachable!("benchmark vehicles are 3x4 and 6x8"),
     }
-}
-
-fn peer_wrenches3(ws: &[Vec<f64>]) -> Vec<VecN<3>> {
-    ws.iter()
-        .map(|w| VecN::<3>::from_iterator(w.iter().map(|&x| x as f32)))
-        .collect()
-}
-
-fn peer_wrenches6(ws: &[Vec<f64>]) -> Vec<VecN<6>> {
-    ws.iter()
-        .map(|w| VecN::<6>::from_iterator(w.iter().map(|&x| x as f32)))
-        .collect()
 }
 
 /// Runs `f` on each wrench in turn, `calls` times, timing each call.
@@ -232,39 +219,16 @@ fn main() {
                     table.push((vname, set, label.to_string(), d));
                 }
             }
-            let mut p = peer(&config);
-            match &mut p {
-                Peer::Ukwial(alloc, lo, hi) => {
-                    let pw = peer_wrenches3(&ws);
-                    let ud = VecN::<4>::zeros();
-                    group.bench_function("peer:wls-alloc", |b| {
-                        let mut i = 0;
-                        b.iter(|| {
-                            i = (i + 1) % WRENCHES;
-                            black_box(alloc.solve(black_box(&pw[i]), &ud, lo, hi, 100));
-                        })
-                    });
-                    let d = distribution(50_000, |i| {
-                        black_box(alloc.solve(&pw[i], &ud, lo, hi, 100));
-                    });
-                    table.push((vname, set, "peer:wls-alloc".into(), d));
-                }
-                Peer::Heavy(alloc, lo, hi) => {
-                    let pw = peer_wrenches6(&ws);
-                    let ud = VecN::<8>::zeros();
-                    group.bench_function("peer:wls-alloc", |b| {
-                        let mut i = 0;
-                        b.iter(|| {
-                            i = (i + 1) % WRENCHES;
-                            black_box(alloc.solve(black_box(&pw[i]), &ud, lo, hi, 100));
-                        })
-                    });
-                    let d = distribution(50_000, |i| {
-                        black_box(alloc.solve(&pw[i], &ud, lo, hi, 100));
-                    });
-                    table.push((vname, set, "peer:wls-alloc".into(), d));
-                }
-            }
+            let mut solve_peer = peer(&config, &ws);
+            group.bench_function("peer:wls-alloc", |b| {
+                let mut i = 0;
+                b.iter(|| {
+                    i = (i + 1) % WRENCHES;
+                    solve_peer(i)
+                })
+            });
+            let d = distribution(50_000, &mut solve_peer);
+            table.push((vname, set, "peer:wls-alloc".into(), d));
             group.finish();
         }
     }
