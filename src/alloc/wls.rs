@@ -46,6 +46,29 @@ pub const MULTIPLIER_TOLERANCE: f64 = 1e-12;
 /// this fraction of its largest diagonal entry; below it the QR step takes over.
 pub const RANGE_SPACE_MIN_PIVOT: f64 = 1e-6;
 
+/// Γ per DOF row: [`SLACK_PENALTY`] × max(H) × priority.
+fn gamma_for(weights: &[f64], priority: &[f64]) -> Vec<f64> {
+    let hmax = weights.iter().cloned().fold(0.0, f64::max);
+    priority.iter().map(|p| SLACK_PENALTY * hmax * p).collect()
+}
+
+/// H⁻¹Tᵀ(Γ⁻¹ + T H⁻¹ Tᵀ)⁻¹ (k × m) by columns; zero when the m × m matrix cannot be inverted.
+fn unconstrained_map(t: &[f64], m: usize, k: usize, h: &[f64], gamma: &[f64]) -> Vec<f64> {
+    let tm = nalgebra::DMatrix::from_row_slice(m, k, t);
+    let hinv_tt = nalgebra::DMatrix::from_fn(k, m, |i, j| tm[(j, i)] / h[i]);
+    let mut g = &tm * &hinv_tt;
+    for r in 0..m {
+        g[(r, r)] += 1.0 / gamma[r];
+    }
+    match g.try_inverse() {
+        Some(inv) => {
+            let u = hinv_tt * inv;
+            (0..m * k).map(|x| u[(x % k, x / k)]).collect()
+        }
+        None => vec![0.0; m * k],
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct WlsEngine {
     m: usize,
@@ -69,13 +92,17 @@ pub struct WlsEngine {
     target: Vec<f64>,
     free: Vec<usize>,
     work: StackedWork,
+    /// The unconstrained optimum map H⁻¹Tᵀ(Γ⁻¹ + T H⁻¹ Tᵀ)⁻¹ by columns (`[j * k + i]`), for
+    /// the clipped cold start; and the candidate point and active set it gives.
+    unconstrained: Vec<f64>,
+    cold_f: Vec<f64>,
+    cold_active: Vec<i8>,
 }
 
 impl WlsEngine {
     /// `t`: m × k row-major allocation matrix; `weights`: H diagonal; `priority`: per DOF row.
     pub fn new(t: &[f64], m: usize, k: usize, weights: &[f64], priority: &[f64]) -> WlsEngine {
-        let hmax = weights.iter().cloned().fold(0.0, f64::max);
-        let gamma: Vec<f64> = priority.iter().map(|p| SLACK_PENALTY * hmax * p).collect();
+        let gamma = gamma_for(weights, priority);
         WlsEngine {
             m,
             k,
@@ -93,6 +120,9 @@ impl WlsEngine {
             target: vec![0.0; k],
             free: Vec::with_capacity(k),
             work: StackedWork::new(m, k),
+            unconstrained: unconstrained_map(t, m, k, weights, &gamma_for(weights, priority)),
+            cold_f: vec![0.0; k],
+            cold_active: vec![0; k],
         }
     }
 
@@ -227,6 +257,35 @@ impl WlsEngine {
                 self.f[i] = 0.0f64.clamp(lb[i], ub[i]);
                 self.active[i] = 0;
             }
+        }
+        // Cold start: the unconstrained optimum clipped to the bounds, the clipped thrusters
+        // active. When the wrench jumped, it is often nearer the answer; keep the better of
+        // the two starting points by the objective (both are feasible).
+        self.cold_f.iter_mut().for_each(|x| *x = 0.0);
+        for (j, &t) in tau.iter().enumerate().take(m) {
+            for (f, &u) in self
+                .cold_f
+                .iter_mut()
+                .zip(&self.unconstrained[j * k..(j + 1) * k])
+            {
+                *f += u * t;
+            }
+        }
+        for i in 0..k {
+            let f = self.cold_f[i];
+            (self.cold_f[i], self.cold_active[i]) = if f >= ub[i] {
+                (ub[i], 1)
+            } else if f <= lb[i] {
+                (lb[i], -1)
+            } else if f.is_finite() {
+                (f, 0)
+            } else {
+                (0.0f64.clamp(lb[i], ub[i]), 0)
+            };
+        }
+        if self.objective(tau, &self.cold_f) < self.objective(tau, &self.f) {
+            self.f.copy_from_slice(&self.cold_f);
+            self.active.copy_from_slice(&self.cold_active);
         }
         let mut iterations = 0;
         while iterations < MAX_ITERATIONS {
