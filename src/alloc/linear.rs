@@ -309,7 +309,7 @@ impl LinearEngine {
                     let mut newly = false;
                     for i in 0..k {
                         if !self.fixed[i] && (f[i] > ub[i] || f[i] < lb[i]) {
-                            f[i] = f[i].clamp(lb[i], ub[i]);
+                            f[i] = f[i].max(lb[i]).min(ub[i]);
                             self.fixed[i] = true;
                             newly = true;
                         }
@@ -347,7 +347,7 @@ impl LinearEngine {
             }
         }
         for i in 0..k {
-            f[i] = f[i].clamp(lb[i], ub[i]);
+            f[i] = f[i].max(lb[i]).min(ub[i]);
         }
         rounds
     }

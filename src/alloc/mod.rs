@@ -384,7 +384,7 @@ impl Allocator {
                 .position(|p| p.name == th.name)
                 .map_or(0.0, |j| previous.prev[j]);
             self.prev[i] = if th.enabled {
-                last.clamp(th.min_thrust, th.max_thrust)
+                last.max(th.min_thrust).min(th.max_thrust)
             } else {
                 0.0
             };
@@ -529,9 +529,9 @@ impl Allocator {
         let k = self.f.len();
         for ((f, &lo), &hi) in self.f.iter_mut().zip(lb).zip(ub) {
             let v = if f.is_nan() {
-                0.0f64.clamp(lo, hi)
+                0.0f64.max(lo).min(hi)
             } else {
-                f.clamp(lo, hi)
+                f.max(lo).min(hi)
             };
             *f = v;
         }

@@ -1,6 +1,7 @@
 //! `wls`: the constrained allocation problem solved exactly by a dense active-set method
 //! (Härkegård, "Efficient active set algorithms for solving constrained least squares problems
-//! in aircraft control allocation", CDC 2002), warm-started from the previous active set.
+//! in aircraft control allocation", CDC 2002), started from the better of the previous solution
+//! (warm start) and the clipped unconstrained optimum.
 //!
 //! Problem (shared with `qp`, see [`super::qp`]):
 //!
@@ -251,10 +252,10 @@ impl WlsEngine {
             self.f[i] = match self.active[i] {
                 -1 => lb[i],
                 1 => ub[i],
-                _ => self.f[i].clamp(lb[i], ub[i]),
+                _ => self.f[i].max(lb[i]).min(ub[i]),
             };
             if !self.f[i].is_finite() {
-                self.f[i] = 0.0f64.clamp(lb[i], ub[i]);
+                self.f[i] = 0.0f64.max(lb[i]).min(ub[i]);
                 self.active[i] = 0;
             }
         }
@@ -280,7 +281,7 @@ impl WlsEngine {
             } else if f.is_finite() {
                 (f, 0)
             } else {
-                (0.0f64.clamp(lb[i], ub[i]), 0)
+                (0.0f64.max(lb[i]).min(ub[i]), 0)
             };
         }
         if self.objective(tau, &self.cold_f) < self.objective(tau, &self.f) {
