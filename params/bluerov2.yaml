@@ -3,7 +3,7 @@
 # of gravity, taken at the frame origin. Geometry: the public BlueROV2 layout (vectored
 # horizontal thrusters at +-45 deg at (+-0.14, +-0.10) m; verticals at (0, +-0.11) m), rounded to 1 cm;
 # measure your own vehicle for precise work.
-thrust_allocator:
+/**:                                    # any node name (rename freely); "thrust_allocator:" or "/ns/name:" targets one node
   ros__parameters:
     method: wls                         # qp | wls | pseudoinverse | svd | walsh; default wls
     saturation: redistribute            # clip | scale | redistribute (pseudoinverse, svd, walsh); default redistribute

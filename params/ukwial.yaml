@@ -18,7 +18,7 @@
 #   hrl: alpha_deg 151, distance 0.40 m, phi_deg -152.9
 #   hrr: alpha_deg -151, distance 0.40 m, phi_deg 152.9
 # which gives T to 3 decimals (tests/data/ukwial_planar.yaml, checked by the tests).
-thrust_allocator:
+/**:                                    # any node name (rename freely); "thrust_allocator:" or "/ns/name:" targets one node
   ros__parameters:
     method: wls                         # qp | wls | pseudoinverse | svd | walsh; default wls
     saturation: redistribute            # clip | scale | redistribute (pseudoinverse, svd, walsh); default redistribute
