@@ -601,6 +601,21 @@ fn watchdog_commands_zero_thrust_when_wrenches_stop_and_clears_when_they_return(
     node.shutdown().expect("clean shutdown");
 }
 
+/// Publishes `msg` until the node reports it rejected (matched by stamp), or fails with `what`.
+fn rejected_status(p: &mut Probe, msg: &WrenchStamped, what: &str) -> AllocationStatus {
+    p.until(Some(msg), DISCOVERY_TIMEOUT, what, |p| {
+        p.statuses
+            .got
+            .iter()
+            .rev()
+            .find(|(_, s)| {
+                s.header.stamp == msg.header.stamp
+                    && s.status == AllocationStatus::STATUS_REJECTED_INPUT
+            })
+            .map(|(_, s)| s.clone())
+    })
+}
+
 #[test]
 fn nan_and_wrong_frame_wrenches_are_rejected_and_the_previous_command_stands() {
     let ns = unique_ns("reject");
@@ -611,22 +626,7 @@ fn nan_and_wrong_frame_wrenches_are_rejected_and_the_previous_command_stands() {
     let after_good = Instant::now();
 
     let nan = wrench(4001, [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], UKWIAL_FRAME);
-    let rejected = p.until(
-        Some(&nan),
-        DISCOVERY_TIMEOUT,
-        "no STATUS_REJECTED_INPUT for the NaN wrench",
-        |p| {
-            p.statuses
-                .got
-                .iter()
-                .rev()
-                .find(|(_, s)| {
-                    s.header.stamp == nan.header.stamp
-                        && s.status == AllocationStatus::STATUS_REJECTED_INPUT
-                })
-                .map(|(_, s)| s.clone())
-        },
-    );
+    let rejected = rejected_status(&mut p, &nan, "no STATUS_REJECTED_INPUT for the NaN wrench");
     assert!(
         rejected.status_text.contains("NaN"),
         "{}",
@@ -636,21 +636,10 @@ fn nan_and_wrong_frame_wrenches_are_rejected_and_the_previous_command_stands() {
     assert!(count_after_nan >= 1);
 
     let odom = wrench(4002, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], "odom");
-    let rejected = p.until(
-        Some(&odom),
-        DISCOVERY_TIMEOUT,
+    let rejected = rejected_status(
+        &mut p,
+        &odom,
         "no STATUS_REJECTED_INPUT for the odom wrench",
-        |p| {
-            p.statuses
-                .got
-                .iter()
-                .rev()
-                .find(|(_, s)| {
-                    s.header.stamp == odom.header.stamp
-                        && s.status == AllocationStatus::STATUS_REJECTED_INPUT
-                })
-                .map(|(_, s)| s.clone())
-        },
     );
     assert!(
         rejected.status_text.contains("'odom'"),

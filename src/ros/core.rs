@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use crate::alloc::{Allocator, Status};
-use crate::config;
+use crate::config::{self, Dof};
 pub use crate::config::{describe, Config, ConfigError, NodeSettings, ParamMap, ParamValue};
 
 use super::args::RosArgs;
@@ -82,6 +82,8 @@ pub struct Engine {
     units: Vec<String>,
     enabled: Vec<bool>,
     uncontrollable: Vec<String>,
+    /// The wrench axes this vehicle does not allocate (not in `dofs`).
+    unconfigured: Vec<Dof>,
     /// Command of each thruster at zero thrust (a table curve's neutral, e.g. 1500 µs).
     zero_command: Vec<f64>,
 }
@@ -131,6 +133,10 @@ impl Engine {
             .iter()
             .map(|d| d.name().to_string())
             .collect();
+        let unconfigured = Dof::ALL
+            .into_iter()
+            .filter(|d| !config.dofs.contains(d))
+            .collect();
         let zero_command = (0..config.thrusters.len())
             .map(|i| config.curve_of(i).map_or(0.0, |c| c.command(0.0)))
             .collect();
@@ -141,6 +147,7 @@ impl Engine {
             units,
             enabled,
             uncontrollable,
+            unconfigured,
             zero_command,
         })
     }
@@ -257,8 +264,9 @@ impl Engine {
     }
 
     /// Rows of the configured DOFs in the 6-DOF wrench.
-    pub fn dof_indices(&self) -> Vec<usize> {
-        self.config.dofs.iter().map(|d| d.index()).collect()
+    /// The wrench axes this vehicle does not allocate (computed when the engine is built).
+    pub fn unconfigured_dofs(&self) -> &[Dof] {
+        &self.unconfigured
     }
 
     /// The node's own check of an output: right length, finite, within limits, zero

@@ -41,11 +41,7 @@ impl NodeIdentity {
 
     /// `/ns/name`.
     pub fn fully_qualified_name(&self) -> String {
-        if self.namespace == "/" {
-            format!("/{}", self.name)
-        } else {
-            format!("{}/{}", self.namespace, self.name)
-        }
+        crate::config::fully_qualified_name(&self.name, &self.namespace)
     }
 
     /// Logger name as rcl forms it: the fully qualified name with `.` for `/`.

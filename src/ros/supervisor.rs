@@ -9,7 +9,6 @@
 //! A rejected wrench (non-finite, or a frame other than `body_frame`) changes nothing
 //! but the counters and the status: the previous command stands until the watchdog acts.
 
-use crate::config::Dof;
 use std::time::{Duration, Instant};
 
 use super::args::LogLevel;
@@ -243,9 +242,10 @@ impl Supervisor {
             (code, text, Some(log))
         };
         // A commanded DOF that the vehicle does not control is unallocated, not ok.
-        let uncontrolled: Vec<&str> = Dof::ALL
+        let uncontrolled: Vec<&str> = self
+            .engine
+            .unconfigured_dofs()
             .iter()
-            .filter(|d| !self.engine.dof_indices().contains(&d.index()))
             .filter(|d| self.last_desired[d.index()] != 0.0)
             .map(|d| d.name())
             .collect();
