@@ -14,8 +14,9 @@ use clarabel::solver::{
 use serde_json::{json, Map, Value};
 
 use crate::alloc::{Allocator, Status};
-use crate::config::{self, Config, Dof, ParamValue};
-use crate::geometry;
+use crate::config::{self, Config};
+use crate::dof::Dof;
+use crate::params::{self, ParamValue};
 
 /// Default node name, used to pick the params-file section.
 pub const DEFAULT_NODE_NAME: &str = "thrust_allocator";
@@ -94,7 +95,7 @@ pub fn run(cli: Cli) -> Result<(), String> {
 }
 
 fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Config, String> {
-    let mut map = config::load_param_files(&files.params_file, &files.node_name, "/")
+    let mut map = params::load_param_files(&files.params_file, &files.node_name, "/")
         .map_err(|e| e.to_string())?;
     for (key, value) in overrides {
         if let Some(v) = value {
@@ -296,7 +297,7 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
 /// Maximum and minimum of one DOF alone (the others held at 0) within the thrust limits: two
 /// LPs `max ±t  s.t.  T f = t eᵢ,  f_min ≤ f ≤ f_max`, solved with Clarabel.
 pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String> {
-    let t = geometry::allocation_matrix(config);
+    let t = config.allocation_matrix();
     let (m, k) = t.shape();
     let enabled = config.enabled_indices();
     let mut ranges = Vec::with_capacity(m);
@@ -348,7 +349,7 @@ pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String>
                 other => {
                     return Err(format!(
                         "attainable range of {dof}: clarabel ended with status {}",
-                        crate::alloc::qp::status_text(other)
+                        crate::alloc::status::status_text(other)
                     ))
                 }
             };
@@ -361,9 +362,9 @@ pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String>
 /// `inspect`: the report as text (tables or JSON).
 pub fn inspect(args: &InspectArgs) -> Result<String, String> {
     let config = load(&args.files, &[])?;
-    let full = geometry::full_matrix(&config);
-    let t = geometry::allocation_matrix(&config);
-    let analysis = geometry::controllability(&config);
+    let full = config.full_matrix();
+    let t = config.allocation_matrix();
+    let analysis = config.controllability();
     let enabled = config.enabled_indices();
     let names: Vec<&str> = enabled
         .iter()

@@ -18,8 +18,12 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use nalgebra::DMatrix;
 use thiserror::Error;
 
+use crate::dof::Dof;
+use crate::geometry::{self, Controllability, Mounting};
+use crate::params::{fmt_num, load_param_files, ParamMap, ParamValue, ParamsError};
 use crate::thruster::{Curve, CurveError};
 
 /// Largest number of thrusters a vehicle may have. The allocators keep fixed work buffers sized
@@ -40,318 +44,6 @@ pub const MAX_DIRECTION_COMPONENT: f64 = 1e6;
 pub const MAX_EFFECTIVENESS: f64 = 1e3; // N or N·m per N, per component
 pub const MAX_THRUST: f64 = 1e7; // N, |min_thrust| and max_thrust
 pub const WEIGHT_RANGE: (f64, f64) = (1e-6, 1e6);
-
-// ---------------------------------------------------------------------------------------------
-// Literal parameters
-// ---------------------------------------------------------------------------------------------
-
-/// One ROS 2 parameter value, with the types ROS parameters can have.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ParamValue {
-    Bool(bool),
-    Integer(i64),
-    Double(f64),
-    String(String),
-    BoolArray(Vec<bool>),
-    IntegerArray(Vec<i64>),
-    DoubleArray(Vec<f64>),
-    StringArray(Vec<String>),
-}
-
-impl ParamValue {
-    /// The ROS type name, as `ros2 param describe` prints it.
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            ParamValue::Bool(_) => "bool",
-            ParamValue::Integer(_) => "integer",
-            ParamValue::Double(_) => "double",
-            ParamValue::String(_) => "string",
-            ParamValue::BoolArray(_) => "bool array",
-            ParamValue::IntegerArray(_) => "integer array",
-            ParamValue::DoubleArray(_) => "double array",
-            ParamValue::StringArray(_) => "string array",
-        }
-    }
-
-    /// Parses a `-p name:=value` value the way rcl does: as a YAML scalar or flow sequence.
-    pub fn parse_cli(text: &str) -> Result<ParamValue, String> {
-        let yaml: serde_yaml::Value = serde_yaml::from_str(text)
-            .map_err(|e| format!("`{text}` is not a valid value: {e}"))?;
-        from_yaml_value(&yaml).map_err(|reason| format!("`{text}` {reason}"))
-    }
-}
-
-impl fmt::Display for ParamValue {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fn list<T: fmt::Display>(f: &mut fmt::Formatter<'_>, v: &[T]) -> fmt::Result {
-            write!(f, "[")?;
-            for (i, x) in v.iter().enumerate() {
-                if i > 0 {
-                    write!(f, ", ")?;
-                }
-                write!(f, "{x}")?;
-            }
-            write!(f, "]")
-        }
-        match self {
-            ParamValue::Bool(b) => write!(f, "{b}"),
-            ParamValue::Integer(i) => write!(f, "{i}"),
-            ParamValue::Double(d) => write!(f, "{}", fmt_num(*d)),
-            ParamValue::String(s) => write!(f, "\"{s}\""),
-            ParamValue::BoolArray(v) => list(f, v),
-            ParamValue::IntegerArray(v) => list(f, v),
-            ParamValue::DoubleArray(v) => {
-                list(f, &v.iter().map(|x| fmt_num(*x)).collect::<Vec<_>>())
-            }
-            ParamValue::StringArray(v) => {
-                let quoted: Vec<String> = v.iter().map(|s| format!("\"{s}\"")).collect();
-                list(f, &quoted)
-            }
-        }
-    }
-}
-
-/// Flat parameter names (`thrusters.hfl.max_thrust`) to values.
-pub type ParamMap = BTreeMap<String, ParamValue>;
-
-fn from_yaml_value(v: &serde_yaml::Value) -> Result<ParamValue, String> {
-    use serde_yaml::Value as Y;
-    match v {
-        Y::Bool(b) => Ok(ParamValue::Bool(*b)),
-        Y::Number(n) => {
-            if let Some(i) = n.as_i64() {
-                Ok(ParamValue::Integer(i))
-            } else if let Some(d) = n.as_f64() {
-                Ok(ParamValue::Double(d))
-            } else {
-                Err("is a number out of range".into())
-            }
-        }
-        Y::String(s) => Ok(ParamValue::String(s.clone())),
-        Y::Sequence(items) => {
-            if items.is_empty() {
-                // rcl cannot type an empty list either; a string array is the useful guess
-                // (`thruster_names: []`), and typed checks downstream report the rest.
-                return Ok(ParamValue::StringArray(Vec::new()));
-            }
-            let scalars: Result<Vec<ParamValue>, String> = items
-                .iter()
-                .map(|item| match item {
-                    Y::Sequence(_) | Y::Mapping(_) => Err(
-                        "is a nested list or map inside a list, which ROS parameters cannot hold"
-                            .to_string(),
-                    ),
-                    other => from_yaml_value(other),
-                })
-                .collect();
-            let scalars = scalars?;
-            if scalars.iter().all(|s| matches!(s, ParamValue::Bool(_))) {
-                Ok(ParamValue::BoolArray(
-                    scalars
-                        .iter()
-                        .map(|s| matches!(s, ParamValue::Bool(true)))
-                        .collect(),
-                ))
-            } else if scalars.iter().all(|s| matches!(s, ParamValue::Integer(_))) {
-                Ok(ParamValue::IntegerArray(
-                    scalars
-                        .iter()
-                        .filter_map(|s| {
-                            if let ParamValue::Integer(i) = s {
-                                Some(*i)
-                            } else {
-                                None
-                            }
-                        })
-                        .collect(),
-                ))
-            } else if scalars
-                .iter()
-                .all(|s| matches!(s, ParamValue::Integer(_) | ParamValue::Double(_)))
-            {
-                Ok(ParamValue::DoubleArray(
-                    scalars
-                        .iter()
-                        .filter_map(|s| match s {
-                            ParamValue::Integer(i) => Some(*i as f64),
-                            ParamValue::Double(d) => Some(*d),
-                            _ => None,
-                        })
-                        .collect(),
-                ))
-            } else if scalars.iter().all(|s| matches!(s, ParamValue::String(_))) {
-                Ok(ParamValue::StringArray(
-                    scalars
-                        .iter()
-                        .filter_map(|s| {
-                            if let ParamValue::String(x) = s {
-                                Some(x.clone())
-                            } else {
-                                None
-                            }
-                        })
-                        .collect(),
-                ))
-            } else {
-                Err("mixes types in one list, which ROS parameters cannot hold".into())
-            }
-        }
-        Y::Null => Err("is empty (null)".into()),
-        Y::Mapping(_) => Err("is a map, expected a value".into()),
-        Y::Tagged(t) => from_yaml_value(&t.value),
-    }
-}
-
-fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut ParamMap) -> Result<(), ConfigError> {
-    match v {
-        serde_yaml::Value::Mapping(map) => {
-            for (k, child) in map {
-                let key = match k {
-                    serde_yaml::Value::String(s) => s.clone(),
-                    serde_yaml::Value::Number(n) => n.to_string(),
-                    serde_yaml::Value::Bool(b) => b.to_string(),
-                    other => {
-                        return Err(ConfigError::Invalid {
-                            key: if prefix.is_empty() {
-                                "ros__parameters".into()
-                            } else {
-                                prefix.to_string()
-                            },
-                            value: yaml_inline(other),
-                            reason: "is used as a key, which must be a parameter name".into(),
-                        })
-                    }
-                };
-                let path = if prefix.is_empty() {
-                    key
-                } else {
-                    format!("{prefix}.{key}")
-                };
-                flatten(&path, child, out)?;
-            }
-            Ok(())
-        }
-        other => {
-            let value = from_yaml_value(other).map_err(|reason| ConfigError::Invalid {
-                key: prefix.to_string(),
-                value: yaml_inline(other),
-                reason,
-            })?;
-            out.insert(prefix.to_string(), value);
-            Ok(())
-        }
-    }
-}
-
-fn yaml_inline(v: &serde_yaml::Value) -> String {
-    match v {
-        serde_yaml::Value::Sequence(items) => {
-            format!(
-                "[{}]",
-                items.iter().map(yaml_inline).collect::<Vec<_>>().join(", ")
-            )
-        }
-        other => serde_yaml::to_string(other)
-            .map(|s| s.trim().replace('\n', " "))
-            .unwrap_or_else(|_| "?".into()),
-    }
-}
-
-/// Normalises a node namespace to rcl's form: a leading `/`, no trailing one (`/` for root).
-pub fn normalize_namespace(ns: &str) -> String {
-    let trimmed = ns.trim_matches('/');
-    if trimmed.is_empty() {
-        "/".into()
-    } else {
-        format!("/{trimmed}")
-    }
-}
-
-/// The fully qualified node name, `/ns/name`.
-pub fn fully_qualified_name(node_name: &str, namespace: &str) -> String {
-    let ns = normalize_namespace(namespace);
-    if ns == "/" {
-        format!("/{node_name}")
-    } else {
-        format!("{ns}/{node_name}")
-    }
-}
-
-/// Reads the params-file sections that apply to the node, as rcl does: a top-level key that is
-/// `/**`, the node name, or its fully qualified name (`/ns/name`, also without the leading `/`),
-/// each holding `ros__parameters`. Sections apply in file order, so a later one overrides an
-/// earlier one; a later file overrides an earlier file.
-pub fn load_param_files(
-    paths: &[PathBuf],
-    node_name: &str,
-    namespace: &str,
-) -> Result<ParamMap, ConfigError> {
-    let mut map = ParamMap::new();
-    for path in paths {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
-            file: path.clone(),
-            reason: e.to_string().to_lowercase(),
-        })?;
-        let file_map = parse_params_yaml(&text, node_name, namespace)
-            .map_err(|e| ConfigError::in_file(path, e))?;
-        map.extend(file_map);
-    }
-    Ok(map)
-}
-
-/// [`load_param_files`] for one file's text (tests, and `-p` free callers).
-pub fn parse_params_yaml(
-    text: &str,
-    node_name: &str,
-    namespace: &str,
-) -> Result<ParamMap, ConfigError> {
-    let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml {
-        reason: e.to_string(),
-    })?;
-    let top = match &doc {
-        serde_yaml::Value::Mapping(m) => m,
-        _ => {
-            return Err(ConfigError::Yaml {
-                reason: "a params file must be a map of node names to `ros__parameters`".into(),
-            })
-        }
-    };
-    let fq = fully_qualified_name(node_name, namespace);
-    let accepted = [
-        "/**".to_string(),
-        node_name.to_string(),
-        fq.clone(),
-        fq.trim_start_matches('/').to_string(),
-    ];
-    let mut map = ParamMap::new();
-    let mut matched = false;
-    for (k, v) in top {
-        let Some(key) = k.as_str() else { continue };
-        if !accepted.iter().any(|a| a == key) {
-            continue;
-        }
-        matched = true;
-        let params = match v {
-            serde_yaml::Value::Mapping(m) => m.get("ros__parameters"),
-            _ => None,
-        };
-        let Some(params) = params.filter(|p| p.is_mapping()) else {
-            return Err(ConfigError::Yaml {
-                reason: format!(
-                    "section `{key}` has no `ros__parameters` map (parameter names to values)"
-                ),
-            });
-        };
-        flatten("", params, &mut map)?;
-    }
-    if !matched {
-        return Err(ConfigError::NoSection {
-            node: fq,
-            tried: accepted[..3].join("`, `"),
-        });
-    }
-    Ok(map)
-}
 
 // ---------------------------------------------------------------------------------------------
 // Errors
@@ -395,6 +87,23 @@ pub enum ConfigError {
         file: PathBuf,
         inner: Box<ConfigError>,
     },
+}
+
+impl From<ParamsError> for ConfigError {
+    fn from(e: ParamsError) -> ConfigError {
+        match e {
+            ParamsError::Io { file, reason } => ConfigError::Io { file, reason },
+            ParamsError::Yaml { reason } => ConfigError::Yaml { reason },
+            ParamsError::NoSection { node, tried } => ConfigError::NoSection { node, tried },
+            ParamsError::Invalid { key, value, reason } => {
+                ConfigError::Invalid { key, value, reason }
+            }
+            ParamsError::InFile { file, inner } => ConfigError::InFile {
+                file,
+                inner: Box::new((*inner).into()),
+            },
+        }
+    }
 }
 
 impl ConfigError {
@@ -441,64 +150,6 @@ impl ConfigError {
 // ---------------------------------------------------------------------------------------------
 // Choices
 // ---------------------------------------------------------------------------------------------
-
-/// A degree of freedom of the body-frame wrench. The order is the wrench order used everywhere:
-/// `[surge, sway, heave, roll, pitch, yaw]` = `[Fx, Fy, Fz, Mx, My, Mz]` in N and N·m.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Dof {
-    Surge,
-    Sway,
-    Heave,
-    Roll,
-    Pitch,
-    Yaw,
-}
-
-impl Dof {
-    pub const ALL: [Dof; 6] = [
-        Dof::Surge,
-        Dof::Sway,
-        Dof::Heave,
-        Dof::Roll,
-        Dof::Pitch,
-        Dof::Yaw,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Dof::Surge => "surge",
-            Dof::Sway => "sway",
-            Dof::Heave => "heave",
-            Dof::Roll => "roll",
-            Dof::Pitch => "pitch",
-            Dof::Yaw => "yaw",
-        }
-    }
-
-    /// Row of this DOF in the 6-DOF wrench.
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Unit of this DOF's wrench component.
-    pub fn unit(self) -> &'static str {
-        if self.index() < 3 {
-            "N"
-        } else {
-            "N·m"
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Dof> {
-        Dof::ALL.into_iter().find(|d| d.name() == s)
-    }
-}
-
-impl fmt::Display for Dof {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
 
 macro_rules! choice_enum {
     ($(#[$doc:meta])* $name:ident { $($(#[$vdoc:meta])* $variant:ident => $text:literal),+ $(,)? }) => {
@@ -705,54 +356,6 @@ pub fn describe(key: &str) -> Option<ParamDoc> {
 // Validated configuration
 // ---------------------------------------------------------------------------------------------
 
-/// How a thruster's column of T is given.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Mounting {
-    /// Position (m) and direction in the body frame, as given; [`Mounting::column`] normalises
-    /// the direction (so a round trip through parameters is exact).
-    Vector {
-        position: [f64; 3],
-        direction: [f64; 3],
-    },
-    /// The paper's planar form: thrust axis at `alpha_deg` from x, thruster at `distance` m
-    /// from the centre of gravity along the line at `phi_deg` from x, at height `z`.
-    /// Equivalent to position `[d cos φ, d sin φ, z]` and direction `[cos α, sin α, 0]`, so the
-    /// yaw row is `d sin(α − φ)` (angles about +z, counter-clockwise seen from +z).
-    Planar {
-        alpha_deg: f64,
-        distance: f64,
-        phi_deg: f64,
-        z: f64,
-    },
-    /// The column of T itself, `[Fx, Fy, Fz, Mx, My, Mz]` per newton.
-    Effectiveness([f64; 6]),
-}
-
-impl Mounting {
-    /// The 6-DOF column `[u; r × u]` (or the given effectiveness).
-    pub fn column(&self) -> [f64; 6] {
-        match self {
-            Mounting::Vector {
-                position,
-                direction,
-            } => crate::geometry::column(*position, *direction),
-            Mounting::Planar {
-                alpha_deg,
-                distance,
-                phi_deg,
-                z,
-            } => {
-                let (a, p) = (alpha_deg.to_radians(), phi_deg.to_radians());
-                crate::geometry::column(
-                    [distance * p.cos(), distance * p.sin(), *z],
-                    [a.cos(), a.sin(), 0.0],
-                )
-            }
-            Mounting::Effectiveness(c) => *c,
-        }
-    }
-}
-
 /// One validated thruster.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ThrusterConfig {
@@ -897,15 +500,6 @@ fn finite(key: &str, x: f64) -> Result<f64, ConfigError> {
         Ok(x)
     } else {
         Err(ConfigError::invalid(key, x, "must be a finite number"))
-    }
-}
-
-/// A number for a message: plain for everyday magnitudes, scientific beyond them.
-pub fn fmt_num(x: f64) -> String {
-    if x != 0.0 && !(1e-4..1e7).contains(&x.abs()) {
-        format!("{x:e}")
-    } else {
-        format!("{x}")
     }
 }
 
@@ -1088,7 +682,7 @@ impl Config {
 
     /// Rejects a configuration whose enabled thrusters cannot produce every configured DOF.
     fn check_controllable(&self) -> Result<(), ConfigError> {
-        let report = crate::geometry::controllability(self);
+        let report = self.controllability();
         if report.uncontrollable.is_empty() {
             return Ok(());
         }
@@ -1192,11 +786,36 @@ impl Config {
             m.insert(k("curve"), P::String(t.curve.clone().unwrap_or_default()));
         }
         for (name, c) in &self.curves {
-            for (key, value) in c.to_params() {
+            for (key, value) in curve_params(c) {
                 m.insert(format!("curves.{name}.{key}"), value);
             }
         }
         m
+    }
+
+    /// Each thruster's mounting, file order.
+    pub fn mountings(&self) -> Vec<Mounting> {
+        self.thrusters.iter().map(|t| t.mounting.clone()).collect()
+    }
+
+    /// Whether each thruster is enabled, file order.
+    pub fn enabled_mask(&self) -> Vec<bool> {
+        self.thrusters.iter().map(|t| t.enabled).collect()
+    }
+
+    /// The full 6 × n matrix of every thruster (see [`geometry::full_matrix`]).
+    pub fn full_matrix(&self) -> DMatrix<f64> {
+        geometry::full_matrix(&self.mountings())
+    }
+
+    /// The allocation matrix: configured DOF rows × enabled thruster columns.
+    pub fn allocation_matrix(&self) -> DMatrix<f64> {
+        geometry::allocation_matrix(&self.mountings(), &self.dofs, &self.enabled_mask())
+    }
+
+    /// Rank, singular values and uncontrollable DOFs of [`Config::allocation_matrix`].
+    pub fn controllability(&self) -> Controllability {
+        geometry::analyse(&self.allocation_matrix(), &self.dofs)
     }
 
     /// Indices (file order) of the enabled thrusters.
@@ -1501,5 +1120,36 @@ fn read_curve(r: &mut Reader<'_>, name: &str) -> Result<Curve, ConfigError> {
             format!("\"{other}\""),
             "is not a curve type; choose quadratic | table",
         )),
+    }
+}
+
+/// A curve's parameters, under `curves.<name>.`.
+fn curve_params(curve: &Curve) -> Vec<(&'static str, ParamValue)> {
+    match curve {
+        Curve::Quadratic {
+            k_forward,
+            k_reverse,
+            deadband,
+            unit,
+        } => vec![
+            ("type", ParamValue::String("quadratic".into())),
+            ("k_forward", ParamValue::Double(*k_forward)),
+            ("k_reverse", ParamValue::Double(*k_reverse)),
+            ("deadband", ParamValue::Double(*deadband)),
+            ("unit", ParamValue::String(unit.clone())),
+        ],
+        Curve::Table {
+            thrust,
+            command,
+            deadband,
+            unit,
+            ..
+        } => vec![
+            ("type", ParamValue::String("table".into())),
+            ("thrust", ParamValue::DoubleArray(thrust.clone())),
+            ("command", ParamValue::DoubleArray(command.clone())),
+            ("deadband", ParamValue::Double(*deadband)),
+            ("unit", ParamValue::String(unit.clone())),
+        ],
     }
 }

@@ -7,7 +7,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::config::{Config, Dof};
+use crate::dof::Dof;
 
 /// Relative threshold (× the largest singular value) under which a singular value counts as
 /// zero when the rank is computed.
@@ -31,25 +31,72 @@ pub fn column(r: [f64; 3], u: [f64; 3]) -> [f64; 6] {
     ]
 }
 
+/// How a thruster's column of T is given.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Mounting {
+    /// Position (m) and direction in the body frame, as given; [`Mounting::column`] normalises
+    /// the direction (so a round trip through parameters is exact).
+    Vector {
+        position: [f64; 3],
+        direction: [f64; 3],
+    },
+    /// The paper's planar form: thrust axis at `alpha_deg` from x, thruster at `distance` m
+    /// from the centre of gravity along the line at `phi_deg` from x, at height `z`.
+    /// Equivalent to position `[d cos φ, d sin φ, z]` and direction `[cos α, sin α, 0]`, so the
+    /// yaw row is `d sin(α − φ)` (angles about +z, counter-clockwise seen from +z).
+    Planar {
+        alpha_deg: f64,
+        distance: f64,
+        phi_deg: f64,
+        z: f64,
+    },
+    /// The column of T itself, `[Fx, Fy, Fz, Mx, My, Mz]` per newton.
+    Effectiveness([f64; 6]),
+}
+
+impl Mounting {
+    /// The 6-DOF column `[u; r × u]` (or the given effectiveness).
+    pub fn column(&self) -> [f64; 6] {
+        match self {
+            Mounting::Vector {
+                position,
+                direction,
+            } => column(*position, *direction),
+            Mounting::Planar {
+                alpha_deg,
+                distance,
+                phi_deg,
+                z,
+            } => {
+                let (a, p) = (alpha_deg.to_radians(), phi_deg.to_radians());
+                column(
+                    [distance * p.cos(), distance * p.sin(), *z],
+                    [a.cos(), a.sin(), 0.0],
+                )
+            }
+            Mounting::Effectiveness(c) => *c,
+        }
+    }
+}
+
 /// The full 6 × n matrix (all thrusters, enabled or not), wrench rows in [`Dof::ALL`] order.
-pub fn full_matrix(config: &Config) -> DMatrix<f64> {
-    let n = config.thrusters.len();
-    let mut t = DMatrix::zeros(6, n);
-    for (j, th) in config.thrusters.iter().enumerate() {
-        let c = th.mounting.column();
-        for (i, v) in c.iter().enumerate() {
+pub fn full_matrix(mountings: &[Mounting]) -> DMatrix<f64> {
+    let mut t = DMatrix::zeros(6, mountings.len());
+    for (j, mounting) in mountings.iter().enumerate() {
+        for (i, v) in mounting.column().iter().enumerate() {
             t[(i, j)] = *v;
         }
     }
     t
 }
 
-/// The allocation matrix: configured DOF rows × enabled thruster columns.
-pub fn allocation_matrix(config: &Config) -> DMatrix<f64> {
-    let full = full_matrix(config);
-    let cols = config.enabled_indices();
-    DMatrix::from_fn(config.dofs.len(), cols.len(), |i, j| {
-        full[(config.dofs[i].index(), cols[j])]
+/// The allocation matrix: the rows of `dofs` × the columns of the thrusters whose `enabled`
+/// entry is true (one entry per mounting).
+pub fn allocation_matrix(mountings: &[Mounting], dofs: &[Dof], enabled: &[bool]) -> DMatrix<f64> {
+    let full = full_matrix(mountings);
+    let cols: Vec<usize> = (0..mountings.len()).filter(|&j| enabled[j]).collect();
+    DMatrix::from_fn(dofs.len(), cols.len(), |i, j| {
+        full[(dofs[i].index(), cols[j])]
     })
 }
 
@@ -63,11 +110,6 @@ pub struct Controllability {
     pub condition_number: f64,
     /// DOFs whose direction is not in the range of T.
     pub uncontrollable: Vec<Dof>,
-}
-
-/// Analyses the allocation matrix of `config`.
-pub fn controllability(config: &Config) -> Controllability {
-    analyse(&allocation_matrix(config), &config.dofs)
 }
 
 /// Analyses an m × k matrix whose rows are `dofs`.

@@ -13,19 +13,29 @@
 //!   z down, as in the paper) works the same as long as the file and the wrench agree.
 //! * **Thrust.** fᵢ in N along thruster i's unit axis uᵢ; column i of T is `[uᵢ; rᵢ × uᵢ]`.
 //!
-//! Layers, one-way: [`config`] (params YAML → validated [`config::Config`]), [`geometry`]
-//! (thrusters → T), [`alloc`] (the allocators, built once per configuration, called per
-//! tick), [`thruster`] (thrust → command curves), [`cli`] (the offline `allocate` and
-//! `inspect` commands). The ROS 2 node (`ros`, feature `node`) is a thin shell over these.
+//! Layers, lowest first; a module imports only its own layer's submodules and lower layers
+//! (`tests/architecture.rs` checks it, and that no two modules import each other):
+//!
+//! 1. [`params`]: literal ROS parameters (values, flat maps, params-file YAML with rcl's
+//!    section matching);
+//! 2. [`dof`]: the degrees of freedom of a wrench;
+//! 3. [`geometry`] (mountings → T, rank and controllability) and [`thruster`] (thrust →
+//!    command curves);
+//! 4. [`config`]: parameters → validated [`config::Config`];
+//! 5. [`alloc`]: the allocators, built once per configuration, called per tick;
+//! 6. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
 
 pub mod alloc;
 pub mod cli;
 pub mod config;
+pub mod dof;
 pub mod geometry;
+pub mod params;
 pub mod thruster;
 
 #[cfg(feature = "node")]
 pub mod ros;
 
 pub use alloc::{AllocError, Allocation, Allocator, Status};
-pub use config::{Config, ConfigError, Dof, Method, SaturationPolicy};
+pub use config::{Config, ConfigError, Method, SaturationPolicy};
+pub use dof::Dof;

@@ -1,6 +1,6 @@
 //! Thrust → command mappings, applied after the allocator (paper Fig. 1).
 
-use crate::config::ParamValue;
+use crate::params::ParamValue;
 
 /// A configuration error in a curve, before it is given its parameter path.
 #[derive(Debug, Clone, PartialEq)]
@@ -165,37 +165,6 @@ impl Curve {
     pub fn unit(&self) -> &str {
         match self {
             Curve::Quadratic { unit, .. } | Curve::Table { unit, .. } => unit,
-        }
-    }
-
-    /// Parameters under `curves.<name>.`.
-    pub fn to_params(&self) -> Vec<(&'static str, ParamValue)> {
-        match self {
-            Curve::Quadratic {
-                k_forward,
-                k_reverse,
-                deadband,
-                unit,
-            } => vec![
-                ("type", ParamValue::String("quadratic".into())),
-                ("k_forward", ParamValue::Double(*k_forward)),
-                ("k_reverse", ParamValue::Double(*k_reverse)),
-                ("deadband", ParamValue::Double(*deadband)),
-                ("unit", ParamValue::String(unit.clone())),
-            ],
-            Curve::Table {
-                thrust,
-                command,
-                deadband,
-                unit,
-                ..
-            } => vec![
-                ("type", ParamValue::String("table".into())),
-                ("thrust", ParamValue::DoubleArray(thrust.clone())),
-                ("command", ParamValue::DoubleArray(command.clone())),
-                ("deadband", ParamValue::Double(*deadband)),
-                ("unit", ParamValue::String(unit.clone())),
-            ],
         }
     }
 }

@@ -4,10 +4,11 @@
 mod common;
 
 use common::{params, repo, set};
-use rov_thrust_allocator::config::{parse_params_yaml, Config, ConfigError, ParamValue};
+use rov_thrust_allocator::config::{Config, ConfigError};
+use rov_thrust_allocator::params::{parse_params_yaml, ParamValue};
 use rov_thrust_allocator::Allocator;
 
-fn ukwial_with(edit: impl FnOnce(&mut rov_thrust_allocator::config::ParamMap)) -> String {
+fn ukwial_with(edit: impl FnOnce(&mut rov_thrust_allocator::params::ParamMap)) -> String {
     let mut p = params("params/ukwial.yaml");
     edit(&mut p);
     match Config::from_params(&p) {
@@ -464,7 +465,7 @@ fn shipped_vehicles_load_and_round_trip_through_parameters() {
 fn config_rejects_thrusters_whose_lines_all_meet_in_one_point() {
     // Four thrusters whose thrust lines all pass through (0.3, 0.1): no yaw independent of the
     // forces, so T has rank 2 for 3 DOFs (an eigenvalue-based rank would call it 3).
-    let mut p = rov_thrust_allocator::config::ParamMap::new();
+    let mut p = rov_thrust_allocator::params::ParamMap::new();
     set(
         &mut p,
         "dofs",

@@ -7,8 +7,9 @@ use std::collections::BTreeMap;
 
 use common::{load, repo, with_method, ALL_METHODS};
 use rov_thrust_allocator::alloc::linear::walsh_matrix;
-use rov_thrust_allocator::config::{Dof, Method};
-use rov_thrust_allocator::{geometry, Allocator, Status};
+use rov_thrust_allocator::config::Method;
+use rov_thrust_allocator::dof::Dof;
+use rov_thrust_allocator::{Allocator, Status};
 use serde::Deserialize;
 
 #[derive(Deserialize)]
@@ -96,7 +97,7 @@ fn example1_singular_values_and_u_match_the_paper() {
     let e = example("paper_example1_svd");
     let config = load(&e.params_file);
     // The horizontal subsystem: surge, sway, yaw rows; the four horizontal thrusters.
-    let t = geometry::allocation_matrix(&config);
+    let t = config.allocation_matrix();
     let rows = [0usize, 1, 3];
     let h = nalgebra::DMatrix::from_fn(3, 4, |i, j| t[(rows[i], j)]);
     let svd = h.clone().svd(true, true);
@@ -134,7 +135,7 @@ fn example1_singular_values_and_u_match_the_paper() {
 fn example2_walsh_matrix_is_the_sign_pattern_of_t() {
     let e = example("paper_example2_walsh");
     let config = load(&e.params_file);
-    let t = geometry::allocation_matrix(&config);
+    let t = config.allocation_matrix();
     let w = e.walsh.unwrap();
     assert_eq!(w[0], vec![1, 1, 1, 1]);
     for (r, row) in [0usize, 1, 3].iter().enumerate() {
@@ -153,7 +154,7 @@ fn example2_walsh_matrix_is_the_sign_pattern_of_t() {
 #[test]
 fn ukwial_matrix_equals_notes_to_three_decimals() {
     let config = load("params/ukwial.yaml");
-    let t = geometry::allocation_matrix(&config);
+    let t = config.allocation_matrix();
     let notes = [
         [0.875, 0.875, -0.875, -0.875],
         [0.485, -0.485, 0.485, -0.485],
@@ -174,7 +175,7 @@ fn ukwial_matrix_equals_notes_to_three_decimals() {
 #[test]
 fn planar_geometry_reproduces_the_paper_matrix_to_three_decimals() {
     let config = load("tests/data/ukwial_planar.yaml");
-    let t = geometry::allocation_matrix(&config);
+    let t = config.allocation_matrix();
     let notes = [
         [0.875, 0.875, -0.875, -0.875],
         [0.485, -0.485, 0.485, -0.485],

@@ -3,8 +3,10 @@
 mod common;
 
 use proptest::prelude::*;
-use rov_thrust_allocator::config::{Config, Dof, Method, ParamMap, ParamValue, SaturationPolicy};
-use rov_thrust_allocator::{geometry, Allocator, Status};
+use rov_thrust_allocator::config::{Config, Method, SaturationPolicy};
+use rov_thrust_allocator::dof::Dof;
+use rov_thrust_allocator::params::{ParamMap, ParamValue};
+use rov_thrust_allocator::{Allocator, Status};
 
 /// A random vehicle: the DOFs, and per thruster position, direction, limits and weight.
 #[derive(Clone, Debug)]
@@ -111,7 +113,7 @@ fn engines() -> Vec<(Method, SaturationPolicy)> {
 
 /// A wrench T f₀ with f₀ a fraction of the limits: attainable by construction.
 fn attainable(config: &Config, fractions: &[f64]) -> Vec<f64> {
-    let t = geometry::allocation_matrix(config);
+    let t = config.allocation_matrix();
     (0..t.nrows())
         .map(|r| {
             (0..t.ncols())
@@ -173,7 +175,7 @@ proptest! {
     ) {
         for (method, policy) in engines() {
             let Some(c) = config(&v, method, policy) else { return Ok(()) };
-            let full = geometry::full_matrix(&c);
+            let full = c.full_matrix();
             let mut a = Allocator::new(&c).unwrap();
             let tau = wrench_for(&c, &raw);
             let out = a.allocate(&tau, None).unwrap();
@@ -419,7 +421,7 @@ proptest! {
         phi in -360.0f64..360.0,
         z in -1.0f64..1.0,
     ) {
-        use rov_thrust_allocator::config::Mounting;
+        use rov_thrust_allocator::geometry::Mounting;
         let planar = Mounting::Planar { alpha_deg: alpha, distance, phi_deg: phi, z }.column();
         let (a, p) = (alpha.to_radians(), phi.to_radians());
         let vector = Mounting::Vector {

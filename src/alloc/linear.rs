@@ -5,7 +5,8 @@
 use nalgebra::DMatrix;
 
 use super::dense::{free_columns_least_squares, StackedWork};
-use crate::config::{Dof, SaturationPolicy};
+use crate::config::SaturationPolicy;
+use crate::dof::Dof;
 
 /// Regularisation μ of the redistribution re-solve, relative to max|T|² / max H: the free
 /// thrusters solve `min ‖T_F f_F − τ_r‖² + μ‖H_F^½ f_F‖²` by QR. Small enough not to bend a

@@ -11,108 +11,20 @@
 pub mod dense;
 pub mod linear;
 pub mod qp;
+pub mod status;
 pub mod wls;
 
-use thiserror::Error;
-
-use crate::config::{Config, ConfigError, Dof, Method, SaturationPolicy};
+use crate::config::{Config, ConfigError, Method, SaturationPolicy};
+use crate::dof::Dof;
 use crate::geometry;
 use linear::LinearEngine;
 use qp::QpEngine;
 use wls::WlsEngine;
 
-/// A DOF counts as achieved when |unallocated| ≤ this × (1 + |τ|∞).
-pub const ACHIEVED_TOLERANCE: f64 = 1e-6;
-
-/// An iterative solver's answer may overshoot a bound by this × (1 + |bound|) (interior-point
-/// tolerance) and is then clamped; a larger violation is treated as a defect and replaced.
-pub const BOUND_SLACK: f64 = 1e-6;
-
-/// A thruster counts as saturated when within this × (max − min) of a bound (a 0 N bound only
-/// when it is a one-way thruster's limit and the wrench is not met).
-pub const SATURATION_TOLERANCE: f64 = 1e-7;
-
-/// Outcome of one allocation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Status {
-    /// The desired wrench is achieved (within [`ACHIEVED_TOLERANCE`]).
-    Ok,
-    /// Limits prevent the desired wrench; `unallocated` says by how much.
-    Saturated,
-    /// The configured method could not answer; `method_used` produced the output.
-    Fallback { reason: FallbackReason },
-}
-
-/// Why a fallback method produced the output.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum FallbackReason {
-    /// Clarabel ended both stages without a solution; `wls` answered.
-    QpFailed(qp::QpFailure),
-    /// The method returned a non-finite or out-of-limit thrust; the scaled pseudo-inverse
-    /// answered (a defect guard: no test has produced it).
-    BadOutput(Method),
-    /// `walsh` lost its structure to a disabled thruster; `pseudoinverse` answers (see
-    /// [`Allocator::degraded_reason`]).
-    WalshStructureLost,
-}
-
-impl std::fmt::Display for FallbackReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            FallbackReason::QpFailed(failure) => write!(f, "{failure}; used wls"),
-            FallbackReason::BadOutput(m) => write!(
-                f,
-                "{m} returned a non-finite or out-of-limit thrust; used the scaled pseudoinverse"
-            ),
-            FallbackReason::WalshStructureLost => write!(
-                f,
-                "walsh does not apply with these thrusters disabled; used pseudoinverse"
-            ),
-        }
-    }
-}
-
-impl Status {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Status::Ok => "ok",
-            Status::Saturated => "saturated",
-            Status::Fallback { .. } => "fallback",
-        }
-    }
-}
-
-/// An input the allocator refuses.
-#[derive(Clone, Debug, Error, PartialEq)]
-pub enum AllocError {
-    #[error("rejected wrench: {dof} is {value}, not a finite number")]
-    NonFinite { dof: Dof, value: f64 },
-    #[error("rejected wrench: it has {got} components, the allocator controls {expected} DOFs")]
-    Dimension { expected: usize, got: usize },
-    #[error("rejected time step: dt ({dt} s) must be finite and >= 0")]
-    BadDt { dt: f64 },
-}
-
-/// The result of one call. Thruster-indexed vectors have one entry per thruster in file order
-/// (disabled thrusters get 0 N); DOF-indexed vectors follow the configured `dofs`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Allocation {
-    /// N.
-    pub thrust: Vec<f64>,
-    /// Desired wrench in the configured DOFs.
-    pub desired: Vec<f64>,
-    /// T·f in the configured DOFs.
-    pub achieved: Vec<f64>,
-    /// desired − achieved in the configured DOFs.
-    pub unallocated: Vec<f64>,
-    /// The full 6-DOF body wrench of the commanded thrust, `[Fx, Fy, Fz, Mx, My, Mz]`.
-    pub achieved6: [f64; 6],
-    pub saturated: Vec<bool>,
-    pub status: Status,
-    pub method_used: Method,
-    /// Active-set or interior-point iterations, redistribution rounds; 0 for plain closed forms.
-    pub iterations: u32,
-}
+pub use status::{
+    AllocError, Allocation, FallbackReason, Status, ACHIEVED_TOLERANCE, BOUND_SLACK,
+    SATURATION_TOLERANCE,
+};
 
 enum Engine {
     Qp(Box<QpEngine>),
@@ -161,7 +73,7 @@ impl Allocator {
     /// the Walsh structure. A vehicle whose structure was lost to a disabled thruster is not an
     /// error: it runs `pseudoinverse` and reports the fallback on every call.
     pub fn new(config: &Config) -> Result<Allocator, ConfigError> {
-        let t = geometry::allocation_matrix(config);
+        let t = config.allocation_matrix();
         let (m, k) = t.shape();
         let enabled = config.enabled_indices();
         let weights: Vec<f64> = enabled
@@ -215,7 +127,7 @@ impl Allocator {
                         whole.thrusters.iter().map(|t| t.name.as_str()).collect();
                     let structured = enabled.len() < config.thrusters.len()
                         && linear::walsh_inverse(
-                            &geometry::allocation_matrix(&whole),
+                            &whole.allocation_matrix(),
                             &whole.dofs,
                             &all_names,
                         )
@@ -242,7 +154,7 @@ impl Allocator {
         let fallback_scaled =
             LinearEngine::new(&pinv, &t, weights.clone(), SaturationPolicy::Scale);
 
-        let full_m = geometry::full_matrix(config);
+        let full_m = config.full_matrix();
         let n = config.thrusters.len();
         let full_enabled: Vec<f64> = (0..6 * k)
             .map(|x| full_m[(x % 6, enabled[x / 6])])
@@ -588,7 +500,7 @@ impl Allocator {
     /// The objective `J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ)` that `qp` and `wls` minimise, for the
     /// enabled thrusters' part of `thrust` (file order) and τ in the configured DOFs.
     pub fn objective(&self, tau: &[f64], thrust: &[f64]) -> f64 {
-        let t = geometry::allocation_matrix(&self.config);
+        let t = self.config.allocation_matrix();
         let (m, k) = t.shape();
         let weights: Vec<f64> = self
             .enabled

@@ -24,6 +24,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
+use super::status::SolveFailure;
 pub use super::wls::SLACK_PENALTY;
 
 /// Interior-point iterations per stage.
@@ -34,42 +35,6 @@ pub const MAX_ITERATIONS: u32 = 60;
 /// property tests check both). Iterative refinement is off: on these tiny, well-equilibrated
 /// KKT systems it costs ~25 % of the time and changes no tested digit.
 pub const TOLERANCE: f64 = 1e-9;
-
-/// Why Clarabel gave no usable answer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct QpFailure {
-    pub stage: u8,
-    pub status: SolverStatus,
-}
-
-impl std::fmt::Display for QpFailure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "clarabel stage {} ended with status {}",
-            self.stage,
-            status_text(self.status)
-        )
-    }
-}
-
-/// Clarabel's status in words, for messages.
-pub fn status_text(status: SolverStatus) -> &'static str {
-    match status {
-        SolverStatus::Unsolved => "unsolved",
-        SolverStatus::Solved => "solved",
-        SolverStatus::AlmostSolved => "almost solved",
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            "primal infeasible"
-        }
-        SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => "dual infeasible",
-        SolverStatus::MaxIterations => "iteration limit reached",
-        SolverStatus::MaxTime => "time limit reached",
-        SolverStatus::NumericalError => "numerical error",
-        SolverStatus::InsufficientProgress => "insufficient progress",
-        SolverStatus::CallbackTerminated => "stopped by callback",
-    }
-}
 
 pub struct QpEngine {
     m: usize,
@@ -198,7 +163,7 @@ impl QpEngine {
         lb: &[f64],
         ub: &[f64],
         out: &mut [f64],
-    ) -> Result<u32, QpFailure> {
+    ) -> Result<u32, SolveFailure> {
         let (m, k) = (self.m, self.k);
         for b in [&mut self.b_exact, &mut self.b_slack] {
             b[..m].copy_from_slice(&tau[..m]);
@@ -214,7 +179,7 @@ impl QpEngine {
         if self.exact.update_b(&self.b_exact).is_err()
             || self.slack.update_b(&self.b_slack).is_err()
         {
-            return Err(QpFailure {
+            return Err(SolveFailure {
                 stage: 0,
                 status: SolverStatus::NumericalError,
             });
@@ -229,7 +194,7 @@ impl QpEngine {
             scale = scale.max(tau[r].abs());
         }
         let mut iterations = 0;
-        if worst <= super::ACHIEVED_TOLERANCE * (1.0 + scale) {
+        if worst <= super::status::ACHIEVED_TOLERANCE * (1.0 + scale) {
             self.exact.solve();
             iterations += self.exact.info.iterations;
             if usable(self.exact.solution.status) {
@@ -243,7 +208,7 @@ impl QpEngine {
             out[..k].copy_from_slice(&self.slack.solution.x[..k]);
             return Ok(iterations);
         }
-        Err(QpFailure {
+        Err(SolveFailure {
             stage: 2,
             status: self.slack.solution.status,
         })

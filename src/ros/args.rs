@@ -25,45 +25,8 @@ use std::path::PathBuf;
 
 use thiserror::Error;
 
-use super::core::ParamValue;
-
-/// Severity of a log message, ordered from least to most severe.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum LogLevel {
-    Debug,
-    Info,
-    Warn,
-    Error,
-    Fatal,
-}
-
-impl LogLevel {
-    /// The level names rcutils accepts, in the order they are documented.
-    pub const NAMES: &'static str = "debug, info, warn, error, fatal";
-
-    /// Parses a level name as rcutils does: case-insensitive; `unset` means the default (info).
-    pub fn parse(text: &str) -> Option<LogLevel> {
-        match text.to_ascii_lowercase().as_str() {
-            "debug" => Some(LogLevel::Debug),
-            "info" | "unset" => Some(LogLevel::Info),
-            "warn" => Some(LogLevel::Warn),
-            "error" => Some(LogLevel::Error),
-            "fatal" => Some(LogLevel::Fatal),
-            _ => None,
-        }
-    }
-
-    /// Upper-case name as printed on the console (`[WARN]`).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            LogLevel::Debug => "DEBUG",
-            LogLevel::Info => "INFO",
-            LogLevel::Warn => "WARN",
-            LogLevel::Error => "ERROR",
-            LogLevel::Fatal => "FATAL",
-        }
-    }
-}
+use super::log::{LogLevel, LogLevelRule};
+use crate::params::ParamValue;
 
 /// One `-r [node:]from:=to` rule.
 #[derive(Clone, Debug, PartialEq)]
@@ -81,13 +44,6 @@ pub struct ParamOverride {
     pub node: Option<String>,
     pub name: String,
     pub value: ParamValue,
-}
-
-/// `--log-level`, either for all loggers or for one named logger.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LogLevelRule {
-    pub logger: Option<String>,
-    pub level: LogLevel,
 }
 
 /// The ROS arguments of one command line, literally.

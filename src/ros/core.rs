@@ -4,8 +4,9 @@
 use std::time::Instant;
 
 use crate::alloc::{Allocator, Status};
-use crate::config::{self, Dof};
-pub use crate::config::{describe, Config, ConfigError, NodeSettings, ParamMap, ParamValue};
+use crate::config::{self, Config, ConfigError, NodeSettings};
+use crate::dof::Dof;
+use crate::params::{self, ParamMap, ParamValue};
 
 use super::args::RosArgs;
 use super::names::NodeIdentity;
@@ -20,7 +21,7 @@ pub fn startup_params(args: &RosArgs, id: &NodeIdentity) -> Result<ParamMap, Str
     let mut map = if args.params_files.is_empty() {
         ParamMap::new()
     } else {
-        config::load_param_files(&args.params_files, &id.name, &id.namespace)
+        params::load_param_files(&args.params_files, &id.name, &id.namespace)
             .map_err(|e| e.to_string())?
     };
     for p in args

@@ -10,7 +10,50 @@ use ros2_client::ros2::LogLevel as RosLevel;
 use ros2_client::rosout::RosoutRaw;
 use ros2_client::NodeLoggingHandle;
 
-use super::args::{LogLevel, RosArgs};
+/// Severity of a log message, ordered from least to most severe.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum LogLevel {
+    Debug,
+    Info,
+    Warn,
+    Error,
+    Fatal,
+}
+
+impl LogLevel {
+    /// The level names rcutils accepts, in the order they are documented.
+    pub const NAMES: &'static str = "debug, info, warn, error, fatal";
+
+    /// Parses a level name as rcutils does: case-insensitive; `unset` means the default (info).
+    pub fn parse(text: &str) -> Option<LogLevel> {
+        match text.to_ascii_lowercase().as_str() {
+            "debug" => Some(LogLevel::Debug),
+            "info" | "unset" => Some(LogLevel::Info),
+            "warn" => Some(LogLevel::Warn),
+            "error" => Some(LogLevel::Error),
+            "fatal" => Some(LogLevel::Fatal),
+            _ => None,
+        }
+    }
+
+    /// Upper-case name as printed on the console (`[WARN]`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LogLevel::Debug => "DEBUG",
+            LogLevel::Info => "INFO",
+            LogLevel::Warn => "WARN",
+            LogLevel::Error => "ERROR",
+            LogLevel::Fatal => "FATAL",
+        }
+    }
+}
+
+/// `--log-level`, either for all loggers or for one named logger.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogLevelRule {
+    pub logger: Option<String>,
+    pub level: LogLevel,
+}
 
 pub struct Logger {
     name: String,
@@ -24,8 +67,7 @@ impl Logger {
     /// The logger for `logger_name`, with the level from `--log-level` rules as rcl
     /// applies them: a rule naming our logger beats the default rule; among equals the
     /// last one wins.
-    pub fn new(logger_name: &str, args: &RosArgs) -> Logger {
-        let rules = &args.log_levels;
+    pub fn new(logger_name: &str, rules: &[LogLevelRule], console: bool) -> Logger {
         let named = rules
             .iter()
             .rev()
@@ -35,7 +77,7 @@ impl Logger {
         Logger {
             name: logger_name.to_string(),
             level,
-            console: args.stdout_logs,
+            console,
             rosout: None,
             last: HashMap::new(),
         }
@@ -121,7 +163,7 @@ mod tests {
             Ok(a) => a,
             Err(e) => panic!("{e}"),
         };
-        Logger::new("rov1.thrust_allocator", &args).level
+        Logger::new("rov1.thrust_allocator", &args.log_levels, args.stdout_logs).level
     }
 
     #[test]

@@ -41,7 +41,7 @@ impl NodeIdentity {
 
     /// `/ns/name`.
     pub fn fully_qualified_name(&self) -> String {
-        crate::config::fully_qualified_name(&self.name, &self.namespace)
+        crate::params::fully_qualified_name(&self.name, &self.namespace)
     }
 
     /// Logger name as rcl forms it: the fully qualified name with `.` for `/`.

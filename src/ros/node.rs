@@ -19,9 +19,9 @@ use ros2_client::{
 };
 use serde::Serialize;
 
-use super::args::{self, LogLevel, RosArgs};
+use super::args::{self, RosArgs};
 use super::core::{self, Engine};
-use super::log::Logger;
+use super::log::{LogLevel, Logger};
 use super::msgs::{
     AllocationStatus, DiagnosticArray, Float64, ThrustCommand, Time, WrenchStamped, MSGS_PACKAGE,
 };
@@ -240,7 +240,11 @@ pub fn run(
     ready: impl FnOnce(Result<(), String>),
 ) -> Result<(), String> {
     let setup = plan(argv).and_then(|plan| {
-        let mut log = Logger::new(&plan.id.logger_name(), &plan.args);
+        let mut log = Logger::new(
+            &plan.id.logger_name(),
+            &plan.args.log_levels,
+            plan.args.stdout_logs,
+        );
         let context = create_context(network)?;
         let declared = plan.engine.params();
         let mut options = NodeOptions::new()

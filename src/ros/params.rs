@@ -18,7 +18,8 @@ use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces::ListParametersResult;
 use ros2_client::ParameterValue;
 
-use super::core::{describe, ParamMap, ParamValue};
+use crate::config::describe;
+use crate::params::{ParamMap, ParamValue};
 
 /// Converts a ROS parameter value to the core's type; `None` for NOT_SET and byte arrays.
 pub fn from_ros(value: ParameterValue) -> Option<ParamValue> {

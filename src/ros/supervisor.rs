@@ -11,8 +11,8 @@
 
 use std::time::{Duration, Instant};
 
-use super::args::LogLevel;
 use super::core::{Engine, Outcome, Solution};
+use super::log::LogLevel;
 use super::msgs::{
     AllocationStatus, DiagnosticArray, DiagnosticStatus, Header, KeyValue, ThrustCommand, Time,
     Wrench, WrenchStamped,
@@ -548,7 +548,7 @@ impl Supervisor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::parse_params_yaml;
+    use crate::params::parse_params_yaml;
     use crate::ros::msgs::Vector3;
 
     /// Ukwial's horizontal subsystem (Garus, example 1) as effectiveness columns plus one
@@ -570,7 +570,7 @@ mod tests {
 
     const TOL_N: f64 = 1e-3;
 
-    fn engine(extra: &[(&str, crate::config::ParamValue)]) -> Engine {
+    fn engine(extra: &[(&str, crate::params::ParamValue)]) -> Engine {
         let mut map = parse_params_yaml(UKWIAL, "thrust_allocator", "/").unwrap();
         for (k, v) in extra {
             map.insert(k.to_string(), v.clone());
@@ -797,7 +797,7 @@ mod tests {
         s.on_wrench(&wrench(5, 300.0, -50.0, 10.0, "base_link"), 0, ms(t0, 1));
         let disabled = engine(&[(
             "thrusters.hrr.enabled",
-            crate::config::ParamValue::Bool(false),
+            crate::params::ParamValue::Bool(false),
         )]);
         let out = s.reconfigure(disabled, ms(t0, 2), Time::default());
         let cmd = out.command.unwrap();
@@ -818,7 +818,7 @@ mod tests {
         let mut map = parse_params_yaml(UKWIAL, "thrust_allocator", "/").unwrap();
         map.insert(
             "thrusters.vert.enabled".into(),
-            crate::config::ParamValue::Bool(false),
+            crate::params::ParamValue::Bool(false),
         );
         assert!(
             Engine::build(&map).is_err(),
@@ -838,7 +838,7 @@ mod tests {
         // Other refusals still hold: an invalid value is refused even with a fault.
         map.insert(
             "method".into(),
-            crate::config::ParamValue::String("nonsense".into()),
+            crate::params::ParamValue::String("nonsense".into()),
         );
         assert!(Engine::rebuild(&map)
             .err()
@@ -849,7 +849,7 @@ mod tests {
     fn safety_check_refuses_non_finite_out_of_limit_and_disabled_thrust() {
         let e = engine(&[(
             "thrusters.hrr.enabled",
-            crate::config::ParamValue::Bool(false),
+            crate::params::ParamValue::Bool(false),
         )]);
         let ok = e.zero(Outcome::Ok);
         assert_eq!(e.check(&ok), Ok(()));
@@ -902,20 +902,20 @@ mod tests {
         assert!(out.status.unwrap().status_text.contains("shutting down"));
     }
 
-    fn rate_limited(rate: f64) -> Vec<(String, crate::config::ParamValue)> {
+    fn rate_limited(rate: f64) -> Vec<(String, crate::params::ParamValue)> {
         ["hfl", "hfr", "hrl", "hrr", "vert"]
             .iter()
             .map(|n| {
                 (
                     format!("thrusters.{n}.max_rate"),
-                    crate::config::ParamValue::Double(rate),
+                    crate::params::ParamValue::Double(rate),
                 )
             })
             .collect()
     }
 
-    fn engine_with(extra: &[(String, crate::config::ParamValue)]) -> Engine {
-        let refs: Vec<(&str, crate::config::ParamValue)> =
+    fn engine_with(extra: &[(String, crate::params::ParamValue)]) -> Engine {
+        let refs: Vec<(&str, crate::params::ParamValue)> =
             extra.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
         engine(&refs)
     }
@@ -989,7 +989,7 @@ mod tests {
         let mut next = rate_limited(1000.0);
         next.push((
             "method".into(),
-            crate::config::ParamValue::String("wls".into()),
+            crate::params::ParamValue::String("wls".into()),
         ));
         let cmd = s
             .reconfigure(engine_with(&next), ms(t0, 410), Time::default())

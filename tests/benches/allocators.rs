@@ -12,10 +12,9 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use criterion::Criterion;
-use rov_thrust_allocator::config::{
-    load_param_files, Config, Method, ParamValue, SaturationPolicy,
-};
-use rov_thrust_allocator::{cli, geometry, Allocator};
+use rov_thrust_allocator::config::{Config, Method, SaturationPolicy};
+use rov_thrust_allocator::params::{load_param_files, ParamValue};
+use rov_thrust_allocator::{cli, Allocator};
 use wls_alloc::wls::ControlAllocator;
 use wls_alloc::{MatA, VecN};
 
@@ -114,7 +113,7 @@ fn cases() -> Vec<(Method, SaturationPolicy, &'static str)> {
 /// The peer: wls-alloc on the same matrix, limits, weights and wrenches (f32, its own γ
 /// choice), as a call `solve(i)` on wrench i (one virtual call, ~1 ns, against ≥ 300 ns).
 fn peer(config: &Config, wrenches: &[Vec<f64>]) -> Box<dyn FnMut(usize)> {
-    let t = geometry::allocation_matrix(config);
+    let t = config.allocation_matrix();
     let (m, k) = t.shape();
     let rows: Vec<f32> = (0..m * k).map(|x| t[(x / k, x % k)] as f32).collect();
     let lo: Vec<f32> = config

@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use rov_thrust_allocator::config::{Config, Method, ParamMap, ParamValue};
+use rov_thrust_allocator::config::{Config, Method};
+use rov_thrust_allocator::params::{ParamMap, ParamValue};
 
 pub fn repo(path: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(path)
@@ -17,7 +18,7 @@ pub fn load(path: &str) -> Config {
 
 /// The same file's parameters, to edit before validating.
 pub fn params(path: &str) -> ParamMap {
-    rov_thrust_allocator::config::load_param_files(&[repo(path)], "thrust_allocator", "/")
+    rov_thrust_allocator::params::load_param_files(&[repo(path)], "thrust_allocator", "/")
         .unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
