@@ -384,6 +384,16 @@ pub struct NodeSettings {
     pub use_sim_time: bool,
 }
 
+/// How strictly [`Config::from_params_with`] checks that the thrusters control every DOF.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Validation {
+    /// The enabled thrusters must control every configured DOF (a params file, the CLI).
+    Strict,
+    /// Disabled thrusters may leave DOFs uncontrollable, provided every thruster enabled would
+    /// control them all: a live fault in the running node, whose lost DOFs are reported.
+    AllowLostDofs,
+}
+
 /// A validated vehicle and allocator configuration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
@@ -506,6 +516,11 @@ fn finite(key: &str, x: f64) -> Result<f64, ConfigError> {
 impl Config {
     /// Validates a full parameter map. Every error names the parameter, the value and why.
     pub fn from_params(map: &ParamMap) -> Result<Config, ConfigError> {
+        Config::from_params_with(map, Validation::Strict)
+    }
+
+    /// [`Config::from_params`] with a choice of how strict the controllability check is.
+    pub fn from_params_with(map: &ParamMap, validation: Validation) -> Result<Config, ConfigError> {
         let mut r = Reader {
             map,
             used: Default::default(),
@@ -676,7 +691,14 @@ impl Config {
                 use_sim_time,
             },
         };
-        config.check_controllable()?;
+        match validation {
+            Validation::Strict => config.check_controllable()?,
+            Validation::AllowLostDofs => {
+                let mut whole = config.clone();
+                whole.thrusters.iter_mut().for_each(|t| t.enabled = true);
+                whole.check_controllable()?;
+            }
+        }
         Ok(config)
     }
 

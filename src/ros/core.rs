@@ -4,9 +4,9 @@
 use std::time::Instant;
 
 use crate::alloc::{Allocator, Status};
-use crate::config::{self, Config, ConfigError, NodeSettings};
+use crate::config::{self, Config, NodeSettings, Validation};
 use crate::dof::Dof;
-use crate::params::{self, ParamMap, ParamValue};
+use crate::params::{self, ParamMap};
 
 use super::args::RosArgs;
 use super::names::NodeIdentity;
@@ -101,27 +101,9 @@ impl Engine {
     /// uncontrollable. That is accepted (they are reported in `uncontrollable_dofs`),
     /// provided the same map with every thruster enabled is valid.
     pub fn rebuild(map: &ParamMap) -> Result<Engine, String> {
-        match Config::from_params(map) {
-            Ok(config) => Engine::from_config(config),
-            Err(ConfigError::Uncontrollable { .. }) => {
-                let mut all_enabled = map.clone();
-                for (key, value) in all_enabled.iter_mut() {
-                    if key.starts_with("thrusters.") && key.ends_with(".enabled") {
-                        *value = ParamValue::Bool(true);
-                    }
-                }
-                let mut config = Config::from_params(&all_enabled).map_err(|e| e.to_string())?;
-                for t in config.thrusters.iter_mut() {
-                    if let Some(ParamValue::Bool(enabled)) =
-                        map.get(&format!("thrusters.{}.enabled", t.name))
-                    {
-                        t.enabled = *enabled;
-                    }
-                }
-                Engine::from_config(config)
-            }
-            Err(e) => Err(e.to_string()),
-        }
+        let config = Config::from_params_with(map, Validation::AllowLostDofs)
+            .map_err(|e| e.to_string())?;
+        Engine::from_config(config)
     }
 
     fn from_config(config: Config) -> Result<Engine, String> {
