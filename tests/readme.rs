@@ -16,7 +16,7 @@ fn table(prefix: &str, docs: &[ParamDoc]) -> String {
             d.name,
             d.ty,
             unit,
-            d.default.replace('|', "\\|"),
+            d.default.to_string().replace('|', "\\|"),
             ro,
             d.description.replace('|', "\\|")
         ));

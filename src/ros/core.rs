@@ -101,8 +101,8 @@ impl Engine {
     /// uncontrollable. That is accepted (they are reported in `uncontrollable_dofs`),
     /// provided the same map with every thruster enabled is valid.
     pub fn rebuild(map: &ParamMap) -> Result<Engine, String> {
-        let config = Config::from_params_with(map, Validation::AllowLostDofs)
-            .map_err(|e| e.to_string())?;
+        let config =
+            Config::from_params_with(map, Validation::AllowLostDofs).map_err(|e| e.to_string())?;
         Engine::from_config(config)
     }
 

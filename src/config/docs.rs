@@ -1,0 +1,338 @@
+//! Every parameter, documented once: its type, unit, default, meaning and whether the running
+//! node may change it. The README tables and `ros2 param describe` are generated from these
+//! lists, and the reader takes each default from here.
+
+use std::fmt;
+
+use crate::dof::Dof;
+use crate::params::ParamValue;
+
+/// A parameter's default: the value the reader takes when the key is absent, or, for a key
+/// without one, what the table says instead ("required", "-").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ParamDefault {
+    /// No default value; the text says whether and when the key is needed.
+    None(&'static str),
+    Bool(bool),
+    Double(f64),
+    Str(&'static str),
+    Strings(&'static [&'static str]),
+}
+
+impl ParamDefault {
+    /// The default as a parameter value, read exactly as a given value would be.
+    pub fn value(&self) -> Option<ParamValue> {
+        match *self {
+            ParamDefault::None(_) => None,
+            ParamDefault::Bool(b) => Some(ParamValue::Bool(b)),
+            ParamDefault::Double(d) => Some(ParamValue::Double(d)),
+            ParamDefault::Str(s) => Some(ParamValue::String(s.to_string())),
+            ParamDefault::Strings(v) => Some(ParamValue::StringArray(
+                v.iter().map(|s| s.to_string()).collect(),
+            )),
+        }
+    }
+}
+
+/// As the README table and `ros2 param describe` show it.
+impl fmt::Display for ParamDefault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ParamDefault::None(text) => f.write_str(text),
+            ParamDefault::Bool(b) => write!(f, "{b}"),
+            ParamDefault::Double(d) => write!(f, "{d:?}"),
+            ParamDefault::Str("") => f.write_str("\"\""),
+            ParamDefault::Str(s) => f.write_str(s),
+            ParamDefault::Strings(v) => write!(f, "[{}]", v.join(", ")),
+        }
+    }
+}
+
+/// Documentation of one parameter.
+#[derive(Clone, Copy, Debug)]
+pub struct ParamDoc {
+    /// Name; in [`THRUSTER_PARAMETERS`] the part after `thrusters.<name>.`, in
+    /// [`CURVE_PARAMETERS`] after `curves.<curve>.`.
+    pub name: &'static str,
+    /// ROS type.
+    pub ty: &'static str,
+    /// Unit, or "" for none.
+    pub unit: &'static str,
+    /// The default the reader uses, or why there is none.
+    pub default: ParamDefault,
+    /// What it means and what is valid.
+    pub description: &'static str,
+    /// Whether a running node refuses to change it (the geometry: the allocator layout).
+    pub read_only: bool,
+}
+
+const fn doc(
+    name: &'static str,
+    ty: &'static str,
+    unit: &'static str,
+    default: ParamDefault,
+    description: &'static str,
+    read_only: bool,
+) -> ParamDoc {
+    ParamDoc {
+        name,
+        ty,
+        unit,
+        default,
+        description,
+        read_only,
+    }
+}
+
+use ParamDefault::{Bool, Double, None as NoDefault, Str, Strings};
+
+pub const METHOD: ParamDoc = doc(
+    "method",
+    "string",
+    "",
+    Str("wls"),
+    "allocation method: qp | wls | pseudoinverse | svd | walsh",
+    false,
+);
+pub const DOFS: ParamDoc = doc(
+    "dofs",
+    "string array",
+    "",
+    Strings(&["surge", "sway", "heave", "roll", "pitch", "yaw"]),
+    "controlled DOFs, any subset of surge, sway, heave, roll, pitch, yaw; the rows of T",
+    true,
+);
+pub const THRUSTER_NAMES: ParamDoc = doc(
+    "thruster_names",
+    "string array",
+    "",
+    NoDefault("required"),
+    "thruster names, in output order; each has a thrusters.<name> block",
+    true,
+);
+pub const SATURATION: ParamDoc = doc(
+    "saturation",
+    "string",
+    "",
+    Str("redistribute"),
+    "how pseudoinverse, svd and walsh respect limits: clip | scale | redistribute",
+    false,
+);
+pub const DOF_PRIORITY: ParamDoc = doc("dof_priority.<dof>", "double", "", Double(1.0), "weight of this DOF's unallocated wrench in qp and wls (slack penalty 1e12 x priority x max weight); a larger value makes that axis give way last when saturated; (0, 1e4]", false);
+pub const SVD_FLOOR: ParamDoc = doc("svd_floor", "double", "", Double(1e-9), "svd: singular values below svd_floor x the largest are treated as zero (near-singular T); [0, 1)", false);
+pub const BODY_FRAME: ParamDoc = doc(
+    "body_frame",
+    "string",
+    "",
+    Str("base_link"),
+    "node: frame_id a wrench must carry (an empty frame_id is accepted as this frame)",
+    false,
+);
+pub const WRENCH_TIMEOUT: ParamDoc = doc(
+    "wrench_timeout",
+    "double",
+    "s",
+    Double(0.5),
+    "node: watchdog; with no valid wrench for this long the node commands zero thrust; > 0",
+    false,
+);
+pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
+pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: standard ROS parameter; accepted for compatibility (the allocator only uses message stamps and wall-clock dt)", true);
+
+/// Top-level parameters. `dof_priority.<dof>` stands for one key per DOF.
+pub const PARAMETERS: &[ParamDoc] = &[
+    METHOD,
+    DOFS,
+    THRUSTER_NAMES,
+    SATURATION,
+    DOF_PRIORITY,
+    SVD_FLOOR,
+    BODY_FRAME,
+    WRENCH_TIMEOUT,
+    PUBLISH_THRUSTER_TOPICS,
+    USE_SIM_TIME,
+];
+
+pub const POSITION: ParamDoc = doc(
+    "position",
+    "double array",
+    "m",
+    NoDefault("required (or the planar keys, or effectiveness)"),
+    "[x, y, z] of the thruster in the body frame, from the centre of gravity",
+    true,
+);
+pub const DIRECTION: ParamDoc = doc(
+    "direction",
+    "double array",
+    "",
+    NoDefault("required with position"),
+    "[x, y, z] thrust axis for positive thrust; normalised on load",
+    true,
+);
+pub const ALPHA_DEG: ParamDoc = doc(
+    "alpha_deg",
+    "double",
+    "deg",
+    NoDefault("-"),
+    "planar form (paper): angle from the x (roll) axis to the thrust axis, about z",
+    true,
+);
+pub const DISTANCE: ParamDoc = doc(
+    "distance",
+    "double",
+    "m",
+    NoDefault("-"),
+    "planar form: distance d from the centre of gravity in the x-y plane",
+    true,
+);
+pub const PHI_DEG: ParamDoc = doc("phi_deg", "double", "deg", NoDefault("-"), "planar form: angle from the x axis to the line from the centre of gravity to the thruster, about z", true);
+pub const Z: ParamDoc = doc(
+    "z",
+    "double",
+    "m",
+    Double(0.0),
+    "planar form: height of the thruster on the z axis",
+    true,
+);
+pub const EFFECTIVENESS: ParamDoc = doc("effectiveness", "double array", "N, N·m per N", NoDefault("-"), "the column of T given directly, [Fx, Fy, Fz, Mx, My, Mz] per newton of thrust (a vehicle specified by its matrix)", true);
+pub const MIN_THRUST: ParamDoc = doc(
+    "min_thrust",
+    "double",
+    "N",
+    NoDefault("required"),
+    "most negative thrust (reverse); <= 0",
+    false,
+);
+pub const MAX_THRUST: ParamDoc = doc(
+    "max_thrust",
+    "double",
+    "N",
+    NoDefault("required"),
+    "largest positive thrust; >= 0 and > min_thrust",
+    false,
+);
+pub const WEIGHT: ParamDoc = doc(
+    "weight",
+    "double",
+    "",
+    Double(1.0),
+    "diagonal entry of H in f'Hf: a larger weight makes this thruster work less; > 0",
+    false,
+);
+pub const ENABLED: ParamDoc = doc(
+    "enabled",
+    "bool",
+    "",
+    Bool(true),
+    "false = faulted: the allocator is rebuilt without it and it gets 0 N",
+    false,
+);
+pub const MAX_RATE: ParamDoc = doc("max_rate", "double", "N/s", Double(0.0), "largest change of thrust per second (qp, wls and the saturation policies, when dt is known); 0 = no rate limit", false);
+pub const CURVE: ParamDoc = doc("curve", "string", "", Str(""), "name of a curves.<curve> block mapping thrust to a command; \"\" = none (command = thrust in N)", false);
+
+/// Per-thruster parameters, `thrusters.<name>.<key>`.
+pub const THRUSTER_PARAMETERS: &[ParamDoc] = &[
+    POSITION,
+    DIRECTION,
+    ALPHA_DEG,
+    DISTANCE,
+    PHI_DEG,
+    Z,
+    EFFECTIVENESS,
+    MIN_THRUST,
+    MAX_THRUST,
+    WEIGHT,
+    ENABLED,
+    MAX_RATE,
+    CURVE,
+];
+
+pub const CURVE_TYPE: ParamDoc = doc(
+    "type",
+    "string",
+    "",
+    NoDefault("required"),
+    "quadratic (f = K n|n|, to revolutions) | table (monotone lookup, thrust to command)",
+    false,
+);
+pub const K_FORWARD: ParamDoc = doc(
+    "k_forward",
+    "double",
+    "N/(rev/s)^2",
+    NoDefault("required for quadratic"),
+    "K for positive thrust; > 0",
+    false,
+);
+pub const K_REVERSE: ParamDoc = doc(
+    "k_reverse",
+    "double",
+    "N/(rev/s)^2",
+    NoDefault("required for quadratic"),
+    "K for negative thrust; > 0",
+    false,
+);
+pub const TABLE_THRUST: ParamDoc = doc(
+    "thrust",
+    "double array",
+    "N",
+    NoDefault("required for table"),
+    "table abscissae, strictly increasing",
+    false,
+);
+pub const TABLE_COMMAND: ParamDoc = doc(
+    "command",
+    "double array",
+    "table unit",
+    NoDefault("required for table"),
+    "command at each thrust, monotone; interpolated linearly",
+    false,
+);
+/// The unit's default depends on the curve type; [`crate::thruster::Curve`] fills it in.
+pub const UNIT: ParamDoc = doc(
+    "unit",
+    "string",
+    "",
+    NoDefault("us (table), rev/s (quadratic)"),
+    "unit of the command, shown in outputs",
+    false,
+);
+pub const DEADBAND: ParamDoc = doc(
+    "deadband",
+    "double",
+    "N",
+    Double(0.0),
+    "|thrust| below this gives the command at 0 N (neutral); >= 0",
+    false,
+);
+
+/// Thrust-curve parameters, `curves.<curve>.<key>`.
+pub const CURVE_PARAMETERS: &[ParamDoc] = &[
+    CURVE_TYPE,
+    K_FORWARD,
+    K_REVERSE,
+    TABLE_THRUST,
+    TABLE_COMMAND,
+    UNIT,
+    DEADBAND,
+];
+
+/// Describes a flat parameter name, matching `thrusters.<name>.*`, `curves.<curve>.*` and
+/// `dof_priority.*`.
+pub fn describe(key: &str) -> Option<ParamDoc> {
+    if let Some(rest) = key.strip_prefix("thrusters.") {
+        let (_, field) = rest.rsplit_once('.')?;
+        return THRUSTER_PARAMETERS
+            .iter()
+            .find(|d| d.name == field)
+            .copied();
+    }
+    if let Some(rest) = key.strip_prefix("curves.") {
+        let (_, field) = rest.rsplit_once('.')?;
+        return CURVE_PARAMETERS.iter().find(|d| d.name == field).copied();
+    }
+    if let Some(dof) = key.strip_prefix("dof_priority.") {
+        Dof::parse(dof)?;
+        return Some(DOF_PRIORITY);
+    }
+    PARAMETERS.iter().find(|d| d.name == key).copied()
+}

@@ -1,0 +1,243 @@
+//! Validation of the top-level parameters: [`read_config`] checks every key, in short steps,
+//! then reports whatever was not read as unknown.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use super::docs::{self, CURVE_PARAMETERS, PARAMETERS, THRUSTER_PARAMETERS};
+use super::reader::Reader;
+use super::thrusters::{read_curve, read_thruster};
+use super::{
+    Config, ConfigError, Method, NodeSettings, SaturationPolicy, MAX_DOF_PRIORITY, MAX_THRUSTERS,
+};
+use crate::dof::Dof;
+use crate::params::{fmt_num, ParamMap, ParamValue};
+use crate::thruster::Curve;
+
+/// Reads and validates every key of `map` into a [`Config`] (the controllability check is the
+/// caller's, as it depends on the validation mode).
+pub(super) fn read_config(map: &ParamMap) -> Result<Config, ConfigError> {
+    let mut r = Reader::new(map);
+    let method = read_method(&mut r)?;
+    let saturation = read_saturation(&mut r)?;
+    let dofs = read_dofs(&mut r)?;
+    let dof_priority = read_dof_priority(&mut r)?;
+    let svd_floor = r.f64_or("svd_floor", &docs::SVD_FLOOR)?;
+    if !(0.0..1.0).contains(&svd_floor) {
+        return Err(ConfigError::invalid(
+            "svd_floor",
+            svd_floor,
+            "must be in [0, 1)",
+        ));
+    }
+    let node = read_node_settings(&mut r)?;
+    // Curves first, so thrusters can refer to them.
+    let curves = read_curves(&mut r, map)?;
+    let names = read_thruster_names(&mut r)?;
+    let mut thrusters = Vec::with_capacity(names.len());
+    for (i, name) in names.iter().enumerate() {
+        check_thruster_name(name, &names[..i])?;
+        thrusters.push(read_thruster(&mut r, name, &curves)?);
+    }
+    // Anything not read is unknown: a typo must not be silently ignored.
+    let known: Vec<&str> = names.iter().map(String::as_str).collect();
+    if let Some(key) = map.keys().find(|k| !r.used(k)) {
+        return Err(unknown_key(key, &known));
+    }
+    Ok(Config {
+        method,
+        dofs,
+        saturation,
+        dof_priority,
+        svd_floor,
+        thrusters,
+        curves,
+        node,
+    })
+}
+
+fn read_method(r: &mut Reader<'_>) -> Result<Method, ConfigError> {
+    let s = r.string_or("method", &docs::METHOD)?;
+    Method::parse(&s).ok_or_else(|| {
+        ConfigError::invalid(
+            "method",
+            format!("\"{s}\""),
+            format!("is not a method; choose one of {}", Method::choices()),
+        )
+    })
+}
+
+fn read_saturation(r: &mut Reader<'_>) -> Result<SaturationPolicy, ConfigError> {
+    let s = r.string_or("saturation", &docs::SATURATION)?;
+    SaturationPolicy::parse(&s).ok_or_else(|| {
+        ConfigError::invalid(
+            "saturation",
+            format!("\"{s}\""),
+            format!(
+                "is not a saturation policy; choose one of {}",
+                SaturationPolicy::choices()
+            ),
+        )
+    })
+}
+
+/// The controlled DOFs, in wrench order (sorted, unique).
+fn read_dofs(r: &mut Reader<'_>) -> Result<Vec<Dof>, ConfigError> {
+    let names = r.strings_or("dofs", &docs::DOFS)?;
+    let listed = || ParamValue::StringArray(names.clone());
+    let mut dofs = Vec::new();
+    for n in &names {
+        let d = Dof::parse(n).ok_or_else(|| {
+            ConfigError::invalid(
+                "dofs",
+                listed(),
+                format!(
+                    "names `{n}`, which is not a DOF; use surge, sway, heave, roll, pitch, yaw"
+                ),
+            )
+        })?;
+        if dofs.contains(&d) {
+            return Err(ConfigError::invalid(
+                "dofs",
+                listed(),
+                format!("lists `{n}` twice"),
+            ));
+        }
+        dofs.push(d);
+    }
+    if dofs.is_empty() {
+        return Err(ConfigError::invalid(
+            "dofs",
+            "[]",
+            "must list at least one DOF",
+        ));
+    }
+    dofs.sort();
+    Ok(dofs)
+}
+
+/// `dof_priority.<dof>` for every DOF (configured or not), indexed by [`Dof::index`].
+fn read_dof_priority(r: &mut Reader<'_>) -> Result<[f64; 6], ConfigError> {
+    let mut priority = [0.0; 6];
+    for d in Dof::ALL {
+        let key = format!("dof_priority.{d}");
+        let p = r.f64_or(&key, &docs::DOF_PRIORITY)?;
+        if !(p > 0.0 && p <= MAX_DOF_PRIORITY) {
+            return Err(ConfigError::invalid(
+                &key,
+                p,
+                format!("must be in (0, {MAX_DOF_PRIORITY:e}]"),
+            ));
+        }
+        priority[d.index()] = p;
+    }
+    Ok(priority)
+}
+
+fn read_node_settings(r: &mut Reader<'_>) -> Result<NodeSettings, ConfigError> {
+    let body_frame = r.string_or("body_frame", &docs::BODY_FRAME)?;
+    let wrench_timeout = r.f64_or("wrench_timeout", &docs::WRENCH_TIMEOUT)?;
+    if wrench_timeout <= 0.0 {
+        return Err(ConfigError::invalid(
+            "wrench_timeout",
+            format!("{} s", fmt_num(wrench_timeout)),
+            "must be greater than 0 s",
+        ));
+    }
+    Ok(NodeSettings {
+        body_frame,
+        wrench_timeout,
+        publish_thruster_topics: r
+            .bool_or("publish_thruster_topics", &docs::PUBLISH_THRUSTER_TOPICS)?,
+        use_sim_time: r.bool_or("use_sim_time", &docs::USE_SIM_TIME)?,
+    })
+}
+
+/// Every `curves.<name>` block of the map.
+fn read_curves(r: &mut Reader<'_>, map: &ParamMap) -> Result<BTreeMap<String, Curve>, ConfigError> {
+    let names: BTreeSet<&str> = map
+        .keys()
+        .filter_map(|k| k.strip_prefix("curves.")?.split_once('.').map(|(c, _)| c))
+        .collect();
+    let mut curves = BTreeMap::new();
+    for c in names {
+        curves.insert(c.to_string(), read_curve(r, c)?);
+    }
+    Ok(curves)
+}
+
+fn read_thruster_names<'a>(r: &mut Reader<'a>) -> Result<&'a [String], ConfigError> {
+    let names = r.strings_opt("thruster_names")?.ok_or_else(|| ConfigError::Missing {
+        key: "thruster_names".into(),
+        hint: "list the thrusters in output order, e.g. thruster_names: [t1, t2, t3, t4], each with a thrusters.<name> block".into(),
+    })?;
+    if names.is_empty() {
+        return Err(ConfigError::invalid(
+            "thruster_names",
+            "[]",
+            "must name at least one thruster",
+        ));
+    }
+    if names.len() > MAX_THRUSTERS {
+        return Err(ConfigError::invalid(
+            "thruster_names",
+            format!("{} names", names.len()),
+            format!("lists more than {MAX_THRUSTERS} thrusters"),
+        ));
+    }
+    Ok(names)
+}
+
+/// A thruster name is a ROS name token, and unique (`earlier` are the names before it).
+fn check_thruster_name(name: &str, earlier: &[String]) -> Result<(), ConfigError> {
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(ConfigError::invalid(
+            "thruster_names",
+            format!("\"{name}\""),
+            "must be a ROS name: letters, digits and underscores",
+        ));
+    }
+    if earlier.iter().any(|e| e == name) {
+        return Err(ConfigError::invalid(
+            "thruster_names",
+            format!("\"{name}\""),
+            "appears twice",
+        ));
+    }
+    Ok(())
+}
+
+/// The error for a key nothing reads, listing the keys that are valid where it is.
+fn unknown_key(key: &str, thrusters: &[&str]) -> ConfigError {
+    if let Some(rest) = key.strip_prefix("thrusters.") {
+        let name = rest.split_once('.').map_or(rest, |(name, _)| name);
+        if !thrusters.contains(&name) {
+            return ConfigError::Unknown {
+                key: key.into(),
+                valid: format!(
+                    "thrusters.<name>.* for the names in thruster_names ({})",
+                    thrusters.join(", ")
+                ),
+            };
+        }
+        let fields: Vec<&str> = THRUSTER_PARAMETERS.iter().map(|d| d.name).collect();
+        return ConfigError::Unknown {
+            key: key.into(),
+            valid: format!("thrusters.{name}.{{{}}}", fields.join(", ")),
+        };
+    }
+    if let Some(rest) = key.strip_prefix("curves.") {
+        let name = rest.split('.').next().unwrap_or(rest);
+        let fields: Vec<&str> = CURVE_PARAMETERS.iter().map(|d| d.name).collect();
+        return ConfigError::Unknown {
+            key: key.into(),
+            valid: format!("curves.{name}.{{{}}}", fields.join(", ")),
+        };
+    }
+    let mut valid: Vec<String> = PARAMETERS.iter().map(|d| d.name.to_string()).collect();
+    valid.push("thrusters.<name>.*".into());
+    valid.push("curves.<curve>.*".into());
+    ConfigError::Unknown {
+        key: key.into(),
+        valid: valid.join(", "),
+    }
+}
