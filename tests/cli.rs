@@ -7,10 +7,16 @@ use std::process::{Command, Output};
 use common::repo;
 
 fn run(args: &[&str]) -> Output {
+    run_with(args, &[])
+}
+
+/// Runs the binary with `args` and the environment variables `env` set.
+fn run_with(args: &[&str], env: &[(&str, &str)]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_thrust_allocator"))
         .args(args)
         .current_dir(repo(""))
         .env("RUST_BACKTRACE", "1")
+        .envs(env.iter().copied())
         .output()
         .expect("the binary runs")
 }
@@ -25,7 +31,12 @@ fn stderr(o: &Output) -> String {
 
 /// A failure: exit code 2, one `error: …` line naming `what`, no panic or backtrace.
 fn assert_user_error(args: &[&str], what: &str) {
-    let o = run(args);
+    assert_user_error_with(args, &[], what);
+}
+
+/// [`assert_user_error`] with the environment variables `env` set.
+fn assert_user_error_with(args: &[&str], env: &[(&str, &str)], what: &str) {
+    let o = run_with(args, env);
     let err = stderr(&o);
     assert_eq!(
         o.status.code(),
@@ -312,4 +323,153 @@ fn unknown_flag_is_a_usage_error() {
         "{}",
         stderr(&o)
     );
+}
+
+/// The node's command line (`--ros-args …`): each bad argument is refused before the node
+/// touches DDS.
+#[cfg(feature = "node")]
+mod node_arguments {
+    use super::{assert_user_error_with, repo};
+
+    /// [`assert_user_error_with`] on a DDS domain of this run and the loopback interface
+    /// only, so that a binary that started anyway would meet no other run; `env` comes last
+    /// and overrides either.
+    fn assert_node_usage_error(args: &[&str], env: &[(&str, &str)], what: &str) {
+        let domain = (100 + std::process::id() % 130).to_string();
+        let mut all = vec![
+            ("ROS_DOMAIN_ID", domain.as_str()),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+        ];
+        all.extend_from_slice(env);
+        assert_user_error_with(args, &all, what);
+    }
+
+    fn ukwial() -> String {
+        repo("params/ukwial.yaml").display().to_string()
+    }
+
+    #[test]
+    fn binary_rejects_an_unknown_ros_argument() {
+        assert_node_usage_error(
+            &["--ros-args", "--frobnicate"],
+            &[],
+            "unknown ROS argument '--frobnicate'",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_a_flag_without_its_value() {
+        assert_node_usage_error(
+            &["--ros-args", "--params-file"],
+            &[],
+            "--params-file needs a value",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_a_parameter_without_assignment() {
+        assert_node_usage_error(&["--ros-args", "-p", "method=qp"], &[], "'method=qp'");
+    }
+
+    #[test]
+    fn binary_rejects_a_parameter_value_that_is_not_yaml() {
+        assert_node_usage_error(
+            &["--ros-args", "-p", "weights:=[1, true]"],
+            &[],
+            "-p 'weights:=[1, true]'",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_a_missing_params_file() {
+        assert_node_usage_error(
+            &["--ros-args", "--params-file", "/nonexistent/ukwial.yaml"],
+            &[],
+            "/nonexistent/ukwial.yaml",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_an_invalid_parameter_override() {
+        let file = ukwial();
+        assert_node_usage_error(
+            &[
+                "--ros-args",
+                "--params-file",
+                &file,
+                "-p",
+                "method:=nonsense",
+            ],
+            &[],
+            "method",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_an_unknown_parameter() {
+        let file = ukwial();
+        assert_node_usage_error(
+            &["--ros-args", "--params-file", &file, "-p", "no_such_key:=1"],
+            &[],
+            "no_such_key",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_a_start_without_thrusters() {
+        assert_node_usage_error(&["--ros-args"], &[], "thruster_names");
+    }
+
+    #[test]
+    fn binary_rejects_an_unknown_log_level() {
+        assert_node_usage_error(
+            &["--ros-args", "--log-level", "loud"],
+            &[],
+            "--log-level 'loud'",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_an_invalid_node_name() {
+        assert_node_usage_error(
+            &["--ros-args", "-r", "__node:=9lives"],
+            &[],
+            "__node:=9lives",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_an_invalid_namespace() {
+        assert_node_usage_error(&["--ros-args", "-r", "__ns:=/a//b"], &[], "__ns:=/a//b");
+    }
+
+    #[test]
+    fn binary_rejects_a_remap_to_an_invalid_topic_name() {
+        let file = ukwial();
+        assert_node_usage_error(
+            &[
+                "--ros-args",
+                "--params-file",
+                &file,
+                "-r",
+                "wrench:=bad-name",
+            ],
+            &[],
+            "wrench:=bad-name",
+        );
+    }
+
+    #[test]
+    fn binary_rejects_an_argument_outside_the_ros_scope() {
+        assert_node_usage_error(&["--ros-args", "--", "stray"], &[], "'stray'");
+    }
+
+    #[test]
+    fn binary_rejects_a_bad_ros_domain_id() {
+        assert_node_usage_error(
+            &["--ros-args"],
+            &[("ROS_DOMAIN_ID", "abc")],
+            "ROS_DOMAIN_ID 'abc'",
+        );
+    }
 }

@@ -1,34 +1,33 @@
 //! End-to-end tests of the ROS 2 node over real DDS on this host.
 //!
 //! Each test starts its own node (in-process through `ros::spawn`, or the built binary for
-//! exit codes and signals) in a namespace of its own, and talks to it from a second
-//! ros2-client participant. All tests of one run share a DDS domain derived from the process
+//! signals) in a namespace of its own, and talks to it from a second ros2-client participant
+//! (the probe of `support`). All tests of one run share a DDS domain derived from the process
 //! id (100..230), so concurrent runs do not see each other, and all participants use only
 //! the loopback interface (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` for the binary), so
 //! nothing leaves the host. Every wait has a timeout whose failure message says what never
-//! happened.
+//! happened. The binary's argument errors are tested in `cli.rs`.
 
 #![cfg(feature = "node")]
 
-use std::net::{IpAddr, Ipv4Addr};
+mod support;
+
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::parameters::raw;
 use ros2_client::qos::{History, QosProfile};
 use ros2_client::rcl_interfaces::{
     DescribeParametersRequest, DescribeParametersResponse, GetParametersRequest,
-    GetParametersResponse, ListParametersRequest, ListParametersResponse, SetParametersRequest,
-    SetParametersResponse,
+    GetParametersResponse, ListParametersRequest, ListParametersResponse,
 };
-use ros2_client::{
-    Client, Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter,
-    ParameterValue, Publisher, ServiceMapping, ServiceTypeName, Subscription,
-};
+use ros2_client::ParameterValue;
 use rov_thrust_allocator::ros::{self, msgs::*};
-use serde::de::DeserializeOwned;
+use support::{
+    binary, close, network, node_args, qos, recorder, start, unique_ns, wrench, Probe,
+    DISCOVERY_TIMEOUT, FOLLOW_UP_TIMEOUT,
+};
 
 /// Paper example 1 (Garus; see ../shared/paper/NOTES.md): τ = [X 300 N, Y −50 N, N 10 N·m].
 const PAPER_THRUST: [f64; 5] = [67.471, 103.957, -119.018, -52.411, 0.0];
@@ -36,373 +35,9 @@ const PAPER_THRUST: [f64; 5] = [67.471, 103.957, -119.018, -52.411, 0.0];
 const PAPER_TOL_N: f64 = 1e-3;
 /// Body frame of params/ukwial.yaml.
 const UKWIAL_FRAME: &str = "base_link_frd";
-/// Longest wait for DDS discovery plus the first answer.
-const DISCOVERY_TIMEOUT: Duration = Duration::from_secs(15);
-/// Longest wait for a service reply, and the interval at which the request is repeated.
-const SERVICE_TIMEOUT: Duration = Duration::from_secs(10);
-const SERVICE_RETRY: Duration = Duration::from_millis(500);
-/// Interval at which the probe republishes its wrench until the node answers.
-const REPUBLISH: Duration = Duration::from_millis(50);
-
-fn domain_id() -> u16 {
-    100 + (std::process::id() % 130) as u16
-}
-
-fn network() -> ros::Network {
-    ros::Network {
-        domain_id: domain_id(),
-        localhost_only: true,
-    }
-}
-
-fn participant(localhost_only: bool) -> Context {
-    let mut builder = DomainParticipantBuilder::new(domain_id());
-    if localhost_only {
-        builder = builder.with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
-    }
-    Context::from_domain_participant(builder.build().expect("probe DDS participant"))
-        .expect("probe context")
-}
-
-fn ukwial() -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("params/ukwial.yaml")
-        .display()
-        .to_string()
-}
-
-/// Node arguments: the Ukwial params file, namespace `/<ns>`, `/diagnostics` kept in the
-/// namespace so that parallel tests do not read each other's diagnostics.
-fn node_args(ns: &str, extra: &[&str]) -> Vec<String> {
-    let mut v: Vec<String> = [
-        "--ros-args",
-        "--params-file",
-        &ukwial(),
-        "-r",
-        &format!("__ns:=/{ns}"),
-        "-r",
-        &format!("/diagnostics:=/{ns}/diagnostics"),
-        "--log-level",
-        "error",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    v.extend(extra.iter().map(|s| s.to_string()));
-    v
-}
-
-fn unique_ns(test: &str) -> String {
-    format!("e2e_{}_{test}", std::process::id())
-}
-
-fn qos() -> QosProfile {
-    QosProfile::publisher_default().history(History::KeepLast { depth: 50 })
-}
 
 fn paper_wrench(sec: i32, frame: &str) -> WrenchStamped {
     wrench(sec, [300.0, -50.0, 0.0, 0.0, 0.0, 10.0], frame)
-}
-
-fn wrench(sec: i32, w: [f64; 6], frame: &str) -> WrenchStamped {
-    WrenchStamped {
-        header: Header {
-            stamp: Time {
-                sec,
-                nanosec: 123_456_789,
-            },
-            frame_id: frame.into(),
-        },
-        wrench: Wrench::from_array(&w),
-    }
-}
-
-fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
-}
-
-/// A second participant that drives the node and records what it publishes.
-struct Probe {
-    node: Node,
-    ns: String,
-    wrench: Publisher<WrenchStamped>,
-    commands: Recorder<ThrustCommand>,
-    statuses: Recorder<AllocationStatus>,
-    achieved: Recorder<WrenchStamped>,
-    diagnostics: Recorder<DiagnosticArray>,
-}
-
-struct Recorder<M: 'static> {
-    sub: Subscription<M>,
-    got: Vec<(Instant, M)>,
-}
-
-impl<M: DeserializeOwned + 'static> Recorder<M> {
-    fn pump(&mut self) {
-        while let Ok(Some((m, _))) = self.sub.take() {
-            self.got.push((Instant::now(), m));
-        }
-    }
-
-    fn since(&self, t: Instant) -> impl Iterator<Item = &M> {
-        self.got
-            .iter()
-            .filter(move |(at, _)| *at >= t)
-            .map(|(_, m)| m)
-    }
-}
-
-impl Probe {
-    fn new(ns: &str, wrench_qos: QosProfile) -> Probe {
-        Probe::on(participant(true), ns, wrench_qos)
-    }
-
-    fn on(context: Context, ns: &str, wrench_qos: QosProfile) -> Probe {
-        let mut node = context
-            .new_node(
-                NodeName::new(&format!("/{ns}"), "probe").expect("probe node name"),
-                NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .expect("probe node");
-        let spinner = node.spinner().expect("probe spinner");
-        std::thread::spawn(move || smol::block_on(spinner.spin()));
-        let wrench_topic = topic(
-            &node,
-            &format!("/{ns}/wrench"),
-            "geometry_msgs",
-            "WrenchStamped",
-        );
-        let wrench = node
-            .create_publisher(&wrench_topic, Some(wrench_qos))
-            .expect("wrench publisher");
-        let commands = recorder(
-            &mut node,
-            &format!("/{ns}/thrust_command"),
-            MSGS_PACKAGE,
-            "ThrustCommand",
-        );
-        let statuses = recorder(
-            &mut node,
-            &format!("/{ns}/allocation_status"),
-            MSGS_PACKAGE,
-            "AllocationStatus",
-        );
-        let achieved = recorder(
-            &mut node,
-            &format!("/{ns}/achieved_wrench"),
-            "geometry_msgs",
-            "WrenchStamped",
-        );
-        let diagnostics = recorder(
-            &mut node,
-            &format!("/{ns}/diagnostics"),
-            "diagnostic_msgs",
-            "DiagnosticArray",
-        );
-        Probe {
-            node,
-            ns: ns.to_string(),
-            wrench,
-            commands,
-            statuses,
-            achieved,
-            diagnostics,
-        }
-    }
-
-    fn pump(&mut self) {
-        self.commands.pump();
-        self.statuses.pump();
-        self.achieved.pump();
-        self.diagnostics.pump();
-    }
-
-    /// Publishes `msg` (when given) every [`REPUBLISH`] and pumps until `found` returns
-    /// something, or panics with `what` after `timeout`.
-    fn until<T>(
-        &mut self,
-        msg: Option<&WrenchStamped>,
-        timeout: Duration,
-        what: &str,
-        mut found: impl FnMut(&Probe) -> Option<T>,
-    ) -> T {
-        let deadline = Instant::now() + timeout;
-        let mut next_publish = Instant::now();
-        loop {
-            if let Some(m) = msg {
-                if Instant::now() >= next_publish {
-                    let _ = self.wrench.publish(m.clone());
-                    next_publish = Instant::now() + REPUBLISH;
-                }
-            }
-            self.pump();
-            if let Some(t) = found(self) {
-                return t;
-            }
-            if Instant::now() >= deadline {
-                panic!(
-                    "{what} within {timeout:?} (received {} thrust_command, {} allocation_status, last status: {:?})",
-                    self.commands.got.len(),
-                    self.statuses.got.len(),
-                    self.statuses
-                        .got
-                        .last()
-                        .map(|(_, s)| (s.status, s.status_text.clone(), s.rejected_count))
-                );
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    /// Publishes `msg` until a thrust_command with its stamp arrives.
-    fn command_for(&mut self, msg: &WrenchStamped, what: &str) -> ThrustCommand {
-        let stamp = msg.header.stamp;
-        self.until(Some(msg), DISCOVERY_TIMEOUT, what, |p| {
-            p.commands
-                .got
-                .iter()
-                .rev()
-                .find(|(_, c)| c.header.stamp == stamp)
-                .map(|(_, c)| c.clone())
-        })
-    }
-
-    fn status_for(&mut self, stamp: Time, what: &str) -> AllocationStatus {
-        self.until(None, Duration::from_secs(5), what, |p| {
-            p.statuses
-                .got
-                .iter()
-                .rev()
-                .find(|(_, s)| s.header.stamp == stamp)
-                .map(|(_, s)| s.clone())
-        })
-    }
-
-    fn client<Req: Message + Clone + 'static, Resp: Message + 'static>(
-        &mut self,
-        service: &str,
-        type_name: &str,
-    ) -> Client<Req, Resp> {
-        let fqn = format!("/{}/thrust_allocator", self.ns);
-        self.node
-            .create_client(
-                ServiceMapping::Enhanced,
-                &Name::new(&fqn, service).expect("service name"),
-                &ServiceTypeName::new("rcl_interfaces", type_name),
-                qos(),
-                qos(),
-            )
-            .expect("service client")
-    }
-
-    /// Calls `service` on the node under test and waits for its answer.
-    fn call<Req: Message + Clone + 'static, Resp: Message + 'static>(
-        &mut self,
-        service: &str,
-        type_name: &str,
-        req: Req,
-    ) -> Resp {
-        let client: Client<Req, Resp> = self.client(service, type_name);
-        let matched = smol::block_on(smol::future::or(
-            async {
-                client.wait_for_service(&self.node).await;
-                true
-            },
-            async {
-                smol::Timer::after(DISCOVERY_TIMEOUT).await;
-                false
-            },
-        ));
-        assert!(
-            matched,
-            "the node's {service} service never appeared within {DISCOVERY_TIMEOUT:?}"
-        );
-        // The client may see the server before the server sees the client; a reply sent
-        // before that is lost (volatile), so ask again. Every request here is idempotent.
-        let deadline = Instant::now() + SERVICE_TIMEOUT;
-        loop {
-            let id = client.send_request(req.clone()).expect("send request");
-            let retry_at = Instant::now() + SERVICE_RETRY;
-            while Instant::now() < retry_at {
-                match client.receive_response() {
-                    Ok(Some((rid, resp))) if rid == id => return resp,
-                    Ok(_) => std::thread::sleep(Duration::from_millis(5)),
-                    Err(e) => panic!("bad response from {service}: {e}"),
-                }
-            }
-            assert!(
-                Instant::now() < deadline,
-                "no response from {service} within {SERVICE_TIMEOUT:?}"
-            );
-        }
-    }
-
-    fn set(&mut self, name: &str, value: ParameterValue) -> raw::SetParametersResult {
-        let req = SetParametersRequest {
-            parameter: vec![Parameter {
-                name: name.into(),
-                value,
-            }
-            .into()],
-        };
-        let mut resp: SetParametersResponse = self.call("set_parameters", "SetParameters", req);
-        assert_eq!(
-            resp.results.len(),
-            1,
-            "set_parameters must answer once per parameter"
-        );
-        resp.results.remove(0)
-    }
-
-    fn get(&mut self, name: &str) -> ParameterValue {
-        let req = GetParametersRequest {
-            names: vec![name.into()],
-        };
-        let mut resp: GetParametersResponse = self.call("get_parameters", "GetParameters", req);
-        ParameterValue::from(resp.values.remove(0))
-    }
-}
-
-fn topic(
-    node: &Node,
-    name: &str,
-    package: &str,
-    type_name: &str,
-) -> ros2_client::dds::rustdds::Topic {
-    node.create_topic(
-        &Name::parse(name).expect("topic name"),
-        MessageTypeName::new(package, type_name),
-        &qos(),
-    )
-    .expect("topic")
-}
-
-fn recorder<M: DeserializeOwned + 'static>(
-    node: &mut Node,
-    name: &str,
-    package: &str,
-    type_name: &str,
-) -> Recorder<M> {
-    let t = topic(node, name, package, type_name);
-    Recorder {
-        sub: node
-            .create_subscription(&t, Some(qos()))
-            .expect("subscription"),
-        got: Vec::new(),
-    }
-}
-
-fn start(ns: &str, extra: &[&str]) -> ros::NodeHandle {
-    start_on(network(), ns, extra)
-}
-
-fn start_on(net: ros::Network, ns: &str, extra: &[&str]) -> ros::NodeHandle {
-    match ros::spawn(node_args(ns, extra), net) {
-        Ok(h) => h,
-        Err(e) => panic!("node did not start: {e}"),
-    }
 }
 
 #[test]
@@ -441,15 +76,9 @@ fn paper_example_is_allocated_over_dds_with_the_stamp_copied() {
     ));
     let achieved = p.until(
         None,
-        Duration::from_secs(5),
+        FOLLOW_UP_TIMEOUT,
         "no achieved_wrench with the wrench's stamp arrived",
-        |p| {
-            p.achieved
-                .got
-                .iter()
-                .find(|(_, a)| a.header.stamp == msg.header.stamp)
-                .map(|(_, a)| a.clone())
-        },
+        |p| p.achieved.latest(msg.header.stamp),
     );
     assert!(close(
         &achieved.wrench.to_array(),
@@ -468,16 +97,12 @@ fn saturation_is_reported_and_thruster_topics_follow_with_a_best_effort_writer()
         &ns,
         QosProfile::subscription_default().history(History::KeepLast { depth: 5 }),
     );
-    let hfl_topic = topic(
-        &p.node,
+    let mut hfl = recorder::<Float64>(
+        &mut p.node,
         &format!("/{ns}/thrusters/hfl/cmd_thrust"),
         "std_msgs",
         "Float64",
     );
-    let hfl: Subscription<Float64> = p
-        .node
-        .create_subscription(&hfl_topic, Some(qos()))
-        .expect("hfl subscription");
     let msg = wrench(2000, [5000.0, 0.0, 0.0, 0.0, 0.0, 0.0], "");
     let cmd = p.command_for(
         &msg,
@@ -508,20 +133,13 @@ fn saturation_is_reported_and_thruster_topics_follow_with_a_best_effort_writer()
         "unallocated {:?}",
         status.unallocated
     );
-    let deadline = Instant::now() + Duration::from_secs(5);
-    let mut last = None;
-    while Instant::now() < deadline {
-        let _ = p.wrench.publish(msg.clone());
-        while let Ok(Some((m, _))) = hfl.take() {
-            last = Some(m.data);
-        }
-        if last.is_some_and(|f| (f - cmd.thrust[0]).abs() < 1e-9) {
-            break;
-        }
-        std::thread::sleep(REPUBLISH);
-    }
+    let last = |hfl: &support::Recorder<Float64>| hfl.got.last().map(|(_, m)| m.data);
+    let carried = p.poll(Some(&msg), Duration::from_secs(5), |_| {
+        hfl.pump();
+        last(&hfl).filter(|f| (f - cmd.thrust[0]).abs() < 1e-9)
+    });
     assert_eq!(
-        last,
+        carried.or_else(|| last(&hfl)),
         Some(cmd.thrust[0]),
         "thrusters/hfl/cmd_thrust never carried hfl's thrust"
     );
@@ -601,21 +219,6 @@ fn watchdog_commands_zero_thrust_when_wrenches_stop_and_clears_when_they_return(
     node.shutdown().expect("clean shutdown");
 }
 
-/// Publishes `msg` until the node reports it rejected (matched by stamp), or fails with `what`.
-fn rejected_status(p: &mut Probe, msg: &WrenchStamped, what: &str) -> AllocationStatus {
-    p.until(Some(msg), DISCOVERY_TIMEOUT, what, |p| {
-        p.statuses
-            .got
-            .iter()
-            .rev()
-            .find(|(_, s)| {
-                s.header.stamp == msg.header.stamp
-                    && s.status == AllocationStatus::STATUS_REJECTED_INPUT
-            })
-            .map(|(_, s)| s.clone())
-    })
-}
-
 #[test]
 fn nan_and_wrong_frame_wrenches_are_rejected_and_the_previous_command_stands() {
     let ns = unique_ns("reject");
@@ -626,7 +229,7 @@ fn nan_and_wrong_frame_wrenches_are_rejected_and_the_previous_command_stands() {
     let after_good = Instant::now();
 
     let nan = wrench(4001, [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], UKWIAL_FRAME);
-    let rejected = rejected_status(&mut p, &nan, "no STATUS_REJECTED_INPUT for the NaN wrench");
+    let rejected = p.rejected_status(&nan, "no STATUS_REJECTED_INPUT for the NaN wrench");
     assert!(
         rejected.status_text.contains("NaN"),
         "{}",
@@ -636,11 +239,7 @@ fn nan_and_wrong_frame_wrenches_are_rejected_and_the_previous_command_stands() {
     assert!(count_after_nan >= 1);
 
     let odom = wrench(4002, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], "odom");
-    let rejected = rejected_status(
-        &mut p,
-        &odom,
-        "no STATUS_REJECTED_INPUT for the odom wrench",
-    );
+    let rejected = p.rejected_status(&odom, "no STATUS_REJECTED_INPUT for the odom wrench");
     assert!(
         rejected.status_text.contains("'odom'"),
         "{}",
@@ -761,10 +360,7 @@ fn parameter_sets_are_refused_with_a_reason_or_applied_live() {
         "no allocation_status with method pseudoinverse",
         |p| {
             p.statuses
-                .got
-                .iter()
-                .find(|(_, s)| s.header.stamp == msg.header.stamp && s.method == "pseudoinverse")
-                .map(|(_, s)| s.clone())
+                .latest_where(msg.header.stamp, |s| s.method == "pseudoinverse")
         },
     );
     assert_eq!(status.method_used, "pseudoinverse");
@@ -832,13 +428,6 @@ fn spawn_reports_a_bad_params_file_instead_of_starting() {
 // The binary: signals and exit codes
 // ----------------------------------------------------------------------------------------------
 
-fn binary() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_thrust_allocator"));
-    c.env("ROS_DOMAIN_ID", domain_id().to_string());
-    c.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
-    c
-}
-
 #[test]
 fn sigterm_publishes_zero_thrust_and_exits_zero() {
     signal_stops_the_binary_with_zero_thrust("TERM", 7000);
@@ -865,33 +454,25 @@ fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
     let mut p = Probe::new(&ns, qos());
     let msg = paper_wrench(stamp_sec, UKWIAL_FRAME);
-    let deadline = Instant::now() + DISCOVERY_TIMEOUT;
-    let cmd = loop {
-        let _ = p.wrench.publish(msg.clone());
-        std::thread::sleep(REPUBLISH);
-        p.pump();
-        if let Some((_, c)) = p
-            .commands
-            .got
-            .iter()
-            .find(|(_, c)| c.header.stamp == msg.header.stamp)
-        {
-            break c.clone();
+    let answered = p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
+        let cmd = p.commands.latest(msg.header.stamp);
+        if cmd.is_none() {
+            if let Ok(Some(status)) = child.try_wait() {
+                panic!(
+                    "the binary exited ({status}) before answering a wrench; its log:\n{}",
+                    log()
+                );
+            }
         }
-        if let Ok(Some(status)) = child.try_wait() {
-            panic!(
-                "the binary exited ({status}) before answering a wrench; its log:\n{}",
-                log()
-            );
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!(
-                "the binary never answered a wrench within {DISCOVERY_TIMEOUT:?} ({} thrust_command received); its log:\n{}",
-                p.commands.got.len(),
-                log()
-            );
-        }
+        cmd
+    });
+    let Some(cmd) = answered else {
+        let _ = child.kill();
+        panic!(
+            "the binary never answered a wrench within {DISCOVERY_TIMEOUT:?} ({} thrust_command received); its log:\n{}",
+            p.commands.got.len(),
+            log()
+        );
     };
     assert!(close(&cmd.thrust, &PAPER_THRUST, PAPER_TOL_N));
     let signalled = Instant::now();
@@ -936,156 +517,5 @@ fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
         log().contains("shutting down"),
         "no shutdown line in the log:\n{}",
         log()
-    );
-}
-
-/// Runs the binary with `args` (and `env`), expecting exit code 2 and an `error:` line
-/// that contains `needle`.
-fn expect_usage_error(args: &[&str], env: &[(&str, &str)], needle: &str) {
-    let mut c = binary();
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    let out = c.output().expect("run the binary");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "exit status for {args:?}: {} (stderr: {stderr})",
-        out.status
-    );
-    assert!(
-        stderr.starts_with("error: "),
-        "stderr for {args:?} does not start with `error: `: {stderr}"
-    );
-    assert!(
-        stderr.contains(needle),
-        "stderr for {args:?} does not mention {needle:?}: {stderr}"
-    );
-}
-
-#[test]
-fn binary_rejects_an_unknown_ros_argument() {
-    expect_usage_error(
-        &["--ros-args", "--frobnicate"],
-        &[],
-        "unknown ROS argument '--frobnicate'",
-    );
-}
-
-#[test]
-fn binary_rejects_a_flag_without_its_value() {
-    expect_usage_error(
-        &["--ros-args", "--params-file"],
-        &[],
-        "--params-file needs a value",
-    );
-}
-
-#[test]
-fn binary_rejects_a_parameter_without_assignment() {
-    expect_usage_error(&["--ros-args", "-p", "method=qp"], &[], "'method=qp'");
-}
-
-#[test]
-fn binary_rejects_a_parameter_value_that_is_not_yaml() {
-    expect_usage_error(
-        &["--ros-args", "-p", "weights:=[1, true]"],
-        &[],
-        "-p 'weights:=[1, true]'",
-    );
-}
-
-#[test]
-fn binary_rejects_a_missing_params_file() {
-    expect_usage_error(
-        &["--ros-args", "--params-file", "/nonexistent/ukwial.yaml"],
-        &[],
-        "/nonexistent/ukwial.yaml",
-    );
-}
-
-#[test]
-fn binary_rejects_an_invalid_parameter_override() {
-    let file = ukwial();
-    expect_usage_error(
-        &[
-            "--ros-args",
-            "--params-file",
-            &file,
-            "-p",
-            "method:=nonsense",
-        ],
-        &[],
-        "method",
-    );
-}
-
-#[test]
-fn binary_rejects_an_unknown_parameter() {
-    let file = ukwial();
-    expect_usage_error(
-        &["--ros-args", "--params-file", &file, "-p", "no_such_key:=1"],
-        &[],
-        "no_such_key",
-    );
-}
-
-#[test]
-fn binary_rejects_a_start_without_thrusters() {
-    expect_usage_error(&["--ros-args"], &[], "thruster_names");
-}
-
-#[test]
-fn binary_rejects_an_unknown_log_level() {
-    expect_usage_error(
-        &["--ros-args", "--log-level", "loud"],
-        &[],
-        "--log-level 'loud'",
-    );
-}
-
-#[test]
-fn binary_rejects_an_invalid_node_name() {
-    expect_usage_error(
-        &["--ros-args", "-r", "__node:=9lives"],
-        &[],
-        "__node:=9lives",
-    );
-}
-
-#[test]
-fn binary_rejects_an_invalid_namespace() {
-    expect_usage_error(&["--ros-args", "-r", "__ns:=/a//b"], &[], "__ns:=/a//b");
-}
-
-#[test]
-fn binary_rejects_a_remap_to_an_invalid_topic_name() {
-    let file = ukwial();
-    expect_usage_error(
-        &[
-            "--ros-args",
-            "--params-file",
-            &file,
-            "-r",
-            "wrench:=bad-name",
-        ],
-        &[],
-        "wrench:=bad-name",
-    );
-}
-
-#[test]
-fn binary_rejects_an_argument_outside_the_ros_scope() {
-    expect_usage_error(&["--ros-args", "--", "stray"], &[], "'stray'");
-}
-
-#[test]
-fn binary_rejects_a_bad_ros_domain_id() {
-    expect_usage_error(
-        &["--ros-args"],
-        &[("ROS_DOMAIN_ID", "abc")],
-        "ROS_DOMAIN_ID 'abc'",
     );
 }
