@@ -1,0 +1,127 @@
+//! End-to-end latency of the `thrust_allocator` node over DDS, with the rclpy allocator of
+//! `tests/ros2/peer_node.py` measured the same way as the peer. A measurement, not a test:
+//! targets are checked and printed, but only a broken set-up (a process that never comes up,
+//! a timeout) makes it exit non-zero.
+//!
+//! ```text
+//! cargo build --release && cargo bench --bench latency --no-run   # outside: may fetch crates
+//! tests/ros2/netns.sh cargo bench --bench latency                # loopback-only namespace
+//! ```
+//!
+//! A Rust ros2-client probe (its own DDS participant, loopback only) publishes
+//! `geometry_msgs/msg/WrenchStamped` on `wrench` (reliable, keep-last 10, like `ros2 topic pub`),
+//! every message with a unique `header.stamp` (`sec` = phase tag, `nanosec` = sequence number),
+//! and matches the `thrust_command` replies by stamp: latency = receipt of the command minus
+//! the instant just before `publish`. A wrench with no command within [`DROP_AFTER`] is a drop.
+//!
+//! Phases, in order (about 1.5 min in all):
+//! 1. the node (the built binary, `--ros-args --params-file params/ukwial.yaml`, a domain of
+//!    its own): 400 Hz and 1 kHz, each 5 s after a 1 s warm-up;
+//! 2. a 10 kHz flood for 2 s: latency of the commands that came back, and the node's
+//!    `skipped_count` (from `allocation_status`): the node acts on the newest wrench only;
+//! 3. VmRSS of the node at start, after 10⁵ and after 10⁶ wrenches (sent in bursts, each burst
+//!    waiting for the command answering its last wrench, so the node is never flooded);
+//! 4. the rclpy peer (venv of `tests/ros2/setup_env.sh`, namespace `/bench`), after the node
+//!    is stopped: 400 Hz and 1 kHz as in 1. Skipped, with a note, if the venv is missing.
+//!
+//! The probe's readers are reliable unless `LATENCY_READER_QOS=best_effort`. Then one table. `cargo test --all-targets` runs this binary without `--bench`: it then
+//! only says so and exits.
+//!
+//! Modules: `msgs` (the probe's own message mirrors, an independent check of the node's wire
+//! format), `probe` (the DDS participants and their receiver threads), `procs` (the
+//! processes measured), `measure` (schedules and latency rows), `phases` (one function per
+//! phase above) and `report` (the table and the targets).
+
+mod measure;
+mod msgs;
+mod phases;
+mod probe;
+mod procs;
+mod report;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use measure::Tags;
+use probe::Probe;
+
+// ----------------------------------------------------------------------------- settings
+
+/// A wrench with no command within this is a drop.
+const DROP_AFTER: Duration = Duration::from_millis(100);
+const WARM_UP: Duration = Duration::from_secs(1);
+const MEASURE: Duration = Duration::from_secs(5);
+const FLOOD_RATE: f64 = 10_000.0;
+const FLOOD_FOR: Duration = Duration::from_secs(2);
+/// Cumulative wrenches sent to the node at which its RSS is read (besides at start).
+const RSS_AT: [u64; 2] = [100_000, 1_000_000];
+/// RSS phase: wrenches per burst; then wait (at most `BURST_WAIT`) for the command
+/// answering the burst's last wrench.
+const BURST: u64 = 10;
+const BURST_WAIT: Duration = Duration::from_millis(50);
+/// Bound of the RSS phase (10⁶ wrenches take ~30 s on 2 cores).
+const RSS_PHASE_LIMIT: Duration = Duration::from_secs(150);
+const NODE_UP_TIMEOUT: Duration = Duration::from_secs(20);
+const PEER_UP_TIMEOUT: Duration = Duration::from_secs(40);
+const STOP_TIMEOUT: Duration = Duration::from_secs(5);
+
+// Targets, checked at the end.
+const TARGET_P50: Duration = Duration::from_micros(200);
+const TARGET_P99: Duration = Duration::from_millis(2);
+const TARGET_RATIO: f64 = 0.5;
+const TARGET_RSS_KB: u64 = 30 * 1024;
+/// "Flat": RSS after 10⁶ wrenches at most this much above RSS after 10⁵.
+const FLAT_KB: u64 = 1024;
+
+fn repo(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn main() {
+    if !std::env::args().any(|a| a == "--bench") {
+        println!(
+            "latency: a measurement; run it with `tests/ros2/netns.sh cargo bench --bench latency`"
+        );
+        return;
+    }
+    match run() {
+        Ok(()) => {}
+        Err(e) => {
+            eprintln!("latency: ERROR: {e}");
+            std::process::exit(1);
+        }
+    }
+}
+
+/// The phases in order, then the report.
+fn run() -> Result<(), String> {
+    phases::check_network()?;
+    let t_all = Instant::now();
+    let setup = phases::Setup::new()?;
+    let mut probe = Probe::new(setup.domain, setup.reader_qos)?;
+    let mut tags = Tags(1000);
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+
+    phases::hop_floor(&mut probe, &mut tags, &mut rows)?;
+    let (mut node, rss_start) = phases::start_node(&setup, &mut probe, &mut tags)?;
+    let rss_after_rates = phases::node_rates(&mut probe, &mut node, &mut tags, &mut rows)?;
+    let flood = phases::flood(&mut probe, &mut node, &mut tags, &mut rows)?;
+    let rss = phases::rss(&mut probe, &mut node, &mut tags, rss_start)?;
+    let node_status = probe.col.status;
+    phases::stop_node(node, &mut notes);
+    let peer_ran = phases::peer(&setup, &mut probe, &mut tags, &mut rows, &mut notes)?;
+
+    let results = report::Results {
+        rows,
+        notes,
+        rss_after_rates,
+        flood,
+        rss,
+        node_status,
+        peer_ran,
+        publish_errors: probe.publish_errors,
+    };
+    print!("{}", report::render(&results, setup.reader_qos, t_all));
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! Sending wrenches on a schedule and turning the replies into latency rows.
+
+use std::thread;
+use std::time::{Duration, Instant};
+
+use crate::msgs::Time;
+use crate::probe::{Collector, Probe, Subject};
+use crate::procs::Proc;
+use crate::{DROP_AFTER, MEASURE, WARM_UP};
+
+pub struct Row {
+    pub scenario: String,
+    pub subject: Subject,
+    pub sent: usize,
+    pub answered: usize,
+    pub p50: Option<Duration>,
+    pub p99: Option<Duration>,
+    pub max: Option<Duration>,
+    pub drops: usize,
+    /// Node only: skipped_count and rejected_count increase over the scenario.
+    pub skipped: Option<u64>,
+    pub rejected: Option<u64>,
+}
+
+/// Latency stats of the wrenches `sends` (sequence = index) of phase `tag`.
+pub fn evaluate(col: &Collector, s: Subject, tag: i32, sends: &[Instant], scenario: &str) -> Row {
+    let replies = &col.replies[s.index()];
+    let mut lat: Vec<Duration> = Vec::with_capacity(sends.len());
+    let mut drops = 0;
+    for (i, sent) in sends.iter().enumerate() {
+        match replies.get(&Time {
+            sec: tag,
+            nanosec: i as u32,
+        }) {
+            Some(at) => {
+                let l = at.saturating_duration_since(*sent);
+                if l > DROP_AFTER {
+                    drops += 1;
+                }
+                lat.push(l);
+            }
+            None => drops += 1,
+        }
+    }
+    lat.sort_unstable();
+    let pct =
+        |q: f64| (!lat.is_empty()).then(|| lat[((lat.len() - 1) as f64 * q).round() as usize]);
+    Row {
+        scenario: scenario.into(),
+        subject: s,
+        sent: sends.len(),
+        answered: lat.len(),
+        p50: pct(0.50),
+        p99: pct(0.99),
+        max: lat.last().copied(),
+        drops,
+        skipped: None,
+        rejected: None,
+    }
+}
+
+/// Publishes to `s` at `rate` for `dur` as wrenches `0..` of phase `tag`, on a fixed
+/// schedule. After a late wake-up the probe catches up, but never sends two wrenches closer
+/// than `min_gap` periods (0 for the flood; ½ otherwise, so a stall of the probe cannot hand
+/// the subject two wrenches at once, which the node would rightly coalesce).
+pub fn run_rate(
+    p: &mut Probe,
+    s: Subject,
+    tag: i32,
+    rate: f64,
+    dur: Duration,
+    min_gap: f64,
+) -> Vec<Instant> {
+    let n = (rate * dur.as_secs_f64()).round() as u32;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let gap = period.mul_f64(min_gap);
+    let mut due = Instant::now() + Duration::from_millis(1);
+    let mut sends: Vec<Instant> = Vec::with_capacity(n as usize);
+    for i in 0..n {
+        if let Some(last) = sends.last() {
+            due = (due + period).max(*last + gap);
+        }
+        let now = Instant::now();
+        if due > now {
+            thread::sleep(due - now);
+        }
+        sends.push(p.publish(s, tag, i));
+        if i % 256 == 0 {
+            p.col.pump();
+        }
+    }
+    sends
+}
+
+/// Sends a wrench every 50 ms until one comes back (discovery done, both ways).
+pub fn handshake(
+    p: &mut Probe,
+    s: Subject,
+    tag: i32,
+    timeout: Duration,
+    mut proc: Option<&mut Proc>,
+) -> Result<Duration, String> {
+    let t0 = Instant::now();
+    let deadline = t0 + timeout;
+    let mut seq = 0u32;
+    while Instant::now() < deadline {
+        if let Some(proc) = proc.as_mut() {
+            proc.check_alive()?;
+        }
+        p.publish(s, tag, seq);
+        let replies_to = seq;
+        seq += 1;
+        let wait = (Instant::now() + Duration::from_millis(50)).min(deadline);
+        let got = p.col.until(wait, |c| {
+            (0..=replies_to).any(|i| {
+                c.replies[s.index()].contains_key(&Time {
+                    sec: tag,
+                    nanosec: i,
+                })
+            })
+        });
+        if got.is_ok() {
+            return Ok(t0.elapsed());
+        }
+    }
+    Err(format!(
+        "the {} never answered any of {seq} wrenches on {} with a thrust_command carrying its stamp within {timeout:?} \
+         (messages seen from it: {})\n{}",
+        s.label(),
+        s.wrench_topic(),
+        p.col.commands[s.index()],
+        proc.map_or(String::new(), |p| p.log_tail())
+    ))
+}
+
+/// Tags (`header.stamp.sec`) of the phases; all distinct, so replies never mix.
+pub struct Tags(pub i32);
+impl Tags {
+    pub fn next(&mut self) -> i32 {
+        self.0 += 1;
+        self.0
+    }
+}
+
+/// 400 Hz and 1 kHz, each after a warm-up, against `s`.
+pub fn rate_scenarios(p: &mut Probe, s: Subject, tags: &mut Tags, rows: &mut Vec<Row>) {
+    for (label, rate) in [("400 Hz", 400.0), ("1 kHz", 1000.0)] {
+        let warm = tags.next();
+        let sends = run_rate(p, s, warm, rate, WARM_UP, 0.5);
+        p.col.settle(*sends.last().unwrap() + DROP_AFTER);
+        let before = p.col.status;
+        let tag = tags.next();
+        let sends = run_rate(p, s, tag, rate, MEASURE, 0.5);
+        p.col
+            .settle(*sends.last().unwrap() + DROP_AFTER + Duration::from_millis(100));
+        let mut row = evaluate(
+            &p.col,
+            s,
+            tag,
+            &sends,
+            &format!("{label} x {} s", MEASURE.as_secs()),
+        );
+        if s == Subject::Node {
+            if let (Some(b), Some(a)) = (before, p.col.status) {
+                row.skipped = Some(a.0 - b.0);
+                row.rejected = Some(a.1 - b.1);
+            }
+        }
+        rows.push(row);
+    }
+}
+
+/// Absorbs what arrives for `d`.
+pub fn p_settle(p: &mut Probe, d: Duration) {
+    p.col.settle(Instant::now() + d);
+}

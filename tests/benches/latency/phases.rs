@@ -1,0 +1,317 @@
+//! The phases of the measurement, one function each, in the order `run` calls them.
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use crate::measure::{evaluate, handshake, p_settle, rate_scenarios, run_rate, Row, Tags};
+use crate::msgs::Time;
+use crate::probe::{Probe, ReaderQos, Subject};
+use crate::procs::{rss_kb, spawn, Proc};
+use crate::report::mb;
+use crate::{
+    repo, BURST, BURST_WAIT, FLOOD_FOR, FLOOD_RATE, NODE_UP_TIMEOUT, PEER_UP_TIMEOUT, RSS_AT,
+    RSS_PHASE_LIMIT,
+};
+
+/// Refuses to measure outside a loopback-only network namespace, unless told to.
+pub fn check_network() -> Result<(), String> {
+    if std::env::var("ROV_NETNS").as_deref() != Ok("1")
+        && std::env::var("ROV_ALLOW_HOST_NETWORK").as_deref() != Ok("1")
+    {
+        return Err("not in a loopback-only network namespace: run `tests/ros2/netns.sh cargo bench --bench latency` \
+                    (or set ROV_ALLOW_HOST_NETWORK=1 to measure on the host network, loopback interface only)"
+            .into());
+    }
+    Ok(())
+}
+
+/// What every phase shares: the domain, the node's binary and params file, where logs go.
+pub struct Setup {
+    pub domain: u16,
+    pub logs: PathBuf,
+    pub bin: &'static str,
+    pub params: PathBuf,
+    pub reader_qos: ReaderQos,
+}
+
+impl Setup {
+    /// Picks the domain, reads `LATENCY_READER_QOS` and says what will be measured.
+    pub fn new() -> Result<Setup, String> {
+        let domain = 150 + (std::process::id() % 80) as u16;
+        let logs = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+        let bin = env!("CARGO_BIN_EXE_thrust_allocator");
+        let params = repo("params/ukwial.yaml");
+        println!(
+            "latency: domain {domain}, node {bin}, params {}, logs in {}",
+            params.display(),
+            logs.display()
+        );
+        let reader_qos = ReaderQos::from_env()?;
+        println!(
+            "probe: wrench writers reliable keep-last 10; readers {} keep-last 1000 (LATENCY_READER_QOS)",
+            reader_qos.label()
+        );
+        Ok(Setup {
+            domain,
+            logs,
+            bin,
+            params,
+            reader_qos,
+        })
+    }
+
+    /// `ROS_DOMAIN_ID` for a subject, and loopback discovery outside a namespace.
+    fn ros_env(&self, cmd: &mut Command) {
+        cmd.env("ROS_DOMAIN_ID", self.domain.to_string());
+        if std::env::var("ROV_NETNS").as_deref() != Ok("1") {
+            cmd.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+        }
+    }
+
+    fn log(&self, who: &str) -> PathBuf {
+        self.logs
+            .join(format!("latency-{}-{who}.log", std::process::id()))
+    }
+}
+
+/// The probe's floor: one hop between two participants of this process.
+pub fn hop_floor(p: &mut Probe, tags: &mut Tags, rows: &mut Vec<Row>) -> Result<(), String> {
+    handshake(p, Subject::Hop, tags.next(), NODE_UP_TIMEOUT, None)?;
+    rate_scenarios(p, Subject::Hop, tags, rows);
+    Ok(())
+}
+
+/// Starts the node, waits for its start-up zero thrust and for it to answer wrenches;
+/// the node and its VmRSS (kB) at start.
+pub fn start_node(setup: &Setup, p: &mut Probe, tags: &mut Tags) -> Result<(Proc, u64), String> {
+    let mut cmd = Command::new(setup.bin);
+    cmd.args(["--ros-args", "--params-file"]).arg(&setup.params);
+    setup.ros_env(&mut cmd);
+    let mut node = spawn("node (thrust_allocator)", cmd, setup.log("node"))?;
+    let t0 = Instant::now();
+    let up = p.col.until(t0 + NODE_UP_TIMEOUT, |c| c.commands[0] > 0);
+    node.check_alive()?;
+    up.map_err(|()| {
+        format!(
+            "the node never published a thrust_command (its start-up zero thrust) on /thrust_command within {NODE_UP_TIMEOUT:?}\n{}",
+            node.log_tail()
+        )
+    })?;
+    let (rss_start, _) = rss_kb(node.pid())?;
+    println!(
+        "node up: first thrust_command after {:.2} s; VmRSS {}",
+        t0.elapsed().as_secs_f64(),
+        mb(rss_start)
+    );
+    let h = handshake(
+        p,
+        Subject::Node,
+        tags.next(),
+        NODE_UP_TIMEOUT,
+        Some(&mut node),
+    )?;
+    println!("node answers wrenches (handshake {:.2} s)", h.as_secs_f64());
+    Ok((node, rss_start))
+}
+
+/// 400 Hz and 1 kHz against the node; (wrenches sent to it so far, its VmRSS in kB) after.
+pub fn node_rates(
+    p: &mut Probe,
+    node: &mut Proc,
+    tags: &mut Tags,
+    rows: &mut Vec<Row>,
+) -> Result<(u64, u64), String> {
+    rate_scenarios(p, Subject::Node, tags, rows);
+    node.check_alive()?;
+    Ok((p.sent[0], rss_kb(node.pid())?.0))
+}
+
+/// What the flood measured besides its row.
+pub struct Flood {
+    /// allocation_status messages that arrived during the flood.
+    pub statuses: u64,
+    /// The rate the probe achieved (Hz).
+    pub achieved_rate: f64,
+    /// (Wrenches sent to the node so far, its VmRSS in kB) after the flood.
+    pub rss_after: (u64, u64),
+}
+
+/// A 10 kHz flood: latency of the commands that came back, and the node's skipped_count.
+pub fn flood(
+    p: &mut Probe,
+    node: &mut Proc,
+    tags: &mut Tags,
+    rows: &mut Vec<Row>,
+) -> Result<Flood, String> {
+    let tag = tags.next();
+    p_settle(p, Duration::from_millis(200));
+    let before = p
+        .col
+        .status
+        .ok_or("no allocation_status received from the node before the flood")?;
+    let statuses_before = p.col.statuses;
+    let sends = run_rate(p, Subject::Node, tag, FLOOD_RATE, FLOOD_FOR, 0.0);
+    p.col
+        .settle(*sends.last().unwrap() + Duration::from_millis(300));
+    let after = p.col.status.unwrap_or(before);
+    let mut row = evaluate(
+        &p.col,
+        Subject::Node,
+        tag,
+        &sends,
+        &format!("10 kHz flood {} s", FLOOD_FOR.as_secs()),
+    );
+    row.skipped = Some(after.0 - before.0);
+    row.rejected = Some(after.1 - before.1);
+    let statuses = p.col.statuses - statuses_before;
+    let achieved_rate = sends.len() as f64 / (*sends.last().unwrap() - sends[0]).as_secs_f64();
+    rows.push(row);
+    node.check_alive()?;
+    let rss_after = (p.sent[0], rss_kb(node.pid())?.0);
+    Ok(Flood {
+        statuses,
+        achieved_rate,
+        rss_after,
+    })
+}
+
+/// What the RSS phase measured.
+pub struct RssPhase {
+    /// (Wrenches sent to the node so far, its VmRSS in kB): at start, then at each of `RSS_AT`.
+    pub lines: Vec<(u64, u64)>,
+    /// VmRSS (kB) every 10⁵ wrenches.
+    pub curve: Vec<u64>,
+    /// Bursts whose last wrench got no command within `BURST_WAIT`.
+    pub stalls: u64,
+    pub duration: Duration,
+    /// VmHWM (kB) of the node at the end.
+    pub hwm: u64,
+}
+
+/// VmRSS of the node after 10⁵ and 10⁶ wrenches (cumulative, all phases), sent in bursts
+/// that each wait for the command answering their last wrench.
+pub fn rss(
+    p: &mut Probe,
+    node: &mut Proc,
+    tags: &mut Tags,
+    rss_start: u64,
+) -> Result<RssPhase, String> {
+    let mut lines = vec![(0u64, rss_start)];
+    let mut stalls = 0u64;
+    let mut curve: Vec<u64> = Vec::new();
+    let mut next_sample = 100_000u64;
+    let t_rss = Instant::now();
+    let mut tag = tags.next();
+    let mut seq: u32 = 0;
+    for target in RSS_AT {
+        while p.sent[0] < target {
+            if t_rss.elapsed() > RSS_PHASE_LIMIT {
+                return Err(format!(
+                    "RSS phase: only {} of {} wrenches sent within {RSS_PHASE_LIMIT:?} ({stalls} bursts got no command within {BURST_WAIT:?})",
+                    p.sent[0], RSS_AT[1]
+                ));
+            }
+            if seq as u64 + BURST > 999_999_999 {
+                tag = tags.next();
+                seq = 0;
+                p.col.replies[0].clear();
+            }
+            let n = BURST.min(target - p.sent[0]) as u32;
+            for _ in 0..n {
+                p.publish(Subject::Node, tag, seq);
+                seq += 1;
+            }
+            let last = Time {
+                sec: tag,
+                nanosec: seq - 1,
+            };
+            if p.col
+                .until(Instant::now() + BURST_WAIT, |c| {
+                    c.replies[0].contains_key(&last)
+                })
+                .is_err()
+            {
+                stalls += 1;
+                node.check_alive()?;
+            }
+            if p.col.replies[0].len() > 200_000 {
+                p.col.replies[0].clear();
+            }
+            if p.sent[0] >= next_sample {
+                next_sample += 100_000;
+                curve.push(rss_kb(node.pid())?.0);
+            }
+        }
+        p_settle(p, Duration::from_millis(300));
+        let (kb, _) = rss_kb(node.pid())?;
+        println!("node VmRSS after {} wrenches: {}", p.sent[0], mb(kb));
+        lines.push((p.sent[0], kb));
+    }
+    let duration = t_rss.elapsed();
+    let (_, hwm) = rss_kb(node.pid())?;
+    Ok(RssPhase {
+        lines,
+        curve,
+        stalls,
+        duration,
+        hwm,
+    })
+}
+
+/// Stops the node with SIGINT; a note unless it exits cleanly.
+pub fn stop_node(node: Proc, notes: &mut Vec<String>) {
+    match node.stop() {
+        Ok(st) if st.success() => {}
+        Ok(st) => notes.push(format!("node exited with {st} on SIGINT")),
+        Err(e) => notes.push(e),
+    }
+}
+
+/// The rclpy peer at 400 Hz and 1 kHz, as the node; `false` (and a note) without the venv.
+pub fn peer(
+    setup: &Setup,
+    p: &mut Probe,
+    tags: &mut Tags,
+    rows: &mut Vec<Row>,
+    notes: &mut Vec<String>,
+) -> Result<bool, String> {
+    let python = repo("target/ros2-venv/bin/python");
+    if !python.is_file() {
+        notes.push(format!(
+            "rclpy peer skipped: no venv at {} (run tests/ros2/setup_env.sh)",
+            python.display()
+        ));
+        return Ok(false);
+    }
+    let mut cmd = Command::new("bash");
+    cmd.current_dir(repo(""))
+        .arg("-c")
+        .arg(". tests/ros2/env.sh && exec \"$ROS2_VENV/bin/python\" tests/ros2/peer_node.py --params \"$1\" --ros-args -r __ns:=/bench")
+        .arg("peer")
+        .arg(&setup.params)
+        .env("PYTHONDONTWRITEBYTECODE", "1");
+    setup.ros_env(&mut cmd);
+    let mut peer = spawn(
+        "rclpy peer (tests/ros2/peer_node.py)",
+        cmd,
+        setup.log("peer"),
+    )?;
+    let h = handshake(
+        p,
+        Subject::Peer,
+        tags.next(),
+        PEER_UP_TIMEOUT,
+        Some(&mut peer),
+    )?;
+    println!(
+        "rclpy peer answers wrenches (after {:.2} s)",
+        h.as_secs_f64()
+    );
+    rate_scenarios(p, Subject::Peer, tags, rows);
+    peer.check_alive()?;
+    if let Err(e) = peer.stop() {
+        notes.push(e);
+    }
+    Ok(true)
+}

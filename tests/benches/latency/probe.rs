@@ -1,0 +1,406 @@
+//! The probe: a ros2-client participant that publishes wrenches to each subject and stamps
+//! every reply with its arrival instant, plus a second participant for the one-hop floor.
+
+use std::collections::HashMap;
+use std::net::{IpAddr, Ipv4Addr};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::thread::{self, JoinHandle};
+use std::time::Instant;
+
+use futures::{FutureExt, StreamExt};
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{History, QosProfile};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
+};
+
+use crate::msgs::{
+    AllocationStatus, Header, ThrustCommand, Time, Vector3, Wrench, WrenchStamped, FRAME, MSGS,
+};
+
+// ------------------------------------------------------------------------- subjects
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Subject {
+    Node,
+    Peer,
+    /// The probe's floor: one DDS hop on loopback into a second participant of this process
+    /// (the path of one leg of a round trip through a subject, without the subject).
+    Hop,
+}
+
+impl Subject {
+    pub fn label(self) -> &'static str {
+        match self {
+            Subject::Node => "node",
+            Subject::Peer => "rclpy peer",
+            Subject::Hop => "1 DDS hop",
+        }
+    }
+    pub fn index(self) -> usize {
+        self as usize
+    }
+    /// The peer runs in its own namespace so no stray reply of the other can be counted.
+    pub fn wrench_topic(self) -> &'static str {
+        match self {
+            Subject::Node => "/wrench",
+            Subject::Peer => "/bench/wrench",
+            Subject::Hop => "/latency_probe/hop",
+        }
+    }
+}
+
+// ------------------------------------------------------------------------ the probe
+
+enum Event {
+    Command {
+        subject: Subject,
+        stamp: Time,
+        at: Instant,
+    },
+    Status {
+        skipped: u64,
+        rejected: u64,
+    },
+}
+
+/// What came back, gathered from the receiver thread's events.
+pub struct Collector {
+    rx: Receiver<Event>,
+    /// First receipt of a command (for `Hop`: of the wrench) per stamp, per subject.
+    pub replies: [HashMap<Time, Instant>; 3],
+    pub commands: [u64; 3],
+    /// Latest (skipped_count, rejected_count) of the node, and how many statuses came.
+    pub status: Option<(u64, u64)>,
+    pub statuses: u64,
+}
+
+impl Collector {
+    fn absorb(&mut self, e: Event) {
+        match e {
+            Event::Command { subject, stamp, at } => {
+                self.commands[subject.index()] += 1;
+                self.replies[subject.index()].entry(stamp).or_insert(at);
+            }
+            Event::Status { skipped, rejected } => {
+                self.status = Some((skipped, rejected));
+                self.statuses += 1;
+            }
+        }
+    }
+
+    pub fn pump(&mut self) {
+        while let Ok(e) = self.rx.try_recv() {
+            self.absorb(e);
+        }
+    }
+
+    /// Absorbs events until `done` holds or `deadline`; `Err(())` on the deadline.
+    pub fn until(
+        &mut self,
+        deadline: Instant,
+        mut done: impl FnMut(&Collector) -> bool,
+    ) -> Result<(), ()> {
+        self.pump();
+        loop {
+            if done(self) {
+                return Ok(());
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(());
+            }
+            match self.rx.recv_timeout(deadline - now) {
+                Ok(e) => self.absorb(e),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return Err(()),
+            }
+        }
+    }
+
+    /// Absorbs everything that arrives until `until`.
+    pub fn settle(&mut self, until: Instant) {
+        let _ = self.until(until, |_| false);
+    }
+}
+
+pub struct Probe {
+    _context: Context,
+    _node: Node,
+    _hop_context: Context,
+    _hop_node: Node,
+    wrench: Vec<Publisher<WrenchStamped>>,
+    pub col: Collector,
+    stop: Vec<smol::channel::Sender<()>>,
+    receivers: Vec<JoinHandle<()>>,
+    /// Wrenches published per subject, all phases.
+    pub sent: [u64; 3],
+    pub publish_errors: u64,
+}
+
+/// QoS of the probe's readers (`thrust_command`, `allocation_status`, the hop), from
+/// `LATENCY_READER_QOS`: `reliable` (default: what an rclcpp/rclpy consumer of the node's
+/// reliable topics gets by default) or `best_effort`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReaderQos {
+    Reliable,
+    BestEffort,
+}
+
+impl ReaderQos {
+    pub fn from_env() -> Result<ReaderQos, String> {
+        match std::env::var("LATENCY_READER_QOS").as_deref() {
+            Err(_) | Ok("") | Ok("reliable") => Ok(ReaderQos::Reliable),
+            Ok("best_effort") => Ok(ReaderQos::BestEffort),
+            Ok(v) => Err(format!(
+                "LATENCY_READER_QOS={v}: expected reliable or best_effort"
+            )),
+        }
+    }
+    pub fn label(self) -> &'static str {
+        match self {
+            ReaderQos::Reliable => "reliable",
+            ReaderQos::BestEffort => "best_effort",
+        }
+    }
+}
+
+fn qos_reliable(depth: usize) -> QosProfile {
+    QosProfile::publisher_default().history(History::KeepLast { depth })
+}
+
+fn topic_name(full: &str) -> Result<Name, String> {
+    Name::parse(full).map_err(|e| format!("topic name {full}: {e}"))
+}
+
+fn new_context(domain_id: u16) -> Result<Context, String> {
+    let participant = DomainParticipantBuilder::new(domain_id)
+        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)])
+        .build()
+        .map_err(|e| {
+            format!("probe: cannot create a DDS participant in domain {domain_id}: {e}")
+        })?;
+    Context::from_domain_participant(participant)
+        .map_err(|e| format!("probe: cannot create a ros2-client context: {e}"))
+}
+
+impl Probe {
+    pub fn new(domain_id: u16, reader_qos: ReaderQos) -> Result<Probe, String> {
+        let dds =
+            |what: &str, e: &dyn std::fmt::Display| format!("probe: cannot create {what}: {e}");
+        let context = new_context(domain_id)?;
+        let mut node = context
+            .new_node(
+                NodeName::new("/", &format!("latency_probe_{}", std::process::id()))
+                    .map_err(|e| e.to_string())?,
+                NodeOptions::new().enable_rosout(false),
+            )
+            .map_err(|e| dds("the probe node", &e))?;
+        // ros2 topic pub: reliable, volatile, keep last 10.
+        let pub_qos = qos_reliable(10);
+        let sub_qos = match reader_qos {
+            ReaderQos::Reliable => qos_reliable(1000),
+            ReaderQos::BestEffort => {
+                QosProfile::subscription_default().history(History::KeepLast { depth: 1000 })
+            }
+        };
+        let mut wrench = Vec::new();
+        let mut commands: Vec<Subscription<ThrustCommand>> = Vec::new();
+        let wrench_type = || MessageTypeName::new("geometry_msgs", "WrenchStamped");
+        for s in [Subject::Node, Subject::Peer, Subject::Hop] {
+            let t = node
+                .create_topic(&topic_name(s.wrench_topic())?, wrench_type(), &pub_qos)
+                .map_err(|e| dds("topic wrench", &e))?;
+            wrench.push(
+                node.create_publisher(&t, Some(pub_qos.clone()))
+                    .map_err(|e| dds("publisher wrench", &e))?,
+            );
+        }
+        for ns in ["", "/bench"] {
+            let t = node
+                .create_topic(
+                    &topic_name(&format!("{ns}/thrust_command"))?,
+                    MessageTypeName::new(MSGS, "ThrustCommand"),
+                    &sub_qos,
+                )
+                .map_err(|e| dds("topic thrust_command", &e))?;
+            commands.push(
+                node.create_subscription(&t, Some(sub_qos.clone()))
+                    .map_err(|e| dds("subscription thrust_command", &e))?,
+            );
+        }
+        let t = node
+            .create_topic(
+                &topic_name("/allocation_status")?,
+                MessageTypeName::new(MSGS, "AllocationStatus"),
+                &sub_qos,
+            )
+            .map_err(|e| dds("topic allocation_status", &e))?;
+        let status: Subscription<AllocationStatus> = node
+            .create_subscription(&t, Some(sub_qos.clone()))
+            .map_err(|e| dds("subscription allocation_status", &e))?;
+        let spinner = node.spinner().map_err(|e| dds("the probe's spinner", &e))?;
+
+        let (tx, rx) = mpsc::channel();
+        let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
+        let peer_commands = commands.pop().unwrap();
+        let node_commands = commands.pop().unwrap();
+        let tx_hop = tx.clone();
+        let receiver = thread::Builder::new()
+            .name("probe-rx".into())
+            .spawn(move || receive(spinner, node_commands, peer_commands, status, tx, stop_rx))
+            .map_err(|e| format!("probe: cannot start the receiver thread: {e}"))?;
+
+        // The second participant, for the one-hop floor.
+        let hop_context = new_context(domain_id)?;
+        let mut hop_node = hop_context
+            .new_node(
+                NodeName::new("/", &format!("latency_probe_hop_{}", std::process::id()))
+                    .map_err(|e| e.to_string())?,
+                NodeOptions::new().enable_rosout(false),
+            )
+            .map_err(|e| dds("the probe's hop node", &e))?;
+        let t = hop_node
+            .create_topic(
+                &topic_name(Subject::Hop.wrench_topic())?,
+                wrench_type(),
+                &sub_qos,
+            )
+            .map_err(|e| dds("topic hop", &e))?;
+        let hop_sub: Subscription<WrenchStamped> = hop_node
+            .create_subscription(&t, Some(sub_qos.clone()))
+            .map_err(|e| dds("subscription hop", &e))?;
+        let (hop_stop_tx, hop_stop_rx) = smol::channel::bounded::<()>(1);
+        let hop_receiver = thread::Builder::new()
+            .name("probe-hop-rx".into())
+            .spawn(move || receive_hop(hop_sub, tx_hop, hop_stop_rx))
+            .map_err(|e| format!("probe: cannot start the hop receiver thread: {e}"))?;
+        Ok(Probe {
+            _context: context,
+            _node: node,
+            _hop_context: hop_context,
+            _hop_node: hop_node,
+            wrench,
+            col: Collector {
+                rx,
+                replies: [HashMap::new(), HashMap::new(), HashMap::new()],
+                commands: [0, 0, 0],
+                status: None,
+                statuses: 0,
+            },
+            stop: vec![stop_tx, hop_stop_tx],
+            receivers: vec![receiver, hop_receiver],
+            sent: [0, 0, 0],
+            publish_errors: 0,
+        })
+    }
+
+    /// Publishes wrench `seq` of phase `tag` to `s`; returns the instant just before.
+    pub fn publish(&mut self, s: Subject, tag: i32, seq: u32) -> Instant {
+        let msg = WrenchStamped {
+            header: Header {
+                stamp: Time {
+                    sec: tag,
+                    nanosec: seq,
+                },
+                frame_id: FRAME.into(),
+            },
+            // The paper's example (feasible: no saturation, no throttled log lines), varied a little.
+            wrench: Wrench {
+                force: Vector3 {
+                    x: 300.0 + (seq % 7) as f64,
+                    y: -50.0,
+                    z: (seq % 5) as f64,
+                },
+                torque: Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 10.0,
+                },
+            },
+        };
+        let t = Instant::now();
+        if self.wrench[s.index()].publish(msg).is_err() {
+            self.publish_errors += 1;
+        }
+        self.sent[s.index()] += 1;
+        t
+    }
+}
+
+impl Drop for Probe {
+    fn drop(&mut self) {
+        for stop in self.stop.drain(..) {
+            let _ = stop.send_blocking(());
+        }
+        for r in self.receivers.drain(..) {
+            let _ = r.join();
+        }
+    }
+}
+
+/// The receiver thread: stamps each command with its arrival instant, as early as ros2-client
+/// hands it over.
+fn receive(
+    spinner: ros2_client::Spinner,
+    node_commands: Subscription<ThrustCommand>,
+    peer_commands: Subscription<ThrustCommand>,
+    status: Subscription<AllocationStatus>,
+    tx: Sender<Event>,
+    stop: smol::channel::Receiver<()>,
+) {
+    smol::block_on(async {
+        let spin = spinner.spin().fuse();
+        let a = node_commands.async_stream();
+        let b = peer_commands.async_stream();
+        let c = status.async_stream();
+        let stop = stop.recv().fuse();
+        futures::pin_mut!(spin, a, b, c, stop);
+        loop {
+            let e = futures::select! {
+                _ = spin => continue,
+                _ = stop => break,
+                m = a.select_next_some() => match m {
+                    Ok((m, _)) => Event::Command { subject: Subject::Node, stamp: m.header.stamp, at: Instant::now() },
+                    Err(_) => continue,
+                },
+                m = b.select_next_some() => match m {
+                    Ok((m, _)) => Event::Command { subject: Subject::Peer, stamp: m.header.stamp, at: Instant::now() },
+                    Err(_) => continue,
+                },
+                m = c.select_next_some() => match m {
+                    Ok((m, _)) => Event::Status { skipped: m.skipped_count, rejected: m.rejected_count },
+                    Err(_) => continue,
+                },
+            };
+            if tx.send(e).is_err() {
+                break;
+            }
+        }
+    });
+}
+
+/// The hop receiver thread: stamps each wrench with its arrival instant.
+fn receive_hop(
+    sub: Subscription<WrenchStamped>,
+    tx: Sender<Event>,
+    stop: smol::channel::Receiver<()>,
+) {
+    smol::block_on(async {
+        let a = sub.async_stream();
+        let stop = stop.recv().fuse();
+        futures::pin_mut!(a, stop);
+        loop {
+            let e = futures::select! {
+                _ = stop => break,
+                m = a.select_next_some() => match m {
+                    Ok((m, _)) => Event::Command { subject: Subject::Hop, stamp: m.header.stamp, at: Instant::now() },
+                    Err(_) => continue,
+                },
+            };
+            if tx.send(e).is_err() {
+                break;
+            }
+        }
+    });
+}
