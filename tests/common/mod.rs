@@ -1,5 +1,8 @@
 //! Shared helpers of the integration tests.
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "each test crate that includes this module uses only some of its helpers"
+)]
 
 use std::path::PathBuf;
 
