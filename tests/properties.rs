@@ -8,11 +8,14 @@ use rov_thrust_allocator::dof::Dof;
 use rov_thrust_allocator::params::{ParamMap, ParamValue};
 use rov_thrust_allocator::{Allocator, Status};
 
+/// One random thruster: position, direction, min and max thrust, weight.
+type RandomThruster = ([f64; 3], [f64; 3], f64, f64, f64);
+
 /// A random vehicle: the DOFs, and per thruster position, direction, limits and weight.
 #[derive(Clone, Debug)]
 struct Vehicle {
     dofs: Vec<Dof>,
-    thrusters: Vec<([f64; 3], [f64; 3], f64, f64, f64)>,
+    thrusters: Vec<RandomThruster>,
     max_rate: Option<f64>,
 }
 
