@@ -81,11 +81,10 @@ pub fn run(args: Vec<String>) -> Result<(), String> {
             if pending.next().is_some() {
                 let _ = stop_tx.send_blocking(());
             }
-            // A second signal while the node is shutting down ends the process at once.
-            if pending.next().is_some() {
-                eprintln!("error: second signal during shutdown; exiting immediately");
-                std::process::exit(2);
-            }
+            // Further signals change nothing: the shutdown under way commands zero thrust and
+            // exits 0. (Under `ros2 launch`, Ctrl-C delivers SIGINT twice: from the terminal's
+            // process group and from launch.)
+            pending.for_each(drop);
         })
         .map_err(|e| format!("cannot start the signal thread: {e}"))?;
     drop(signal_thread);
