@@ -9,8 +9,11 @@
 # 3. cargo test --release                   (unit, golden, property, negative, CLI and
 #                                           end-to-end DDS tests of the node)
 # 4. tests/ros2/run.sh                      (real rclpy nodes drive the built node)
+# 5. tests/colcon/run.sh                    (colcon workspace with msgs/ and this package, built
+#                                           with colcon-ros-cargo as the README says; the install
+#                                           tree, and the installed node and launch file over DDS)
 #
-# Steps 3 and 4 run in a loopback-only network namespace (tests/ros2/netns.sh), so no DDS
+# Steps 3 to 5 run in a loopback-only network namespace (tests/ros2/netns.sh), so no DDS
 # traffic leaves the machine and parallel runs on different machines cannot meet; every run
 # also picks its own DDS domain ids. Needs root or unprivileged user namespaces for that;
 # ROV_ALLOW_HOST_NETWORK=1 runs on the host network instead.
@@ -34,6 +37,9 @@ tests/ros2/netns.sh cargo test --release --offline 2>&1 | tee -a "$LOG"
 
 step "tests/ros2/run.sh (rclpy against the node)"
 THRUST_ALLOCATOR_BIN="$PWD/target/release/thrust_allocator" tests/ros2/run.sh 2>&1 | tee -a "$LOG"
+
+step "tests/colcon/run.sh (colcon build of the ROS 2 package; the installed node over DDS)"
+tests/colcon/run.sh 2>&1 | tee -a "$LOG"
 
 # cargo: "test result: ok. N passed; M failed; ..."; pytest: "N passed in 9.1s".
 passed=$(grep -hoE '^(test result: [a-zA-Z]+\. )?[0-9]+ passed' "$LOG" | grep -oE '[0-9]+' | awk '{s+=$1} END {print s+0}')

@@ -51,6 +51,13 @@ PY_TOOLS=(
   "numpy>=1.26,<3"
   "pytest>=8"
   pytest-timeout   # per-test safety net (tests/ros2/pytest.ini); every wait is bounded anyway
+  # colcon tier (tests/colcon/run.sh): what a user builds the package with.
+  # colcon-ros-cargo pulls in colcon-cargo and cargo-ament-build (the PyPI wheel ships
+  # the `cargo-ament-build` binary into $VENV/bin, so `cargo ament-build` works on PATH).
+  colcon-common-extensions==0.3.0
+  colcon-ros-cargo==0.2.0
+  colcon-cargo==0.2.0
+  cargo-ament-build==0.1.11
 )
 # NOTE: the ros2 command line (ros2cli, ros2topic, ros2param, ...) is not published
 # as wheels on PyPI (checked: "No matching distribution found for ros-ros2cli").
