@@ -1,6 +1,7 @@
 //! `thrust_allocator`: the ROS 2 node (no subcommand, or `--ros-args`), or the offline
 //! `allocate` / `inspect` commands. Errors are printed once, as `error: …`, with exit code 2.
 
+use std::fmt::Display;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -12,31 +13,35 @@ fn main() -> ExitCode {
         args.first().map(String::as_str),
         Some("allocate" | "inspect" | "help" | "--help" | "-h" | "--version" | "-V")
     );
-    let result = if offline {
+    if offline {
         match Cli::try_parse_from(std::iter::once("thrust_allocator".to_string()).chain(args)) {
-            Ok(parsed) => cli::run(parsed),
+            Ok(parsed) => exit(cli::run(parsed)),
             // clap prints usage errors as `error: …` (exit 2) and help/version (exit 0) itself.
             Err(e) => e.exit(),
         }
     } else {
-        run_node(args)
-    };
+        exit(run_node(args))
+    }
+}
+
+/// Prints the error once, as `error: …`, and turns it into exit code 2.
+fn exit(result: Result<(), impl Display>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("error: {message}");
+        Err(e) => {
+            eprintln!("error: {e}");
             ExitCode::from(2)
         }
     }
 }
 
 #[cfg(feature = "node")]
-fn run_node(args: Vec<String>) -> Result<(), String> {
+fn run_node(args: Vec<String>) -> Result<(), rov_thrust_allocator::ros::NodeError> {
     rov_thrust_allocator::ros::run(args)
 }
 
 #[cfg(not(feature = "node"))]
-fn run_node(args: Vec<String>) -> Result<(), String> {
+fn run_node(args: Vec<String>) -> Result<(), &'static str> {
     let _ = args;
-    Err("this build has no ROS 2 node (built without the `node` feature); use `allocate` or `inspect`, or rebuild with default features".into())
+    Err("this build has no ROS 2 node (built without the `node` feature); use `allocate` or `inspect`, or rebuild with default features")
 }

@@ -8,6 +8,7 @@ uint8 STATUS_FALLBACK=2           # primary method failed, a fallback method pro
 uint8 STATUS_REJECTED_INPUT=3     # last wrench rejected (non-finite or wrong frame); previous command stands
 uint8 STATUS_WATCHDOG=4           # no valid wrench within wrench_timeout: zero thrust commanded
 uint8 STATUS_IDLE=5               # started, no wrench received yet: zero thrust commanded
+uint8 STATUS_FAILED=6             # allocation failed (allocator error or output refused by the node's check): zero thrust commanded
 
 std_msgs/Header header            # stamp as in the matching ThrustCommand (s, ns); frame_id = body frame
 string method                     # configured method: qp | wls | pseudoinverse | svd | walsh

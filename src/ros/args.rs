@@ -78,7 +78,7 @@ impl Default for RosArgs {
 }
 
 /// A command line that is not valid ROS 2 argument syntax.
-#[derive(Debug, Error, PartialEq)]
+#[derive(Clone, Debug, Error, PartialEq)]
 pub enum ArgError {
     #[error(
         "unexpected argument '{0}' (the node takes only ROS arguments; put them after --ros-args)"

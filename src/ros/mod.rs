@@ -5,10 +5,12 @@
 //! Layers, one way:
 //!
 //! * [`args`], [`names`]: the command line as rcl reads it, name expansion and remaps (pure);
-//! * [`core`]: the only place that calls the core (load, validate, allocate, check);
-//! * [`params`]: the parameter services' store, validated by the core (pure);
+//! * [`vehicle`]: the validated configuration with its allocator, and the node's check of
+//!   every output (the node's way into the numerical core);
+//! * [`params`]: the parameter services' store, validated through [`vehicle`] (pure);
 //! * [`supervisor`]: screening, watchdog, status and diagnostics with time passed in (pure);
-//! * [`node`]: DDS entities and the event loop.
+//! * [`node`]: DDS entities and the event loop;
+//! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
 //!
 //! # Interface
 //!
@@ -26,15 +28,18 @@
 //! node's name, so `ros2 param list/get/set/describe/dump` work.
 
 pub mod args;
-pub mod core;
+pub mod error;
 pub mod log;
 pub mod msgs;
 pub mod names;
 pub mod node;
 pub mod params;
 pub mod supervisor;
+pub mod vehicle;
 
 use std::thread::JoinHandle;
+
+pub use error::NodeError;
 
 /// Where the node's DDS participant talks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,23 +53,25 @@ pub struct Network {
 
 impl Network {
     /// From `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_LOCALHOST_ONLY`.
-    pub fn from_env() -> Result<Network, String> {
+    pub fn from_env() -> Result<Network, NodeError> {
         let var = |k: &str| std::env::var(k).ok();
         Ok(Network {
-            domain_id: args::domain_id_from_env(var("ROS_DOMAIN_ID").as_deref())?,
+            domain_id: args::domain_id_from_env(var("ROS_DOMAIN_ID").as_deref())
+                .map_err(NodeError::Environment)?,
             localhost_only: args::localhost_only_from_env(
                 var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref(),
                 var("ROS_LOCALHOST_ONLY").as_deref(),
-            )?,
+            )
+            .map_err(NodeError::Environment)?,
         })
     }
 }
 
 /// Runs the node with the command line `args` (everything after the program name) until
 /// SIGINT or SIGTERM, then commands zero thrust and returns `Ok`. The network comes from
-/// the environment ([`Network::from_env`]). `Err` carries a user-facing message for bad
-/// arguments, parameters or files; `main` prints it as `error: {msg}` and exits 2.
-pub fn run(args: Vec<String>) -> Result<(), String> {
+/// the environment ([`Network::from_env`]). `Err` is a bad argument, parameter, file or
+/// name, or what DDS or the system refused; `main` prints it as `error: {e}` and exits 2.
+pub fn run(args: Vec<String>) -> Result<(), NodeError> {
     let network = Network::from_env()?;
     // Check the command line and files before installing handlers or touching DDS.
     node::plan(&args)?;
@@ -73,7 +80,7 @@ pub fn run(args: Vec<String>) -> Result<(), String> {
         signal_hook::consts::SIGINT,
         signal_hook::consts::SIGTERM,
     ])
-    .map_err(|e| format!("cannot install SIGINT/SIGTERM handlers: {e}"))?;
+    .map_err(|e| NodeError::system("install SIGINT/SIGTERM handlers", e))?;
     let signal_thread = std::thread::Builder::new()
         .name("signals".into())
         .spawn(move || {
@@ -87,7 +94,7 @@ pub fn run(args: Vec<String>) -> Result<(), String> {
                 std::process::exit(2);
             }
         })
-        .map_err(|e| format!("cannot start the signal thread: {e}"))?;
+        .map_err(|e| NodeError::system("start the signal thread", e))?;
     drop(signal_thread);
     node::run(&args, network, stop_rx, |_| {})
 }
@@ -96,12 +103,17 @@ pub fn run(args: Vec<String>) -> Result<(), String> {
 /// handle stops the node as a signal would.
 pub struct NodeHandle {
     stop: Option<smol::channel::Sender<()>>,
-    thread: Option<JoinHandle<Result<(), String>>>,
+    thread: Option<JoinHandle<Result<(), NodeError>>>,
 }
 
 /// Starts the node in a thread on `network` (the environment is not read) and returns
-/// once it is up, or with its start-up error.
+/// once it is up, or with its start-up error as `main` would print it (the text of a
+/// [`NodeError`]).
 pub fn spawn(args: Vec<String>, network: Network) -> Result<NodeHandle, String> {
+    spawn_node(args, network).map_err(|e| e.to_string())
+}
+
+fn spawn_node(args: Vec<String>, network: Network) -> Result<NodeHandle, NodeError> {
     let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let thread = std::thread::Builder::new()
@@ -111,7 +123,7 @@ pub fn spawn(args: Vec<String>, network: Network) -> Result<NodeHandle, String> 
                 let _ = ready_tx.send(r);
             })
         })
-        .map_err(|e| format!("cannot start the node thread: {e}"))?;
+        .map_err(|e| NodeError::system("start the node thread", e))?;
     match ready_rx.recv() {
         Ok(Ok(())) => Ok(NodeHandle {
             stop: Some(stop_tx),
@@ -123,25 +135,25 @@ pub fn spawn(args: Vec<String>, network: Network) -> Result<NodeHandle, String> 
         }
         Err(_) => Err(match thread.join() {
             Ok(Err(e)) => e,
-            _ => "the node thread ended before it was up".to_string(),
+            _ => NodeError::Thread("the node thread ended before it was up"),
         }),
     }
 }
 
 impl NodeHandle {
     /// Stops the node (zero thrust is published first) and waits for it.
-    pub fn shutdown(mut self) -> Result<(), String> {
+    pub fn shutdown(mut self) -> Result<(), NodeError> {
         self.stop_and_join()
     }
 
-    fn stop_and_join(&mut self) -> Result<(), String> {
+    fn stop_and_join(&mut self) -> Result<(), NodeError> {
         if let Some(stop) = self.stop.take() {
             let _ = stop.send_blocking(());
         }
         match self.thread.take() {
             Some(t) => t
                 .join()
-                .unwrap_or_else(|_| Err("the node thread panicked".to_string())),
+                .unwrap_or(Err(NodeError::Thread("the node thread panicked"))),
             None => Ok(()),
         }
     }

@@ -178,6 +178,7 @@ impl AllocationStatus {
     pub const STATUS_REJECTED_INPUT: u8 = 3;
     pub const STATUS_WATCHDOG: u8 = 4;
     pub const STATUS_IDLE: u8 = 5;
+    pub const STATUS_FAILED: u8 = 6;
 
     /// (name, ROS type, value) of the constants, in `.msg` order.
     pub const CONSTANTS: &'static [(&'static str, &'static str, u8)] = &[
@@ -191,6 +192,7 @@ impl AllocationStatus {
         ),
         ("STATUS_WATCHDOG", "uint8", Self::STATUS_WATCHDOG),
         ("STATUS_IDLE", "uint8", Self::STATUS_IDLE),
+        ("STATUS_FAILED", "uint8", Self::STATUS_FAILED),
     ];
 
     /// (field name, ROS type) in `.msg` order.
@@ -231,51 +233,6 @@ impl_message!(
     AllocationStatus
 );
 
-/// One parsed line of a `.msg` file: a field or a constant.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum MsgLine {
-    Field {
-        name: String,
-        ros_type: String,
-    },
-    Constant {
-        name: String,
-        ros_type: String,
-        value: String,
-    },
-}
-
-/// Parses the fields and constants of a `.msg` file (comments and blank lines are
-/// skipped; default values after a field name are ignored). Enough of the rosidl
-/// grammar for our own files.
-pub fn parse_msg(text: &str) -> Result<Vec<MsgLine>, String> {
-    let mut out = Vec::new();
-    for (number, raw) in text.lines().enumerate() {
-        let line = raw.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let (ros_type, rest) = line
-            .split_once(char::is_whitespace)
-            .ok_or_else(|| format!("line {}: '{line}' has no field name", number + 1))?;
-        let rest = rest.trim();
-        if let Some((name, value)) = rest.split_once('=') {
-            out.push(MsgLine::Constant {
-                name: name.trim().to_string(),
-                ros_type: ros_type.to_string(),
-                value: value.trim().to_string(),
-            });
-        } else {
-            let name = rest.split_whitespace().next().unwrap_or(rest);
-            out.push(MsgLine::Field {
-                name: name.to_string(),
-                ros_type: ros_type.to_string(),
-            });
-        }
-    }
-    Ok(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -283,6 +240,51 @@ mod tests {
         no_key::{DeserializerAdapter, SerializerAdapter},
         CDRDeserializerAdapter, CDRSerializerAdapter, RepresentationIdentifier,
     };
+
+    /// One parsed line of a `.msg` file: a field or a constant.
+    #[derive(Clone, Debug, PartialEq, Eq)]
+    pub enum MsgLine {
+        Field {
+            name: String,
+            ros_type: String,
+        },
+        Constant {
+            name: String,
+            ros_type: String,
+            value: String,
+        },
+    }
+
+    /// Parses the fields and constants of a `.msg` file (comments and blank lines are
+    /// skipped; default values after a field name are ignored). Enough of the rosidl
+    /// grammar for our own files.
+    pub fn parse_msg(text: &str) -> Result<Vec<MsgLine>, String> {
+        let mut out = Vec::new();
+        for (number, raw) in text.lines().enumerate() {
+            let line = raw.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let (ros_type, rest) = line
+                .split_once(char::is_whitespace)
+                .ok_or_else(|| format!("line {}: '{line}' has no field name", number + 1))?;
+            let rest = rest.trim();
+            if let Some((name, value)) = rest.split_once('=') {
+                out.push(MsgLine::Constant {
+                    name: name.trim().to_string(),
+                    ros_type: ros_type.to_string(),
+                    value: value.trim().to_string(),
+                });
+            } else {
+                let name = rest.split_whitespace().next().unwrap_or(rest);
+                out.push(MsgLine::Field {
+                    name: name.to_string(),
+                    ros_type: ros_type.to_string(),
+                });
+            }
+        }
+        Ok(out)
+    }
 
     fn msg_file(name: &str) -> String {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))

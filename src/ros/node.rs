@@ -2,6 +2,7 @@
 //! that feeds [`Supervisor`] and publishes what it decides.
 
 use std::net::{IpAddr, Ipv4Addr};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::{pin_mut, FutureExt, StreamExt};
@@ -17,10 +18,10 @@ use ros2_client::{
     Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, Publisher,
     Server, ServiceMapping, ServiceTypeName, Subscription,
 };
-use serde::Serialize;
+use serde::{Serialize, Serializer};
 
 use super::args::{self, RosArgs};
-use super::core::{self, Engine};
+use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
     AllocationStatus, DiagnosticArray, Float64, ThrustCommand, Time, WrenchStamped, MSGS_PACKAGE,
@@ -28,7 +29,9 @@ use super::msgs::{
 use super::names::NodeIdentity;
 use super::params::{self, ParamStore, SetOutcome};
 use super::supervisor::{Outputs, Supervisor, LOG_THROTTLE};
+use super::vehicle::{self, Vehicle};
 use super::Network;
+use crate::config::Config;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
 pub const TICK_PERIOD: Duration = Duration::from_millis(20);
@@ -62,7 +65,7 @@ fn wrench_qos() -> QosProfile {
 pub struct Plan {
     pub args: RosArgs,
     pub id: NodeIdentity,
-    pub engine: Engine,
+    pub vehicle: Vehicle,
     pub topics: Topics,
 }
 
@@ -77,19 +80,21 @@ pub struct Topics {
     pub thruster_commands: Vec<String>,
 }
 
-/// Parses the command line, loads and validates the configuration and resolves the
-/// topic names. Every user error surfaces here, before any DDS entity exists.
-pub fn plan(argv: &[String]) -> Result<Plan, String> {
-    let args = args::parse(argv).map_err(|e| e.to_string())?;
-    let id = NodeIdentity::from_args(&args)?;
-    let map = core::startup_params(&args, &id)?;
-    if let Err(e) = crate::config::Config::from_params(&map) {
-        return Err(core::attribute(&e, &args));
-    }
-    let engine = Engine::build(&map)?;
-    let resolve = |name: &str| id.resolve_topic(name, &args.remaps);
-    let thruster_commands = if engine.settings().publish_thruster_topics {
-        engine
+/// Parses the command line, loads and validates the configuration (once, as a params
+/// file) and resolves the topic names. Every user error surfaces here, before any DDS
+/// entity exists.
+pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
+    let args = args::parse(argv)?;
+    let id = NodeIdentity::from_args(&args).map_err(NodeError::Name)?;
+    let map = vehicle::startup_params(&args, &id)?;
+    let config = Config::from_params(&map).map_err(|e| NodeError::config(e, &args))?;
+    let vehicle = Vehicle::new(config).map_err(NodeError::unattributed)?;
+    let resolve = |name: &str| {
+        id.resolve_topic(name, &args.remaps)
+            .map_err(NodeError::Name)
+    };
+    let thruster_commands = if vehicle.settings().publish_thruster_topics {
+        vehicle
             .names()
             .iter()
             .map(|n| resolve(&format!("thrusters/{n}/cmd_thrust")))
@@ -108,7 +113,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, String> {
     Ok(Plan {
         args,
         id,
-        engine,
+        vehicle,
         topics,
     })
 }
@@ -121,7 +126,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, String> {
 /// 1500-byte-MTU interface: `ros2 param list`/`dump` of this node) never arrives. Peers
 /// that advertise only loopback locators get 64 KB datagrams and are not affected
 /// (a loopback-only network namespace, or RustDDS peers with `localhost_only`).
-fn create_context(network: Network) -> Result<Context, String> {
+fn create_context(network: Network) -> Result<Context, NodeError> {
     let Network {
         domain_id,
         localhost_only,
@@ -131,16 +136,23 @@ fn create_context(network: Network) -> Result<Context, String> {
     if localhost_only {
         builder = builder.with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
     }
-    let participant = builder.build().map_err(|e| dds_error(&what(), e))?;
-    Context::from_domain_participant(participant).map_err(|e| dds_error(&what(), e))
+    let participant = builder.build().map_err(|e| NodeError::dds(what(), e))?;
+    Context::from_domain_participant(participant).map_err(|e| NodeError::dds(what(), e))
 }
 
-fn dds_error(what: &str, e: impl std::fmt::Display) -> String {
-    format!("cannot create {what}: {e}")
+fn ros_name(full: &str) -> Result<Name, NodeError> {
+    Name::parse(full).map_err(|e| NodeError::Name(format!("topic name '{full}': {e}")))
 }
 
-fn ros_name(full: &str) -> Result<Name, String> {
-    Name::parse(full).map_err(|e| format!("topic name '{full}': {e}"))
+/// A message the supervisor keeps and reuses, published without copying it: serialized
+/// exactly as `T` (DDS serializes at once and drops the sample, so the supervisor's `Arc`
+/// is unique again afterwards).
+struct Shared<T>(Arc<T>);
+
+impl<T: Serialize> Serialize for Shared<T> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.0.as_ref().serialize(serializer)
+    }
 }
 
 fn publisher<M: Serialize>(
@@ -148,16 +160,16 @@ fn publisher<M: Serialize>(
     full_name: &str,
     package: &str,
     type_name: &str,
-) -> Result<Publisher<M>, String> {
+) -> Result<Publisher<M>, NodeError> {
     let topic = node
         .create_topic(
             &ros_name(full_name)?,
             MessageTypeName::new(package, type_name),
             &reliable_qos(),
         )
-        .map_err(|e| dds_error(&format!("topic {full_name}"), e))?;
+        .map_err(|e| NodeError::dds(format!("topic {full_name}"), e))?;
     node.create_publisher(&topic, Some(reliable_qos()))
-        .map_err(|e| dds_error(&format!("publisher {full_name}"), e))
+        .map_err(|e| NodeError::dds(format!("publisher {full_name}"), e))
 }
 
 fn server<Req, Resp>(
@@ -165,12 +177,13 @@ fn server<Req, Resp>(
     fqn: &str,
     service: &str,
     type_name: &str,
-) -> Result<Server<Req, Resp>, String>
+) -> Result<Server<Req, Resp>, NodeError>
 where
     Req: Message + Clone + 'static,
     Resp: Message + 'static,
 {
-    let name = Name::new(fqn, service).map_err(|e| format!("service name {fqn}/{service}: {e}"))?;
+    let name = Name::new(fqn, service)
+        .map_err(|e| NodeError::Name(format!("service name {fqn}/{service}: {e}")))?;
     node.create_server(
         ServiceMapping::Enhanced,
         &name,
@@ -178,23 +191,24 @@ where
         reliable_qos(),
         reliable_qos(),
     )
-    .map_err(|e| dds_error(&format!("service {fqn}/{service}"), e))
+    .map_err(|e| NodeError::dds(format!("service {fqn}/{service}"), e))
 }
 
 struct Publishers {
-    command: Publisher<ThrustCommand>,
-    status: Publisher<AllocationStatus>,
-    achieved: Publisher<WrenchStamped>,
+    command: Publisher<Shared<ThrustCommand>>,
+    status: Publisher<Shared<AllocationStatus>>,
+    achieved: Publisher<Shared<WrenchStamped>>,
     diagnostics: Publisher<DiagnosticArray>,
     thrusters: Vec<Publisher<Float64>>,
 }
 
 impl Publishers {
     fn publish(&self, out: Outputs, log: &mut Logger) {
-        for event in &out.logs {
+        for event in out.logs.iter() {
+            let text = out.log_text(event);
             match event.throttle {
-                Some(period) => log.throttled(event.key, period, event.level, &event.message),
-                None => log.log(event.level, &event.message),
+                Some(period) => log.throttled(event.key, period, event.level, text),
+                None => log.log(event.level, text),
             }
         }
         if let Some(cmd) = out.command {
@@ -205,13 +219,21 @@ impl Publishers {
                     log,
                 );
             }
-            report(self.command.publish(cmd), "thrust_command", log);
+            report(self.command.publish(Shared(cmd)), "thrust_command", log);
         }
         if let Some(status) = out.status {
-            report(self.status.publish(status), "allocation_status", log);
+            report(
+                self.status.publish(Shared(status)),
+                "allocation_status",
+                log,
+            );
         }
         if let Some(achieved) = out.achieved {
-            report(self.achieved.publish(achieved), "achieved_wrench", log);
+            report(
+                self.achieved.publish(Shared(achieved)),
+                "achieved_wrench",
+                log,
+            );
         }
     }
 }
@@ -237,8 +259,8 @@ pub fn run(
     argv: &[String],
     network: Network,
     stop: smol::channel::Receiver<()>,
-    ready: impl FnOnce(Result<(), String>),
-) -> Result<(), String> {
+    ready: impl FnOnce(Result<(), NodeError>),
+) -> Result<(), NodeError> {
     let setup = plan(argv).and_then(|plan| {
         let mut log = Logger::new(
             &plan.id.logger_name(),
@@ -246,7 +268,7 @@ pub fn run(
             plan.args.stdout_logs,
         );
         let context = create_context(network)?;
-        let declared = plan.engine.params();
+        let declared = plan.vehicle.params();
         let mut options = NodeOptions::new()
             .enable_rosout(plan.args.rosout_logs)
             // Our own services answer (see `params`); ros2-client's store only mirrors the
@@ -255,11 +277,12 @@ pub fn run(
         for (name, value) in &declared {
             options = options.declare_parameter(name, params::to_ros(value));
         }
-        let node_name = NodeName::new(&plan.id.namespace, &plan.id.name)
-            .map_err(|e| format!("node name {}: {e}", plan.id.fully_qualified_name()))?;
+        let node_name = NodeName::new(&plan.id.namespace, &plan.id.name).map_err(|e| {
+            NodeError::Name(format!("node name {}: {e}", plan.id.fully_qualified_name()))
+        })?;
         let node = context
             .new_node(node_name, options)
-            .map_err(|e| dds_error(&format!("node {}", plan.id.fully_qualified_name()), e))?;
+            .map_err(|e| NodeError::dds(format!("node {}", plan.id.fully_qualified_name()), e))?;
         if plan.args.rosout_logs {
             log.attach_rosout(node.logging_handle());
         }
@@ -293,15 +316,18 @@ async fn serve(
     log: &mut Logger,
     mut store: ParamStore,
     stop: &smol::channel::Receiver<()>,
-    ready: &mut Option<impl FnOnce(Result<(), String>)>,
-) -> Result<(), String> {
+    ready: &mut Option<impl FnOnce(Result<(), NodeError>)>,
+) -> Result<(), NodeError> {
     let Plan {
-        id, engine, topics, ..
+        id,
+        vehicle,
+        topics,
+        ..
     } = plan;
     let fqn = id.fully_qualified_name();
     let spinner = node
         .spinner()
-        .map_err(|e| dds_error("the node's spinner", e))?;
+        .map_err(|e| NodeError::dds("the node's spinner", e))?;
 
     let wrench_topic = node
         .create_topic(
@@ -309,10 +335,10 @@ async fn serve(
             MessageTypeName::new("geometry_msgs", "WrenchStamped"),
             &wrench_qos(),
         )
-        .map_err(|e| dds_error(&format!("topic {}", topics.wrench), e))?;
+        .map_err(|e| NodeError::dds(format!("topic {}", topics.wrench), e))?;
     let wrench_sub: Subscription<WrenchStamped> = node
         .create_subscription(&wrench_topic, Some(wrench_qos()))
-        .map_err(|e| dds_error(&format!("subscription {}", topics.wrench), e))?;
+        .map_err(|e| NodeError::dds(format!("subscription {}", topics.wrench), e))?;
     let pubs = Publishers {
         command: publisher(node, &topics.thrust_command, MSGS_PACKAGE, "ThrustCommand")?,
         status: publisher(
@@ -357,7 +383,7 @@ async fn serve(
         server(node, &fqn, "describe_parameters", "DescribeParameters")?;
 
     let started = Instant::now();
-    let (mut sup, first) = Supervisor::new(engine, &id.name, started, now_stamp(node));
+    let (mut sup, first) = Supervisor::new(vehicle, &id.name, started, now_stamp(node));
     pubs.publish(first, log);
     log.log(
         LogLevel::Info,
@@ -365,8 +391,8 @@ async fn serve(
             "{fqn} up (domain {}): wrench on {}, method {}, {} thrusters; zero thrust commanded until a wrench arrives",
             node.domain_id(),
             topics.wrench,
-            sup.engine().method(),
-            sup.engine().names().len()
+            sup.vehicle().method(),
+            sup.vehicle().names().len()
         ),
     );
     if let Some(ready) = ready.take() {
@@ -461,12 +487,12 @@ async fn serve(
                 report(describe_srv.send_response(id, DescribeParametersResponse { values }), "describe_parameters response", log);
             },
             req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let outcome = store.set_each(requested(req), Engine::rebuild);
+                let outcome = store.set_each(requested(req), Vehicle::rebuild);
                 let results = apply(outcome, &mut sup, node, &pubs, log);
                 report(set_srv.send_response(id, SetParametersResponse { results }), "set_parameters response", log);
             },
             req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let outcome = store.set_atomically(requested(req), Engine::rebuild);
+                let outcome = store.set_atomically(requested(req), Vehicle::rebuild);
                 let mut results = apply(outcome, &mut sup, node, &pubs, log);
                 let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
                     successful: false,
@@ -497,7 +523,7 @@ fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterVa
 /// Swaps in an accepted configuration, mirrors changed values into ros2-client's store
 /// (which publishes /parameter_events), logs, and converts the results for the wire.
 fn apply(
-    outcome: SetOutcome<Engine>,
+    outcome: SetOutcome<Vehicle>,
     sup: &mut Supervisor,
     node: &Node,
     pubs: &Publishers,
@@ -523,8 +549,8 @@ fn apply(
             &format!("parameter change refused: {reason}"),
         );
     }
-    if let Some(engine) = accepted {
-        let out = sup.reconfigure(engine, Instant::now(), now_stamp(node));
+    if let Some(vehicle) = accepted {
+        let out = sup.reconfigure(vehicle, Instant::now(), now_stamp(node));
         pubs.publish(out, log);
     }
     results.into_iter().map(Into::into).collect()

@@ -111,6 +111,8 @@ impl ParamStore {
         ParamStore { values }
     }
 
+    /// The values held (what the tests inspect; the services answer through the methods below).
+    #[cfg(test)]
     pub fn values(&self) -> &ParamMap {
         &self.values
     }
@@ -257,10 +259,10 @@ impl ParamStore {
 
     /// `set_parameters`: each parameter is applied on its own, in order, and each
     /// accepted one is validated together with the ones accepted before it.
-    pub fn set_each<T>(
+    pub fn set_each<T, E: std::fmt::Display>(
         &mut self,
         params: Vec<(String, ParameterValue)>,
-        mut validate: impl FnMut(&ParamMap) -> Result<T, String>,
+        mut validate: impl FnMut(&ParamMap) -> Result<T, E>,
     ) -> SetOutcome<T> {
         let mut outcome = SetOutcome {
             results: Vec::new(),
@@ -272,7 +274,7 @@ impl ParamStore {
             let result = self
                 .candidate_change(&name, value, &mut candidate)
                 .and_then(|changed| {
-                    let validated = validate(&candidate)?;
+                    let validated = validate(&candidate).map_err(|e| e.to_string())?;
                     if changed {
                         if let Some(v) = candidate.get(&name) {
                             outcome.changed.push((name.clone(), v.clone()));
@@ -288,10 +290,10 @@ impl ParamStore {
     }
 
     /// `set_parameters_atomically`: all or nothing, validated as one map.
-    pub fn set_atomically<T>(
+    pub fn set_atomically<T, E: std::fmt::Display>(
         &mut self,
         params: Vec<(String, ParameterValue)>,
-        validate: impl FnOnce(&ParamMap) -> Result<T, String>,
+        validate: impl FnOnce(&ParamMap) -> Result<T, E>,
     ) -> SetOutcome<T> {
         let mut candidate = self.values.clone();
         let mut changed_names = Vec::new();
@@ -311,15 +313,17 @@ impl ParamStore {
             accepted: None,
             changed: Vec::new(),
         };
-        let result = result.and_then(|()| validate(&candidate)).map(|validated| {
-            changed_names.dedup();
-            outcome.changed = changed_names
-                .iter()
-                .filter_map(|n| candidate.get(n).map(|v| (n.clone(), v.clone())))
-                .collect();
-            self.values = candidate;
-            outcome.accepted = Some(validated);
-        });
+        let result = result
+            .and_then(|()| validate(&candidate).map_err(|e| e.to_string()))
+            .map(|validated| {
+                changed_names.dedup();
+                outcome.changed = changed_names
+                    .iter()
+                    .filter_map(|n| candidate.get(n).map(|v| (n.clone(), v.clone())))
+                    .collect();
+                self.values = candidate;
+                outcome.accepted = Some(validated);
+            });
         outcome.results.push(result);
         outcome
     }

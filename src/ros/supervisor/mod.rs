@@ -1,0 +1,445 @@
+//! What the node decides, without DDS: input screening, the watchdog, status and
+//! diagnostics. Time is passed in (a monotonic `Instant` for the watchdog and dt, a
+//! ROS stamp for messages the node originates), so every rule is unit-tested with
+//! synthetic time.
+//!
+//! States: `Idle` (started, no valid wrench yet) and `Watchdog` (no valid wrench for
+//! `wrench_timeout`) both command zero thrust, once on entry and then every
+//! `wrench_timeout` so late subscribers see it; `Active` allocates every valid wrench.
+//! A rejected wrench (non-finite, or a frame other than `body_frame`) changes nothing
+//! but the counters and the status: the previous command stands until the watchdog acts.
+//!
+//! This file holds the state and the decisions; [`messages`] builds what is published (in
+//! place: a valid wrench allocates no memory) and holds the texts.
+
+pub mod messages;
+
+use std::time::{Duration, Instant};
+
+use super::log::LogLevel;
+use super::msgs::{AllocationStatus, DiagnosticArray, DiagnosticStatus, Time, WrenchStamped};
+use super::vehicle::{Outcome, Vehicle};
+
+use messages::{Counts, Diagnostic, Messages, SaturatedNames, Text};
+pub use messages::{LogEvent, LogText, Logs, Outputs, HARDWARE_ID, LOG_THROTTLE};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    Idle,
+    Active,
+    Watchdog,
+}
+
+/// The last valid wrench: its stamp, its components and when it arrived.
+#[derive(Clone, Copy, Debug)]
+struct Input {
+    stamp: Time,
+    wrench: [f64; 6],
+    arrived: Instant,
+}
+
+/// The node's state machine.
+pub struct Supervisor {
+    vehicle: Vehicle,
+    messages: Messages,
+    node_name: String,
+    mode: Mode,
+    last_input: Option<Input>,
+    /// When the allocator last ran (the origin of dt).
+    last_solve: Option<Instant>,
+    /// The wrench the standing output (the vehicle's solution) was computed for.
+    last_desired: [f64; 6],
+    /// When zero thrust was last published in Idle/Watchdog.
+    zero_sent_at: Option<Instant>,
+    rejected: u64,
+    skipped: u64,
+    period_start: Instant,
+    period_valid: u64,
+    period_rejected: u64,
+    last_reject_reason: String,
+}
+
+const VECTOR_NAMES: [&str; 6] = [
+    "force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z",
+];
+
+impl Supervisor {
+    /// Starts in Idle and returns the start-up zero command.
+    pub fn new(
+        vehicle: Vehicle,
+        node_name: &str,
+        now: Instant,
+        stamp: Time,
+    ) -> (Supervisor, Outputs) {
+        let messages = Messages::new(&vehicle);
+        let mut s = Supervisor {
+            vehicle,
+            messages,
+            node_name: node_name.to_string(),
+            mode: Mode::Idle,
+            last_input: None,
+            last_solve: None,
+            last_desired: [0.0; 6],
+            zero_sent_at: None,
+            rejected: 0,
+            skipped: 0,
+            period_start: now,
+            period_valid: 0,
+            period_rejected: 0,
+            last_reject_reason: String::new(),
+        };
+        let out = s.publish_zero(now, stamp, Text::Static(messages::IDLE));
+        (s, out)
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    pub fn rejected_count(&self) -> u64 {
+        self.rejected
+    }
+
+    pub fn skipped_count(&self) -> u64 {
+        self.skipped
+    }
+
+    fn counts(&self) -> Counts {
+        Counts {
+            rejected: self.rejected,
+            skipped: self.skipped,
+        }
+    }
+
+    fn timeout(&self) -> Duration {
+        Duration::try_from_secs_f64(self.vehicle.settings().wrench_timeout).unwrap_or(Duration::MAX)
+    }
+
+    /// Why `msg` must not be allocated, if it must not.
+    fn screen(&self, msg: &WrenchStamped) -> Result<[f64; 6], String> {
+        let w = msg.wrench.to_array();
+        if let Some(i) = w.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "{} is {}, not a finite number",
+                VECTOR_NAMES[i], w[i]
+            ));
+        }
+        let body = &self.vehicle.settings().body_frame;
+        let frame = &msg.header.frame_id;
+        if !frame.is_empty() && frame != body {
+            return Err(format!(
+                "frame_id '{frame}' is not the body frame '{body}' (parameter body_frame)"
+            ));
+        }
+        Ok(w)
+    }
+
+    /// A wrench arrived; `superseded` newer-than-processed ones were dropped before it.
+    pub fn on_wrench(&mut self, msg: &WrenchStamped, superseded: u64, now: Instant) -> Outputs {
+        self.skipped += superseded;
+        let w = match self.screen(msg) {
+            Ok(w) => w,
+            Err(reason) => return self.reject(msg.header.stamp, reason),
+        };
+        let resumed = self.mode == Mode::Watchdog;
+        let dt = match self.mode {
+            Mode::Active => self
+                .last_solve
+                .map(|t| now.saturating_duration_since(t).as_secs_f64()),
+            Mode::Idle | Mode::Watchdog => {
+                // The thrusters were commanded to zero: rate limits start from there, over
+                // the time since that zero command went out.
+                self.vehicle.reset();
+                self.zero_sent_at
+                    .map(|t| now.saturating_duration_since(t).as_secs_f64())
+            }
+        };
+        self.mode = Mode::Active;
+        self.last_input = Some(Input {
+            stamp: msg.header.stamp,
+            wrench: w,
+            arrived: now,
+        });
+        self.period_valid += 1;
+        let mut logs = Logs::default();
+        if resumed {
+            logs.push(LogEvent {
+                level: LogLevel::Info,
+                key: "resumed",
+                throttle: None,
+                message: LogText::Static(messages::RESUMED),
+            });
+        }
+        self.allocate(msg.header.stamp, w, dt, now, logs)
+    }
+
+    /// An undecodable sample counts as a rejected wrench.
+    pub fn on_undecodable(&mut self, reason: &str, stamp: Time) -> Outputs {
+        self.reject(stamp, format!("undecodable message ({reason})"))
+    }
+
+    fn reject(&mut self, stamp: Time, reason: String) -> Outputs {
+        self.rejected += 1;
+        self.period_rejected += 1;
+        self.last_reject_reason = reason;
+        let counts = self.counts();
+        let mut out = self.messages.status(
+            &self.vehicle,
+            &self.last_desired,
+            counts,
+            stamp,
+            AllocationStatus::STATUS_REJECTED_INPUT,
+            Text::Rejected(&self.last_reject_reason),
+        );
+        let text = out.status.as_ref().map_or("", |s| s.status_text.as_str());
+        let message = format!("{text} ({} rejected so far)", self.rejected);
+        out.logs.push(LogEvent {
+            level: LogLevel::Warn,
+            key: "rejected",
+            throttle: Some(LOG_THROTTLE),
+            message: LogText::Owned(message),
+        });
+        out
+    }
+
+    /// Allocates `w` and describes the outcome; `logs` are the event's lines so far.
+    fn allocate(
+        &mut self,
+        stamp: Time,
+        w: [f64; 6],
+        dt: Option<f64>,
+        now: Instant,
+        logs: Logs,
+    ) -> Outputs {
+        self.vehicle.solve(&w, dt);
+        self.last_solve = Some(now);
+        self.last_desired = w;
+        let counts = self.counts();
+        let v = &self.vehicle;
+        let s = v.solution();
+        let desired = &self.last_desired;
+        // A commanded DOF that the vehicle does not control is unallocated, not ok.
+        let uncontrolled = v
+            .unconfigured_dofs()
+            .iter()
+            .any(|d| desired[d.index()] != 0.0);
+        // Everything but OK is also logged, throttled, under its own key.
+        let (code, text, log) = match &s.outcome {
+            Outcome::Ok if uncontrolled => (
+                AllocationStatus::STATUS_SATURATED,
+                Text::Uncontrolled {
+                    dofs: v.unconfigured_dofs(),
+                    desired,
+                },
+                Some((LogLevel::Warn, "uncontrolled")),
+            ),
+            Outcome::Ok => (
+                AllocationStatus::STATUS_OK,
+                Text::Static(messages::OK),
+                None,
+            ),
+            Outcome::Saturated => (
+                AllocationStatus::STATUS_SATURATED,
+                Text::Saturated {
+                    names: SaturatedNames {
+                        names: v.names(),
+                        saturated: &s.saturated,
+                    },
+                    worst_residual: messages::worst_residual(desired, &s.achieved),
+                },
+                Some((LogLevel::Warn, "saturated")),
+            ),
+            Outcome::Fallback(reason) => (
+                AllocationStatus::STATUS_FALLBACK,
+                Text::Fallback(*reason),
+                Some((LogLevel::Warn, "fallback")),
+            ),
+            Outcome::Failed(reason) => (
+                AllocationStatus::STATUS_FAILED,
+                Text::Failed(reason),
+                Some((LogLevel::Error, "failed")),
+            ),
+        };
+        let mut out = self.messages.all(v, desired, counts, stamp, code, text);
+        out.logs = logs;
+        if let Some((level, key)) = log {
+            out.logs.push(LogEvent {
+                level,
+                key,
+                throttle: Some(LOG_THROTTLE),
+                message: LogText::StatusText,
+            });
+        }
+        out
+    }
+
+    fn publish_zero(&mut self, now: Instant, stamp: Time, text: Text<'static>) -> Outputs {
+        self.vehicle.command_zero(Outcome::Ok);
+        self.last_desired = [0.0; 6];
+        self.zero_sent_at = Some(now);
+        let code = match self.mode {
+            Mode::Watchdog => AllocationStatus::STATUS_WATCHDOG,
+            Mode::Idle | Mode::Active => AllocationStatus::STATUS_IDLE,
+        };
+        let counts = self.counts();
+        self.messages
+            .all(&self.vehicle, &self.last_desired, counts, stamp, code, text)
+    }
+
+    fn watchdog_text(&self, now: Instant, arrived: Instant) -> Text<'static> {
+        Text::Watchdog {
+            silent_s: now.saturating_duration_since(arrived).as_secs_f64(),
+            timeout_s: self.vehicle.settings().wrench_timeout,
+        }
+    }
+
+    /// Periodic check: trips the watchdog, and repeats the zero command while idle.
+    pub fn on_tick(&mut self, now: Instant, stamp: Time) -> Outputs {
+        let timeout = self.timeout();
+        match self.mode {
+            Mode::Active => {
+                let Some(input) = self.last_input else {
+                    return Outputs::default();
+                };
+                if now.saturating_duration_since(input.arrived) < timeout {
+                    return Outputs::default();
+                }
+                self.mode = Mode::Watchdog;
+                self.vehicle.reset();
+                let text = self.watchdog_text(now, input.arrived);
+                let mut out = self.publish_zero(now, stamp, text);
+                out.logs.push(LogEvent {
+                    level: LogLevel::Warn,
+                    key: "watchdog",
+                    throttle: None,
+                    message: LogText::StatusText,
+                });
+                out
+            }
+            Mode::Idle | Mode::Watchdog => {
+                let due = self
+                    .zero_sent_at
+                    .is_none_or(|t| now.saturating_duration_since(t) >= timeout);
+                if !due {
+                    return Outputs::default();
+                }
+                let text = match (self.mode, self.last_input) {
+                    (Mode::Watchdog, Some(input)) => self.watchdog_text(now, input.arrived),
+                    _ => Text::Static(messages::IDLE),
+                };
+                self.publish_zero(now, stamp, text)
+            }
+        }
+    }
+
+    /// Swaps in a new configuration (a parameter set was accepted) and republishes: the
+    /// last valid wrench re-allocated when active, zero thrust otherwise.
+    pub fn reconfigure(&mut self, mut vehicle: Vehicle, now: Instant, stamp: Time) -> Outputs {
+        // The thrusters are where the old allocator left them: rate limits continue from there.
+        vehicle.continue_from(&self.vehicle);
+        self.vehicle = vehicle;
+        self.messages.configure(&self.vehicle);
+        match (self.mode, self.last_input) {
+            (Mode::Active, Some(input)) => {
+                let dt = self
+                    .last_solve
+                    .map(|t| now.saturating_duration_since(t).as_secs_f64());
+                self.allocate(input.stamp, input.wrench, dt, now, Logs::default())
+            }
+            _ => {
+                let text = match self.mode {
+                    Mode::Watchdog => messages::WATCHDOG_RECONFIGURED,
+                    _ => messages::IDLE_RECONFIGURED,
+                };
+                self.publish_zero(now, stamp, Text::Static(text))
+            }
+        }
+    }
+
+    /// Zero thrust on the way out.
+    pub fn shutdown(&mut self, now: Instant, stamp: Time) -> Outputs {
+        self.mode = Mode::Idle;
+        self.publish_zero(now, stamp, Text::Static(messages::SHUTDOWN))
+    }
+
+    /// The 1 Hz diagnostic; resets the per-period counters.
+    pub fn diagnostics(&mut self, now: Instant, stamp: Time) -> DiagnosticArray {
+        let elapsed = now
+            .saturating_duration_since(self.period_start)
+            .as_secs_f64();
+        let rate = if elapsed > 0.0 {
+            self.period_valid as f64 / elapsed
+        } else {
+            0.0
+        };
+        let s = self.vehicle.solution();
+        let saturated = SaturatedNames {
+            names: self.vehicle.names(),
+            saturated: &s.saturated,
+        };
+        let (level, summary) = self.diagnostic_summary(now, elapsed, saturated);
+        let watchdog = match self.mode {
+            Mode::Idle => "idle",
+            Mode::Active => "ok",
+            Mode::Watchdog => "tripped",
+        };
+        let msg = Diagnostic {
+            node_name: &self.node_name,
+            level,
+            summary,
+            method: self.vehicle.method(),
+            saturated,
+            worst_residual: messages::worst_residual(&self.last_desired, &s.achieved),
+            input_rate_hz: rate,
+            solve_time_us: s.solve_time_us,
+            counts: self.counts(),
+            watchdog,
+        }
+        .to_msg(stamp);
+        self.period_start = now;
+        self.period_valid = 0;
+        self.period_rejected = 0;
+        msg
+    }
+
+    fn diagnostic_summary<'a>(
+        &'a self,
+        now: Instant,
+        elapsed: f64,
+        saturated: SaturatedNames<'a>,
+    ) -> (u8, Text<'a>) {
+        let outcome = &self.vehicle.solution().outcome;
+        if let Outcome::Failed(reason) = outcome {
+            return (DiagnosticStatus::ERROR, Text::Failed(reason));
+        }
+        if self.mode == Mode::Watchdog {
+            let silent_s = self.last_input.as_ref().map_or(0.0, |i| {
+                now.saturating_duration_since(i.arrived).as_secs_f64()
+            });
+            return (DiagnosticStatus::WARN, Text::WatchdogSummary { silent_s });
+        }
+        if self.period_rejected > 0 {
+            return (
+                DiagnosticStatus::WARN,
+                Text::RejectedSummary {
+                    count: self.period_rejected,
+                    elapsed_s: elapsed,
+                    last_reason: &self.last_reject_reason,
+                },
+            );
+        }
+        match (&self.mode, outcome) {
+            (Mode::Idle, _) => (DiagnosticStatus::OK, Text::Static(messages::IDLE)),
+            (_, Outcome::Fallback(reason)) => (DiagnosticStatus::WARN, Text::Fallback(*reason)),
+            (_, Outcome::Saturated) => (DiagnosticStatus::WARN, Text::SaturatedSummary(saturated)),
+            _ => (DiagnosticStatus::OK, Text::Static(messages::OK)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
