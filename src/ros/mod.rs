@@ -74,7 +74,7 @@ impl Network {
 pub fn run(args: Vec<String>) -> Result<(), NodeError> {
     let network = Network::from_env()?;
     // Check the command line and files before installing handlers or touching DDS.
-    node::plan(&args)?;
+    let plan = node::plan(&args)?;
     let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
     let mut signals = signal_hook::iterator::Signals::new([
         signal_hook::consts::SIGINT,
@@ -96,7 +96,7 @@ pub fn run(args: Vec<String>) -> Result<(), NodeError> {
         })
         .map_err(|e| NodeError::system("start the signal thread", e))?;
     drop(signal_thread);
-    node::run(&args, network, stop_rx, |_| {})
+    node::run(plan, network, stop_rx, |_| {})
 }
 
 /// A node running in a thread of this process (for tests and embedding). Dropping the
@@ -114,12 +114,13 @@ pub fn spawn(args: Vec<String>, network: Network) -> Result<NodeHandle, String> 
 }
 
 fn spawn_node(args: Vec<String>, network: Network) -> Result<NodeHandle, NodeError> {
+    let plan = node::plan(&args)?;
     let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let thread = std::thread::Builder::new()
         .name("thrust_allocator".into())
         .spawn(move || {
-            node::run(&args, network, stop_rx, move |r| {
+            node::run(plan, network, stop_rx, move |r| {
                 let _ = ready_tx.send(r);
             })
         })

@@ -253,41 +253,47 @@ fn now_stamp(node: &Node) -> Time {
     Time::from_nanos(node.time_now().to_nanos())
 }
 
-/// Runs the node until `stop` yields or closes. `ready` is called once: with `Ok` when
-/// the node is up, or with the start-up error (which is also returned).
+/// Everything [`run`] needs before it serves: the plan, the DDS context and node, the
+/// logger and the declared parameters.
+type Started = (Plan, Context, Node, Logger, crate::params::ParamMap);
+
+fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
+    let mut log = Logger::new(
+        &plan.id.logger_name(),
+        &plan.args.log_levels,
+        plan.args.stdout_logs,
+    );
+    let context = create_context(network)?;
+    let declared = plan.vehicle.params();
+    let mut options = NodeOptions::new()
+        .enable_rosout(plan.args.rosout_logs)
+        // Our own services answer (see `params`); ros2-client's store only mirrors the
+        // values so that /parameter_events are published.
+        .start_parameter_services(false);
+    for (name, value) in &declared {
+        options = options.declare_parameter(name, params::to_ros(value));
+    }
+    let node_name = NodeName::new(&plan.id.namespace, &plan.id.name).map_err(|e| {
+        NodeError::Name(format!("node name {}: {e}", plan.id.fully_qualified_name()))
+    })?;
+    let node = context
+        .new_node(node_name, options)
+        .map_err(|e| NodeError::dds(format!("node {}", plan.id.fully_qualified_name()), e))?;
+    if plan.args.rosout_logs {
+        log.attach_rosout(node.logging_handle());
+    }
+    Ok((plan, context, node, log, declared))
+}
+
+/// Runs the node of `plan` until `stop` yields or closes. `ready` is called once: with
+/// `Ok` when the node is up, or with the start-up error (which is also returned).
 pub fn run(
-    argv: &[String],
+    plan: Plan,
     network: Network,
     stop: smol::channel::Receiver<()>,
     ready: impl FnOnce(Result<(), NodeError>),
 ) -> Result<(), NodeError> {
-    let setup = plan(argv).and_then(|plan| {
-        let mut log = Logger::new(
-            &plan.id.logger_name(),
-            &plan.args.log_levels,
-            plan.args.stdout_logs,
-        );
-        let context = create_context(network)?;
-        let declared = plan.vehicle.params();
-        let mut options = NodeOptions::new()
-            .enable_rosout(plan.args.rosout_logs)
-            // Our own services answer (see `params`); ros2-client's store only mirrors the
-            // values so that /parameter_events are published.
-            .start_parameter_services(false);
-        for (name, value) in &declared {
-            options = options.declare_parameter(name, params::to_ros(value));
-        }
-        let node_name = NodeName::new(&plan.id.namespace, &plan.id.name).map_err(|e| {
-            NodeError::Name(format!("node name {}: {e}", plan.id.fully_qualified_name()))
-        })?;
-        let node = context
-            .new_node(node_name, options)
-            .map_err(|e| NodeError::dds(format!("node {}", plan.id.fully_qualified_name()), e))?;
-        if plan.args.rosout_logs {
-            log.attach_rosout(node.logging_handle());
-        }
-        Ok((plan, context, node, log, declared))
-    });
+    let setup = start(plan, network);
     let (plan, _context, mut node, mut log, declared) = match setup {
         Ok(s) => s,
         Err(e) => {
