@@ -24,7 +24,7 @@ const UKWIAL: &str = r#"
 
 const TOL_N: f64 = 1e-3;
 
-fn engine(extra: &[(&str, crate::params::ParamValue)]) -> Vehicle {
+fn vehicle(extra: &[(&str, crate::params::ParamValue)]) -> Vehicle {
     let mut map = parse_params_yaml(UKWIAL, "thrust_allocator", "/").unwrap();
     for (k, v) in extra {
         map.insert(k.to_string(), v.clone());
@@ -61,7 +61,7 @@ fn wrench(stamp_sec: i32, fx: f64, fy: f64, tz: f64, frame: &str) -> WrenchStamp
 
 fn start() -> (Supervisor, Outputs, Instant) {
     let t0 = Instant::now();
-    let (s, out) = Supervisor::new(engine(&[]), "alloc", t0, Time { sec: 1, nanosec: 0 });
+    let (s, out) = Supervisor::new(vehicle(&[]), "alloc", t0, Time { sec: 1, nanosec: 0 });
     (s, out, t0)
 }
 
@@ -247,7 +247,7 @@ fn skipped_wrenches_are_counted() {
 fn reconfigure_reallocates_the_last_wrench_with_a_disabled_thruster() {
     let (mut s, _, t0) = start();
     s.on_wrench(&wrench(5, 300.0, -50.0, 10.0, "base_link"), 0, ms(t0, 1));
-    let disabled = engine(&[(
+    let disabled = vehicle(&[(
         "thrusters.hrr.enabled",
         crate::params::ParamValue::Bool(false),
     )]);
@@ -276,14 +276,14 @@ fn a_fault_that_loses_a_dof_is_accepted_live_but_not_at_start_up() {
         Config::from_params(&map).and_then(Vehicle::new).is_err(),
         "a params file that cannot produce heave is refused"
     );
-    let engine = match Vehicle::rebuild(&map) {
+    let faulty = match Vehicle::rebuild(&map) {
         Ok(e) => e,
         Err(e) => panic!("disabling vert at run time refused: {e}"),
     };
-    assert_eq!(engine.uncontrollable_dofs(), ["heave"]);
+    assert_eq!(faulty.uncontrollable_dofs(), ["heave"]);
     let (mut s, _, t0) = start();
     s.on_wrench(&wrench(1, 300.0, -50.0, 10.0, "base_link"), 0, ms(t0, 1));
-    let out = s.reconfigure(engine, ms(t0, 2), Time::default());
+    let out = s.reconfigure(faulty, ms(t0, 2), Time::default());
     let status = out.status.unwrap();
     assert_eq!(status.uncontrollable_dofs, ["heave"]);
     assert_eq!(out.command.unwrap().thrust[4], 0.0);
@@ -299,7 +299,7 @@ fn a_fault_that_loses_a_dof_is_accepted_live_but_not_at_start_up() {
 
 #[test]
 fn safety_check_refuses_non_finite_out_of_limit_and_disabled_thrust() {
-    let mut e = engine(&[(
+    let mut e = vehicle(&[(
         "thrusters.hrr.enabled",
         crate::params::ParamValue::Bool(false),
     )]);
@@ -366,10 +366,10 @@ fn rate_limited(rate: f64) -> Vec<(String, crate::params::ParamValue)> {
         .collect()
 }
 
-fn engine_with(extra: &[(String, crate::params::ParamValue)]) -> Vehicle {
+fn vehicle_with(extra: &[(String, crate::params::ParamValue)]) -> Vehicle {
     let refs: Vec<(&str, crate::params::ParamValue)> =
         extra.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
-    engine(&refs)
+    vehicle(&refs)
 }
 
 #[test]
@@ -400,7 +400,7 @@ fn a_commanded_dof_the_vehicle_does_not_control_is_reported_not_ok() {
 fn the_first_wrench_after_start_up_is_rate_limited_from_zero() {
     let t0 = Instant::now();
     let (mut s, _) = Supervisor::new(
-        engine_with(&rate_limited(100.0)),
+        vehicle_with(&rate_limited(100.0)),
         "alloc",
         t0,
         Time::default(),
@@ -422,7 +422,7 @@ fn the_first_wrench_after_start_up_is_rate_limited_from_zero() {
 fn a_parameter_change_continues_from_the_standing_thrust() {
     let t0 = Instant::now();
     let (mut s, _) = Supervisor::new(
-        engine_with(&rate_limited(1000.0)),
+        vehicle_with(&rate_limited(1000.0)),
         "alloc",
         t0,
         Time::default(),
@@ -445,7 +445,7 @@ fn a_parameter_change_continues_from_the_standing_thrust() {
         crate::params::ParamValue::String("wls".into()),
     ));
     let cmd = s
-        .reconfigure(engine_with(&next), ms(t0, 410), Time::default())
+        .reconfigure(vehicle_with(&next), ms(t0, 410), Time::default())
         .command
         .unwrap();
     for (a, b) in cmd.thrust.iter().zip(&last) {
@@ -551,7 +551,7 @@ mod counting {
 /// publishing.
 fn allocations_per_wrench(method: &str, w: &WrenchStamped) -> u64 {
     let t0 = Instant::now();
-    let vehicle = engine(&[("method", crate::params::ParamValue::String(method.into()))]);
+    let vehicle = vehicle(&[("method", crate::params::ParamValue::String(method.into()))]);
     let (mut s, _) = Supervisor::new(vehicle, "alloc", t0, Time::default());
     for i in 0..5 {
         drop(s.on_wrench(w, 0, ms(t0, 10 * i)));
