@@ -7,12 +7,9 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use serde_json::{json, Map, Value};
 
+use crate::alloc::walsh::walsh_inverse;
 use crate::alloc::{Allocator, Status};
 use crate::config::{self, Config};
 use crate::dof::Dof;
@@ -294,70 +291,9 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
     Ok(s)
 }
 
-/// Maximum and minimum of one DOF alone (the others held at 0) within the thrust limits: two
-/// LPs `max ±t  s.t.  T f = t eᵢ,  f_min ≤ f ≤ f_max`, solved with Clarabel.
-pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String> {
-    let t = config.allocation_matrix();
-    let (m, k) = t.shape();
-    let enabled = config.enabled_indices();
-    let mut ranges = Vec::with_capacity(m);
-    for (row, dof) in config.dofs.iter().enumerate() {
-        let mut extremes = [0.0; 2];
-        for (slot, sign) in [1.0, -1.0].into_iter().enumerate() {
-            // x = [f; t]; rows: T f − eᵢ t = 0 (m), f ≤ ub (k), −f ≤ −lb (k).
-            let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); k + 1];
-            for j in 0..k {
-                for r in 0..m {
-                    if t[(r, j)] != 0.0 {
-                        cols[j].push((r, t[(r, j)]));
-                    }
-                }
-                cols[j].push((m + j, 1.0));
-                cols[j].push((m + k + j, -1.0));
-            }
-            cols[k].push((row, -1.0));
-            let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-            for c in &cols {
-                for &(r, v) in c {
-                    rowval.push(r);
-                    nzval.push(v);
-                }
-                colptr.push(rowval.len());
-            }
-            let a = CscMatrix::new(m + 2 * k, k + 1, colptr, rowval, nzval);
-            let mut b = vec![0.0; m + 2 * k];
-            for (c, &i) in enabled.iter().enumerate() {
-                b[m + c] = config.thrusters[i].max_thrust;
-                b[m + k + c] = -config.thrusters[i].min_thrust;
-            }
-            let mut q = vec![0.0; k + 1];
-            q[k] = -sign;
-            let p = CscMatrix::zeros((k + 1, k + 1));
-            let settings = DefaultSettingsBuilder::default()
-                .verbose(false)
-                .build()
-                .map_err(|e| e.to_string())?;
-            let cones = [
-                SupportedConeT::ZeroConeT(m),
-                SupportedConeT::NonnegativeConeT(2 * k),
-            ];
-            let mut solver =
-                DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
-            solver.solve();
-            extremes[slot] = match solver.solution.status {
-                SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x[k],
-                other => {
-                    return Err(format!(
-                        "attainable range of {dof}: clarabel ended with status {}",
-                        crate::alloc::status::status_text(other)
-                    ))
-                }
-            };
-        }
-        ranges.push((*dof, extremes[0], extremes[1]));
-    }
-    Ok(ranges)
-}
+/// The attainable range of each DOF alone: see [`crate::alloc::attainable`] (kept here for the
+/// callers of `cli::attainable_range`, e.g. the allocator benchmark).
+pub use crate::alloc::attainable::attainable_range;
 
 /// `inspect`: the report as text (tables or JSON).
 pub fn inspect(args: &InspectArgs) -> Result<String, String> {
@@ -370,7 +306,7 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         .iter()
         .map(|&i| config.thrusters[i].name.as_str())
         .collect();
-    let walsh = crate::alloc::linear::walsh_inverse(&t, &config.dofs, &names);
+    let walsh = walsh_inverse(&t, &config.dofs, &names);
     let ranges = attainable_range(&config)?;
 
     if args.files.json {
@@ -398,7 +334,7 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
             "condition_number": if analysis.condition_number.is_finite() { json!(analysis.condition_number) } else { Value::Null },
             "uncontrollable": analysis.uncontrollable.iter().map(|d| d.name()).collect::<Vec<_>>(),
             "walsh_applies": walsh.is_ok(),
-            "walsh_reason": walsh.as_ref().err(),
+            "walsh_reason": walsh.as_ref().err().map(|e| e.to_string()),
             "attainable": range,
         });
         return Ok(format!(

@@ -6,7 +6,7 @@ mod common;
 use std::collections::BTreeMap;
 
 use common::{load, repo, with_method, ALL_METHODS};
-use rov_thrust_allocator::alloc::linear::walsh_matrix;
+use rov_thrust_allocator::alloc::walsh::walsh_matrix;
 use rov_thrust_allocator::config::Method;
 use rov_thrust_allocator::dof::Dof;
 use rov_thrust_allocator::{Allocator, Status};

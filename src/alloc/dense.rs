@@ -60,14 +60,18 @@ pub fn free_columns_least_squares(
 
 /// Least squares `min ‖A x − b‖` by Householder QR, for a column-major `rows × cols` matrix `a`
 /// (rows ≥ cols, full column rank), overwriting `a` and `b`; the solution is left in `b[..cols]`.
+/// The general case of the stacked form below, for its tests.
+#[cfg(test)]
 pub fn householder_least_squares(a: &mut [f64], rows: usize, cols: usize, b: &mut [f64]) {
     householder_least_squares_stacked(a, rows, cols, rows, b)
 }
 
-/// [`householder_least_squares`] for `A = [D; diag]`: a dense `top × cols` block on a diagonal
-/// block (row `top + j` has its only entry in column j), as in regularised least squares. Below
-/// row `top + j` column j and all reflectors before it are zero there, so reflector j only spans
-/// rows `j ..= top + j`, which halves the work. `top = rows` is the general case.
+/// Least squares `min ‖A x − b‖` by Householder QR, for a column-major `rows × cols` matrix `a`
+/// (rows ≥ cols, full column rank) of the form `A = [D; diag]`: a dense `top × cols` block on a
+/// diagonal block (row `top + j` has its only entry in column j), as in regularised least
+/// squares. Overwrites `a` and `b`; the solution is left in `b[..cols]`. Below row `top + j`
+/// column j and all reflectors before it are zero there, so reflector j only spans rows
+/// `j ..= top + j`, which halves the work. `top = rows` is the general case.
 pub fn householder_least_squares_stacked(
     a: &mut [f64],
     rows: usize,

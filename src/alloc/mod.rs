@@ -7,30 +7,37 @@
 //! Every output, for every method and every finite input, is finite and within each thruster's
 //! limits (and rate limits, when `max_rate` and `dt` are given). A non-finite wrench is an
 //! error and leaves the previous output untouched.
+//!
+//! This file builds the allocator and runs the fallback chain; the engines implement one
+//! [`Engine`] trait (`linear`: pseudoinverse, svd and walsh; `wls`; `qp`), [`output`] is the
+//! output pass shared by all of them and [`status`] the types of what one call reports.
 
+pub mod attainable;
 pub mod dense;
+pub mod engine;
 pub mod linear;
+mod output;
 pub mod qp;
+pub mod sparse;
 pub mod status;
+pub mod walsh;
 pub mod wls;
 
 use crate::config::{Config, ConfigError, Method, SaturationPolicy};
 use crate::dof::Dof;
 use crate::geometry;
 use linear::LinearEngine;
+use output::{Answer, OutputPass};
 use qp::QpEngine;
-use wls::WlsEngine;
+use wls::{WlsEngine, WlsProblem};
 
+pub use attainable::attainable_range;
+pub use engine::Engine;
 pub use status::{
-    AllocError, Allocation, FallbackReason, Status, ACHIEVED_TOLERANCE, BOUND_SLACK,
+    AllocError, Allocation, FallbackReason, SolveFailure, Status, ACHIEVED_TOLERANCE, BOUND_SLACK,
     SATURATION_TOLERANCE,
 };
-
-enum Engine {
-    Qp(Box<QpEngine>),
-    Wls(WlsEngine),
-    Linear(LinearEngine),
-}
+pub use walsh::WalshError;
 
 /// A built allocator for one configuration.
 pub struct Allocator {
@@ -38,25 +45,24 @@ pub struct Allocator {
     method: Method,
     /// Why the configured method is not the one running (walsh after a fault), if so.
     degraded: Option<String>,
-    engine: Engine,
-    /// Fallbacks for `qp`: the active-set method, then the scaled pseudo-inverse.
-    fallback_wls: Option<WlsEngine>,
+    /// The configured method's engine (`pseudoinverse` when walsh is degraded). Its own
+    /// fallback (`qp`: its `wls` probe) answers when it fails.
+    engine: Box<dyn Engine + Send + Sync>,
+    /// Whether the engine's output is checked (see [`Engine::checked_output`]).
+    checked: bool,
+    /// The last fallback: the scaled pseudo-inverse, for a bad output.
     fallback_scaled: LinearEngine,
-    /// Full 6 × k matrix of the enabled thrusters by columns (`[c * 6 + r]`), for the
-    /// achieved wrench as six independent accumulations.
-    full_enabled: Vec<f64>,
-    dof_rows: Vec<usize>,
-    enabled: Vec<usize>,
+    /// T, H and Γ, for [`Allocator::objective`].
+    problem: WlsProblem,
+    /// The output pass: also the DOF rows, the enabled thrusters and their limits.
+    pass: OutputPass,
     uncontrollable: Vec<Dof>,
     units: Vec<String>,
     curves: Vec<Option<crate::thruster::Curve>>,
     commands: Vec<f64>,
-    /// Limits, rate limits and saturation tolerances of the enabled thrusters.
-    min: Vec<f64>,
-    max: Vec<f64>,
+    /// Rate limits of the enabled thrusters.
     rate: Vec<Option<f64>>,
     has_rate: bool,
-    saturation_tol: Vec<f64>,
     // Per-call state.
     prev: Vec<f64>,
     tau: Vec<f64>,
@@ -93,31 +99,29 @@ impl Allocator {
         let pinv = linear::weighted_pseudoinverse(&t, &weights);
 
         let mut degraded = None;
-        let engine = match config.method {
-            Method::Qp => Engine::Qp(Box::new(
-                QpEngine::new(&t_rows, m, k, &weights, &priority).map_err(|e| {
-                    ConfigError::Invalid {
-                        key: "method".into(),
-                        value: "\"qp\"".into(),
-                        reason: e,
-                    }
-                })?,
-            )),
-            Method::Wls => Engine::Wls(WlsEngine::new(&t_rows, m, k, &weights, &priority)),
-            Method::Pseudoinverse => Engine::Linear(LinearEngine::new(
+        let engine: Box<dyn Engine + Send + Sync> = match config.method {
+            Method::Qp => Box::new(QpEngine::new(&t_rows, m, k, &weights, &priority).map_err(
+                |e| ConfigError::Invalid {
+                    key: "method".into(),
+                    value: "\"qp\"".into(),
+                    reason: e,
+                },
+            )?),
+            Method::Wls => Box::new(WlsEngine::new(&t_rows, m, k, &weights, &priority)),
+            Method::Pseudoinverse => Box::new(LinearEngine::new(
                 &pinv,
                 &t,
                 weights.clone(),
                 config.saturation,
             )),
-            Method::Svd => Engine::Linear(LinearEngine::new(
+            Method::Svd => Box::new(LinearEngine::new(
                 &linear::svd_inverse(&t, config.svd_floor),
                 &t,
                 vec![1.0; k],
                 config.saturation,
             )),
-            Method::Walsh => match linear::walsh_inverse(&t, &config.dofs, &names) {
-                Ok(p) => Engine::Linear(LinearEngine::new(&p, &t, vec![1.0; k], config.saturation)),
+            Method::Walsh => match walsh::walsh_inverse(&t, &config.dofs, &names) {
+                Ok(p) => Box::new(LinearEngine::new(&p, &t, vec![1.0; k], config.saturation)),
                 Err(reason) => {
                     // Refuse a vehicle that lacks the structure; only a vehicle that has it with
                     // every thruster running and lost it to a fault degrades to pseudoinverse.
@@ -126,7 +130,7 @@ impl Allocator {
                     let all_names: Vec<&str> =
                         whole.thrusters.iter().map(|t| t.name.as_str()).collect();
                     let structured = enabled.len() < config.thrusters.len()
-                        && linear::walsh_inverse(
+                        && walsh::walsh_inverse(
                             &whole.allocation_matrix(),
                             &whole.dofs,
                             &all_names,
@@ -140,7 +144,7 @@ impl Allocator {
                         });
                     }
                     degraded = Some(format!("walsh does not apply with thrusters disabled: {reason}; using pseudoinverse"));
-                    Engine::Linear(LinearEngine::new(
+                    Box::new(LinearEngine::new(
                         &pinv,
                         &t,
                         weights.clone(),
@@ -149,16 +153,10 @@ impl Allocator {
                 }
             },
         };
-        let fallback_wls = matches!(config.method, Method::Qp)
-            .then(|| WlsEngine::new(&t_rows, m, k, &weights, &priority));
         let fallback_scaled =
             LinearEngine::new(&pinv, &t, weights.clone(), SaturationPolicy::Scale);
 
-        let full_m = config.full_matrix();
         let n = config.thrusters.len();
-        let full_enabled: Vec<f64> = (0..6 * k)
-            .map(|x| full_m[(x % 6, enabled[x / 6])])
-            .collect();
         let units = (0..n)
             .map(|i| {
                 config
@@ -172,37 +170,25 @@ impl Allocator {
         } else {
             config.method
         };
-        let th = |f: fn(&crate::config::ThrusterConfig) -> f64| {
-            enabled
-                .iter()
-                .map(|&i| f(&config.thrusters[i]))
-                .collect::<Vec<f64>>()
-        };
         let rate: Vec<Option<f64>> = enabled
             .iter()
             .map(|&i| config.thrusters[i].max_rate)
             .collect();
-        let (min, max) = (th(|t| t.min_thrust), th(|t| t.max_thrust));
-        let saturation_tol = th(|t| SATURATION_TOLERANCE * (t.max_thrust - t.min_thrust));
         Ok(Allocator {
             config: config.clone(),
             method: config.method,
             degraded,
+            checked: engine.checked_output(),
             engine,
-            fallback_wls,
             fallback_scaled,
-            full_enabled,
-            dof_rows: config.dofs.iter().map(|d| d.index()).collect(),
-            enabled,
+            problem: WlsProblem::new(&t_rows, m, k, &weights, &priority),
+            pass: OutputPass::new(config),
             uncontrollable,
             units,
             curves: (0..n).map(|i| config.curve_of(i).cloned()).collect(),
             commands: vec![0.0; n],
-            min,
-            max,
             has_rate: rate.iter().any(|r| r.is_some()),
             rate,
-            saturation_tol,
             prev: vec![0.0; n],
             tau: vec![0.0; m],
             lb: vec![0.0; k],
@@ -307,12 +293,7 @@ impl Allocator {
     /// as after the node commanded zero thrust.
     pub fn reset(&mut self) {
         self.prev.iter_mut().for_each(|x| *x = 0.0);
-        if let Engine::Wls(w) = &mut self.engine {
-            w.reset();
-        }
-        if let Some(w) = &mut self.fallback_wls {
-            w.reset();
-        }
+        self.engine.reset();
     }
 
     /// Allocates a full body wrench `[Fx, Fy, Fz, Mx, My, Mz]`; components of DOFs that are not
@@ -330,7 +311,7 @@ impl Allocator {
                 });
             }
         }
-        for (i, &row) in self.dof_rows.iter().enumerate() {
+        for (i, &row) in self.pass.dof_rows.iter().enumerate() {
             self.tau[i] = wrench[row];
         }
         self.run(dt)
@@ -339,9 +320,9 @@ impl Allocator {
     /// Allocates τ given in the configured DOFs (in `dofs` order). `dt` (s since the previous
     /// call) enables the rate limits; `None` ignores them.
     pub fn allocate(&mut self, tau: &[f64], dt: Option<f64>) -> Result<&Allocation, AllocError> {
-        if tau.len() != self.dof_rows.len() {
+        if tau.len() != self.tau.len() {
             return Err(AllocError::Dimension {
-                expected: self.dof_rows.len(),
+                expected: self.tau.len(),
                 got: tau.len(),
             });
         }
@@ -367,8 +348,8 @@ impl Allocator {
         // known (only then are they copied).
         let rate_limited = match (self.has_rate, dt) {
             (true, Some(dt)) => {
-                for (c, &i) in self.enabled.iter().enumerate() {
-                    let (mut lo, mut hi) = (self.min[c], self.max[c]);
+                for (c, &i) in self.pass.enabled.iter().enumerate() {
+                    let (mut lo, mut hi) = (self.pass.min[c], self.pass.max[c]);
                     if let Some(rate) = self.rate[c] {
                         lo = lo.max(self.prev[i] - rate * dt);
                         hi = hi.min(self.prev[i] + rate * dt);
@@ -383,7 +364,7 @@ impl Allocator {
         let (lb, ub) = if rate_limited {
             (&self.lb[..], &self.ub[..])
         } else {
-            (&self.min[..], &self.max[..])
+            (&self.pass.min[..], &self.pass.max[..])
         };
 
         let mut fallback = self
@@ -395,27 +376,26 @@ impl Allocator {
         } else {
             self.method
         };
-        let (iterations, iterative) = match &mut self.engine {
-            // Finite and within bounds by construction (the final clamp below also maps a NaN
-            // from an overflowing τ to a bound-respecting value).
-            Engine::Linear(e) => (e.solve(&self.tau, lb, ub, &mut self.f), false),
-            Engine::Wls(e) => (e.solve(&self.tau, lb, ub, &mut self.f), true),
-            Engine::Qp(e) => match e.solve(&self.tau, lb, ub, &mut self.f) {
-                Ok(it) => (it, true),
-                Err(failure) => {
-                    method_used = Method::Wls;
-                    fallback = Some(FallbackReason::QpFailed(failure));
-                    let it = match &mut self.fallback_wls {
-                        Some(w) => w.solve(&self.tau, lb, ub, &mut self.f),
-                        None => 0,
-                    };
-                    (it, true)
+        let engine = &mut *self.engine;
+        let iterations = match engine.solve(&self.tau, lb, ub, &mut self.f) {
+            Ok(it) => it,
+            // Only `qp` fails; its fallback is `wls`, which does not.
+            Err(failure) => {
+                method_used = Method::Wls;
+                fallback = Some(FallbackReason::QpFailed(failure));
+                match engine.fallback() {
+                    Some(w) => w.solve(&self.tau, lb, ub, &mut self.f).unwrap_or_else(|_| {
+                        // Unreachable; the check below replaces this output.
+                        self.f.iter_mut().for_each(|x| *x = f64::NAN);
+                        0
+                    }),
+                    None => 0,
                 }
-            },
+            }
         };
         // Last line of defence for the iterative solvers: a non-finite or clearly
         // out-of-bounds answer is replaced by the scaled pseudo-inverse.
-        if iterative {
+        if self.checked {
             let bad = self
                 .f
                 .iter()
@@ -428,93 +408,37 @@ impl Allocator {
             if bad {
                 fallback = Some(FallbackReason::BadOutput(method_used));
                 method_used = Method::Pseudoinverse;
-                self.fallback_scaled.solve(&self.tau, lb, ub, &mut self.f);
+                // The scaled pseudo-inverse never fails.
+                let _ = self.fallback_scaled.solve(&self.tau, lb, ub, &mut self.f);
             }
         }
 
-        // Publish: clamp, scatter to file order, saturation flags, T·f, unallocated.
-        let out = &mut self.out;
-        if self.enabled.len() != out.thrust.len() {
-            out.thrust.iter_mut().for_each(|x| *x = 0.0);
-            out.saturated.iter_mut().for_each(|x| *x = false);
-        }
-        let k = self.f.len();
-        for ((f, &lo), &hi) in self.f.iter_mut().zip(lb).zip(ub) {
-            let v = if f.is_nan() {
-                0.0f64.max(lo).min(hi)
-            } else {
-                f.max(lo).min(hi)
-            };
-            *f = v;
-        }
-        if k == out.thrust.len() {
-            out.thrust.copy_from_slice(&self.f);
-        } else {
-            for (&f, &i) in self.f.iter().zip(&self.enabled) {
-                out.thrust[i] = f;
-            }
-        }
-        let mut achieved = [0.0; 6];
-        for (col, &f) in self.full_enabled.chunks_exact(6).zip(&self.f) {
-            for (a, &t) in achieved.iter_mut().zip(col) {
-                *a += t * f;
-            }
-        }
-        out.achieved6 = achieved;
-        let mut worst: f64 = 0.0;
-        let mut scale: f64 = 0.0;
-        for (i, &row) in self.dof_rows.iter().enumerate() {
-            let (tau, achieved) = (self.tau[i], out.achieved6[row]);
-            out.desired[i] = tau;
-            out.achieved[i] = achieved;
-            out.unallocated[i] = tau - achieved;
-            worst = worst.max((tau - achieved).abs());
-            scale = scale.max(tau.abs());
-        }
-        let met = worst <= ACHIEVED_TOLERANCE * (1.0 + scale);
-        out.status = match fallback {
-            Some(reason) => Status::Fallback { reason },
-            None if met => Status::Ok,
-            None => Status::Saturated,
+        let answer = Answer {
+            fallback,
+            method_used,
+            iterations,
         };
-        // Saturation flags: at a bound. A bound of 0 N is the neutral command of a two-way
-        // thruster, not a limit, unless it is the thruster's own limit (a one-way thruster) and
-        // the wrench is not met.
-        for c in 0..k {
-            let (f, lo, hi, tol) = (self.f[c], lb[c], ub[c], self.saturation_tol[c]);
-            let limit = |bound: f64, own: f64| bound.abs() > tol || (own == 0.0 && !met);
-            out.saturated[self.enabled[c]] = (f - lo <= tol && limit(lo, self.min[c]))
-                || (hi - f <= tol && limit(hi, self.max[c]));
-        }
-        out.method_used = method_used;
-        out.iterations = iterations;
+        self.pass
+            .publish(&mut self.f, &self.tau, lb, ub, answer, &mut self.out);
         self.prev.copy_from_slice(&self.out.thrust);
         Ok(&self.out)
-    }
-
-    /// Largest |unallocated| of the last output, in N or N·m.
-    pub fn worst_residual(&self) -> f64 {
-        self.out.unallocated.iter().fold(0.0, |a, v| a.max(v.abs()))
     }
 
     /// The objective `J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ)` that `qp` and `wls` minimise, for the
     /// enabled thrusters' part of `thrust` (file order) and τ in the configured DOFs.
     pub fn objective(&self, tau: &[f64], thrust: &[f64]) -> f64 {
-        let t = self.config.allocation_matrix();
-        let (m, k) = t.shape();
-        let weights: Vec<f64> = self
-            .enabled
-            .iter()
-            .map(|&i| self.config.thrusters[i].weight)
-            .collect();
-        let priority: Vec<f64> = self
-            .config
-            .dofs
-            .iter()
-            .map(|d| self.config.dof_priority[d.index()])
-            .collect();
-        let t_rows: Vec<f64> = (0..m * k).map(|x| t[(x / k, x % k)]).collect();
-        let f: Vec<f64> = self.enabled.iter().map(|&i| thrust[i]).collect();
-        WlsEngine::new(&t_rows, m, k, &weights, &priority).objective(tau, &f)
+        let f: Vec<f64> = self.pass.enabled.iter().map(|&i| thrust[i]).collect();
+        self.problem.objective(tau, &f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_allocator_can_move_to_and_be_shared_with_another_thread() {
+        fn send_sync<T: Send + Sync>() {}
+        send_sync::<Allocator>();
     }
 }

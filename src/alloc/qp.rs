@@ -13,18 +13,23 @@
 //! (≈1 µs) tells whether τ is attainable. Attainable: the exact stage (and the slack stage
 //! only if Clarabel does not call it solved); not attainable: the slack stage alone, instead of
 //! first paying for an infeasibility certificate. The probe only picks the stage; Clarabel
-//! produces the answer.
+//! produces the answer. The same active-set engine is the allocator's fallback when neither
+//! stage is usable ([`Engine::fallback`]).
 //!
 //! Both solvers are built once per configuration; each call only updates the right-hand side
 //! `b` (τ and the bounds). Any status other than Solved / AlmostSolved from the stage that
 //! decides is a failure, which the allocator answers with its documented fallback.
+//!
+//! The constraint rows and cones are those of [`super::sparse`].
 
-use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
 };
 
+use super::engine::Engine;
+use super::sparse::{bounded_thrust_b, bounded_thrust_cones, bounded_thrust_rows, csc};
 use super::status::SolveFailure;
+use super::wls::WlsEngine;
 pub use super::wls::SLACK_PENALTY;
 
 /// Interior-point iterations per stage.
@@ -45,9 +50,8 @@ pub struct QpEngine {
     b_exact: Vec<f64>,
     /// b of the slack stage: [τ; ub; −lb] (same layout).
     b_slack: Vec<f64>,
-    /// Attainability probe, and the matrix (m × k row-major) to check its residual.
-    probe: super::wls::WlsEngine,
-    t: Vec<f64>,
+    /// The active-set method: attainability probe, and the fallback.
+    wls: WlsEngine,
     probe_f: Vec<f64>,
 }
 
@@ -66,23 +70,6 @@ fn settings() -> Result<DefaultSettings<f64>, String> {
         .map_err(|e| format!("clarabel settings: {e}"))
 }
 
-/// CSC builder from (row, col, value) triplets in column order.
-fn csc(rows: usize, cols: usize, mut entries: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
-    entries.sort_by_key(|&(r, c, _)| (c, r));
-    let mut colptr = vec![0usize; cols + 1];
-    let mut rowval = Vec::with_capacity(entries.len());
-    let mut nzval = Vec::with_capacity(entries.len());
-    for &(r, c, v) in &entries {
-        colptr[c + 1] += 1;
-        rowval.push(r);
-        nzval.push(v);
-    }
-    for c in 0..cols {
-        colptr[c + 1] += colptr[c];
-    }
-    CscMatrix::new(rows, cols, colptr, rowval, nzval)
-}
-
 impl QpEngine {
     /// `t`: m × k row-major; `weights`: H diagonal; `priority`: per DOF row.
     pub fn new(
@@ -95,23 +82,9 @@ impl QpEngine {
         let hmax = weights.iter().cloned().fold(0.0, f64::max);
         let gamma0 = SLACK_PENALTY * hmax;
         // Constraint rows shared by both stages: [T f (+ s) = τ] then [f ≤ ub] then [−f ≤ −lb].
-        let mut a_exact = Vec::new();
-        for r in 0..m {
-            for j in 0..k {
-                if t[r * k + j] != 0.0 {
-                    a_exact.push((r, j, t[r * k + j]));
-                }
-            }
-        }
-        for j in 0..k {
-            a_exact.push((m + j, j, 1.0));
-            a_exact.push((m + k + j, j, -1.0));
-        }
+        let a_exact = bounded_thrust_rows(t, m, k);
         let rows = m + 2 * k;
-        let cones = [
-            SupportedConeT::ZeroConeT(m),
-            SupportedConeT::NonnegativeConeT(2 * k),
-        ];
+        let cones = bounded_thrust_cones(m, k);
         let b0 = vec![0.0; rows];
 
         // Stage 1: x = f, objective fᵀHf = ½ xᵀ(2H)x.
@@ -149,15 +122,16 @@ impl QpEngine {
             slack,
             b_exact: b0.clone(),
             b_slack: b0,
-            probe: super::wls::WlsEngine::new(t, m, k, weights, priority),
-            t: t.to_vec(),
+            wls: WlsEngine::new(t, m, k, weights, priority),
             probe_f: vec![0.0; k],
         })
     }
+}
 
+impl Engine for QpEngine {
     /// Solves for τ within `[lb, ub]` into `out` (k). Returns the total interior-point
     /// iterations, or why neither stage produced a solution.
-    pub fn solve(
+    fn solve(
         &mut self,
         tau: &[f64],
         lb: &[f64],
@@ -165,13 +139,9 @@ impl QpEngine {
         out: &mut [f64],
     ) -> Result<u32, SolveFailure> {
         let (m, k) = (self.m, self.k);
-        for b in [&mut self.b_exact, &mut self.b_slack] {
-            b[..m].copy_from_slice(&tau[..m]);
-            for j in 0..k {
-                b[m + j] = ub[j];
-                b[m + k + j] = -lb[j];
-            }
-        }
+        let (tau, lb, ub) = (&tau[..m], &lb[..k], &ub[..k]);
+        bounded_thrust_b(&mut self.b_exact, tau, lb, ub);
+        bounded_thrust_b(&mut self.b_slack, tau, lb, ub);
         let usable =
             |s: SolverStatus| matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved);
 
@@ -184,17 +154,10 @@ impl QpEngine {
                 status: SolverStatus::NumericalError,
             });
         }
-        self.probe.solve(tau, lb, ub, &mut self.probe_f);
-        let mut worst: f64 = 0.0;
-        let mut scale: f64 = 0.0;
-        for r in 0..m {
-            let row = &self.t[r * k..(r + 1) * k];
-            let tf: f64 = row.iter().zip(&self.probe_f).map(|(a, b)| a * b).sum();
-            worst = worst.max((tau[r] - tf).abs());
-            scale = scale.max(tau[r].abs());
-        }
+        // The probe never fails.
+        let _ = self.wls.solve(tau, lb, ub, &mut self.probe_f);
         let mut iterations = 0;
-        if worst <= super::status::ACHIEVED_TOLERANCE * (1.0 + scale) {
+        if self.wls.problem().meets(tau, &self.probe_f) {
             self.exact.solve();
             iterations += self.exact.info.iterations;
             if usable(self.exact.solution.status) {
@@ -212,5 +175,86 @@ impl QpEngine {
             stage: 2,
             status: self.slack.solution.status,
         })
+    }
+
+    /// Forgets the warm start of the active-set probe.
+    fn reset(&mut self) {
+        self.wls.reset();
+    }
+
+    /// `wls`, the probe's engine.
+    fn fallback(&mut self) -> Option<&mut dyn Engine> {
+        Some(&mut self.wls)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The hand-derived problems of the `wls` tests, solved by Clarabel: the exact stage when
+    //! the wrench is attainable, the slack stage when not. Clarabel's tolerance is 1e-9; the
+    //! answers are expected to 1e-6.
+
+    use super::*;
+
+    fn solve(e: &mut QpEngine, tau: &[f64], lb: &[f64], ub: &[f64]) -> Vec<f64> {
+        let mut f = vec![f64::NAN; lb.len()];
+        let it = e.solve(tau, lb, ub, &mut f).expect("clarabel solves it");
+        assert!(it >= 1);
+        f
+    }
+
+    fn assert_close(got: &[f64], want: &[f64]) {
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-6, "got {got:?}, want {want:?}");
+        }
+    }
+
+    fn two_thrusters(weights: &[f64]) -> QpEngine {
+        QpEngine::new(&[1.0, 1.0], 1, 2, weights, &[1.0]).unwrap()
+    }
+
+    #[test]
+    fn exact_stage_splits_the_wrench_inversely_to_the_weights() {
+        // min f₁² + 3f₂² s.t. f₁ + f₂ = 4: f = H⁻¹Tᵀy, y(1 + 1/3) = 4, f = [3, 1].
+        let mut e = two_thrusters(&[1.0, 3.0]);
+        let f = solve(&mut e, &[4.0], &[-10.0, -10.0], &[10.0, 10.0]);
+        assert_close(&f, &[3.0, 1.0]);
+    }
+
+    #[test]
+    fn exact_stage_with_one_bound_active() {
+        // τ = 3, f₁ ≤ 1: the unconstrained [1.5, 1.5] breaks the bound; f = [1, 2].
+        let mut e = two_thrusters(&[1.0, 1.0]);
+        let f = solve(&mut e, &[3.0], &[-10.0, -10.0], &[1.0, 10.0]);
+        assert_close(&f, &[1.0, 2.0]);
+    }
+
+    #[test]
+    fn slack_stage_saturates_both_thrusters() {
+        // τ = 5, |fᵢ| ≤ 1: T f = τ is infeasible; min (fᵀf)/Γ₀ + s² s.t. f₁ + f₂ + s = 5 puts
+        // both thrusters at +1 and s = 3.
+        let mut e = two_thrusters(&[1.0, 1.0]);
+        let f = solve(&mut e, &[5.0], &[-1.0, -1.0], &[1.0, 1.0]);
+        assert_close(&f, &[1.0, 1.0]);
+    }
+
+    #[test]
+    fn slack_stage_weighs_the_dofs_by_priority() {
+        // One thruster on two DOFs, τ = [1, 3], priorities [3, 1]: T f = τ is infeasible;
+        // 3(f − 1)² + (f − 3)² (+ f²/Γ₀) is least at f = 6/4 = 1.5.
+        let mut e = QpEngine::new(&[1.0, 1.0], 2, 1, &[1.0], &[3.0, 1.0]).unwrap();
+        let f = solve(&mut e, &[1.0, 3.0], &[-10.0], &[10.0]);
+        assert_close(&f, &[1.5]);
+    }
+
+    #[test]
+    fn the_fallback_is_the_probe_engine_and_agrees() {
+        let mut e = two_thrusters(&[1.0, 1.0]);
+        let f = solve(&mut e, &[3.0], &[-10.0, -10.0], &[1.0, 10.0]);
+        let mut g = [0.0; 2];
+        let wls = e.fallback().expect("qp falls back to wls");
+        wls.solve(&[3.0], &[-10.0, -10.0], &[1.0, 10.0], &mut g)
+            .unwrap();
+        assert_close(&g, &f);
     }
 }

@@ -29,6 +29,8 @@
 //! achieved wrench is not affected, and `qp` puts exactly 0 there).
 
 use super::dense::{free_columns_least_squares, StackedWork};
+use super::engine::Engine;
+use super::status::{SolveFailure, ACHIEVED_TOLERANCE};
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
 /// With it an attainable wrench is met to ≈ |τ| / (Γ σ_min²), ~1e-9 relative even for a
@@ -70,16 +72,65 @@ fn unconstrained_map(t: &[f64], m: usize, k: usize, h: &[f64], gamma: &[f64]) ->
     }
 }
 
+/// The problem `wls` and `qp` solve: `J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ)` for one
+/// configuration (T, H and Γ), kept by the allocator to evaluate J without an engine.
 #[derive(Clone, Debug)]
-pub struct WlsEngine {
+pub struct WlsProblem {
     m: usize,
     k: usize,
     /// m × k, row-major.
     t: Vec<f64>,
-    /// Γ per DOF row, and its inverse and square root.
+    /// Γ per DOF row.
     gamma: Vec<f64>,
-    sqrt_gamma: Vec<f64>,
+    /// H diagonal.
     h: Vec<f64>,
+}
+
+impl WlsProblem {
+    /// `t`: m × k row-major allocation matrix; `weights`: H diagonal; `priority`: per DOF row.
+    pub fn new(t: &[f64], m: usize, k: usize, weights: &[f64], priority: &[f64]) -> WlsProblem {
+        WlsProblem {
+            m,
+            k,
+            t: t.to_vec(),
+            gamma: gamma_for(weights, priority),
+            h: weights.to_vec(),
+        }
+    }
+
+    /// J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ), the objective `wls` and `qp` minimise; `f` holds the
+    /// enabled thrusters (k).
+    pub fn objective(&self, tau: &[f64], f: &[f64]) -> f64 {
+        let (m, k) = (self.m, self.k);
+        let mut j: f64 = (0..k).map(|i| self.h[i] * f[i] * f[i]).sum();
+        for r in 0..m {
+            let row = &self.t[r * k..(r + 1) * k];
+            let e = row.iter().zip(f).map(|(x, y)| x * y).sum::<f64>() - tau[r];
+            j += self.gamma[r] * e * e;
+        }
+        j
+    }
+
+    /// Whether `T f` meets τ: every |τᵣ − (T f)ᵣ| ≤ [`ACHIEVED_TOLERANCE`] × (1 + |τ|∞).
+    pub fn meets(&self, tau: &[f64], f: &[f64]) -> bool {
+        let (m, k) = (self.m, self.k);
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for r in 0..m {
+            let row = &self.t[r * k..(r + 1) * k];
+            let tf: f64 = row.iter().zip(f).map(|(a, b)| a * b).sum();
+            worst = worst.max((tau[r] - tf).abs());
+            scale = scale.max(tau[r].abs());
+        }
+        worst <= ACHIEVED_TOLERANCE * (1.0 + scale)
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct WlsEngine {
+    problem: WlsProblem,
+    /// √Γ per DOF row.
+    sqrt_gamma: Vec<f64>,
     inv_h: Vec<f64>,
     sqrt_h: Vec<f64>,
     /// Active set: −1 at lb, +1 at ub, 0 free (warm start).
@@ -103,14 +154,10 @@ pub struct WlsEngine {
 impl WlsEngine {
     /// `t`: m × k row-major allocation matrix; `weights`: H diagonal; `priority`: per DOF row.
     pub fn new(t: &[f64], m: usize, k: usize, weights: &[f64], priority: &[f64]) -> WlsEngine {
-        let gamma = gamma_for(weights, priority);
+        let problem = WlsProblem::new(t, m, k, weights, priority);
         WlsEngine {
-            m,
-            k,
-            t: t.to_vec(),
-            sqrt_gamma: gamma.iter().map(|g| g.sqrt()).collect(),
-            gamma,
-            h: weights.to_vec(),
+            sqrt_gamma: problem.gamma.iter().map(|g| g.sqrt()).collect(),
+            problem,
             inv_h: weights.iter().map(|h| 1.0 / h).collect(),
             sqrt_h: weights.iter().map(|h| h.sqrt()).collect(),
             active: vec![0; k],
@@ -127,19 +174,18 @@ impl WlsEngine {
         }
     }
 
-    /// Forgets the warm start (after a reset to zero thrust).
-    pub fn reset(&mut self) {
-        self.active.iter_mut().for_each(|w| *w = 0);
-        self.f.iter_mut().for_each(|x| *x = 0.0);
+    /// The problem this engine solves.
+    pub fn problem(&self) -> &WlsProblem {
+        &self.problem
     }
 
     /// The optimum over the free thrusters with the active ones fixed, into `self.target`;
     /// leaves Γ s (s = the slack at that optimum) in `self.s`.
     fn free_optimum(&mut self, tau: &[f64]) {
-        let (m, k) = (self.m, self.k);
+        let (m, k) = (self.problem.m, self.problem.k);
         // ρ = τ − T_A f_A
         for r in 0..m {
-            let row = &self.t[r * k..(r + 1) * k];
+            let row = &self.problem.t[r * k..(r + 1) * k];
             let mut acc = tau[r];
             for j in 0..k {
                 if self.active[j] != 0 {
@@ -150,7 +196,7 @@ impl WlsEngine {
         }
         if self.free.is_empty() {
             for r in 0..m {
-                self.s[r] = self.gamma[r] * self.rho[r];
+                self.s[r] = self.problem.gamma[r] * self.rho[r];
             }
             return;
         }
@@ -163,13 +209,16 @@ impl WlsEngine {
                 break;
             }
             for c in 0..=r {
-                let (tr, tc) = (&self.t[r * k..(r + 1) * k], &self.t[c * k..(c + 1) * k]);
+                let (tr, tc) = (
+                    &self.problem.t[r * k..(r + 1) * k],
+                    &self.problem.t[c * k..(c + 1) * k],
+                );
                 let mut acc = 0.0;
                 for &j in &self.free {
                     acc += tr[j] * tc[j] * self.inv_h[j];
                 }
                 if r == c {
-                    acc += 1.0 / self.gamma[r];
+                    acc += 1.0 / self.problem.gamma[r];
                     gmax = gmax.max(acc);
                 }
                 self.gram[r * m + c] = acc;
@@ -218,7 +267,7 @@ impl WlsEngine {
             for &j in &self.free {
                 let mut acc = 0.0;
                 for r in 0..m {
-                    acc += self.t[r * k + j] * self.s[r];
+                    acc += self.problem.t[r * k + j] * self.s[r];
                 }
                 self.target[j] = acc * self.inv_h[j];
             }
@@ -227,7 +276,7 @@ impl WlsEngine {
         // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
         let target = &mut self.target;
         free_columns_least_squares(
-            &self.t,
+            &self.problem.t,
             m,
             k,
             &self.free,
@@ -238,15 +287,16 @@ impl WlsEngine {
             |j, x| target[j] = x,
         );
         for r in 0..m {
-            let row = &self.t[r * k..(r + 1) * k];
+            let row = &self.problem.t[r * k..(r + 1) * k];
             let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
-            self.s[r] = self.gamma[r] * (self.rho[r] - tf);
+            self.s[r] = self.problem.gamma[r] * (self.rho[r] - tf);
         }
     }
 
-    /// Solves for `tau` within `[lb, ub]`, writing `out` (k). Returns the iterations used.
-    pub fn solve(&mut self, tau: &[f64], lb: &[f64], ub: &[f64], out: &mut [f64]) -> u32 {
-        let (m, k) = (self.m, self.k);
+    /// The active-set method for `tau` within `[lb, ub]`, writing `out` (k). Returns the
+    /// iterations used.
+    fn active_set(&mut self, tau: &[f64], lb: &[f64], ub: &[f64], out: &mut [f64]) -> u32 {
+        let (m, k) = (self.problem.m, self.problem.k);
         // Warm start: previous point and active set, made feasible for the new bounds.
         for i in 0..k {
             self.f[i] = match self.active[i] {
@@ -284,7 +334,7 @@ impl WlsEngine {
                 (0.0f64.max(lb[i]).min(ub[i]), 0)
             };
         }
-        if self.objective(tau, &self.cold_f) < self.objective(tau, &self.f) {
+        if self.problem.objective(tau, &self.cold_f) < self.problem.objective(tau, &self.f) {
             self.f.copy_from_slice(&self.cold_f);
             self.active.copy_from_slice(&self.cold_active);
         }
@@ -331,10 +381,10 @@ impl WlsEngine {
                 if self.active[i] == 0 {
                     continue;
                 }
-                let mut g = -self.h[i] * self.f[i];
-                let mut size = (self.h[i] * self.f[i]).abs();
+                let mut g = -self.problem.h[i] * self.f[i];
+                let mut size = (self.problem.h[i] * self.f[i]).abs();
                 for r in 0..m {
-                    let term = self.t[r * k + i] * self.s[r];
+                    let term = self.problem.t[r * k + i] * self.s[r];
                     g += term;
                     size += term.abs();
                 }
@@ -352,16 +402,132 @@ impl WlsEngine {
         out[..k].copy_from_slice(&self.f);
         iterations
     }
+}
 
-    /// J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ), the objective this method minimises (for tests).
-    pub fn objective(&self, tau: &[f64], f: &[f64]) -> f64 {
-        let (m, k) = (self.m, self.k);
-        let mut j: f64 = (0..k).map(|i| self.h[i] * f[i] * f[i]).sum();
-        for r in 0..m {
-            let row = &self.t[r * k..(r + 1) * k];
-            let e = row.iter().zip(f).map(|(x, y)| x * y).sum::<f64>() - tau[r];
-            j += self.gamma[r] * e * e;
+impl Engine for WlsEngine {
+    /// Solves for `tau` within `[lb, ub]`, writing `out` (k). Returns the iterations used;
+    /// never fails (after [`MAX_ITERATIONS`] it returns its current feasible point).
+    fn solve(
+        &mut self,
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        out: &mut [f64],
+    ) -> Result<u32, SolveFailure> {
+        Ok(self.active_set(tau, lb, ub, out))
+    }
+
+    /// Forgets the warm start (after a reset to zero thrust).
+    fn reset(&mut self) {
+        self.active.iter_mut().for_each(|w| *w = 0);
+        self.f.iter_mut().for_each(|x| *x = 0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Small problems whose optimum is derived by hand. Γ = SLACK_PENALTY · max(H) · priority
+    //! is so large that an attainable wrench is met to ~1e-12, so the exact answers of the
+    //! equality-constrained problem are expected to 1e-9.
+
+    use super::*;
+
+    const LB: [f64; 3] = [-10.0, -10.0, -10.0];
+    const UB: [f64; 3] = [10.0, 10.0, 10.0];
+
+    fn solve(e: &mut WlsEngine, tau: &[f64], lb: &[f64], ub: &[f64]) -> (Vec<f64>, u32) {
+        let mut f = vec![f64::NAN; lb.len()];
+        let it = e.solve(tau, lb, ub, &mut f).expect("wls never fails");
+        (f, it)
+    }
+
+    fn assert_close(got: &[f64], want: &[f64]) {
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-9, "got {got:?}, want {want:?}");
         }
-        j
+    }
+
+    #[test]
+    fn two_equal_thrusters_share_one_dof_equally() {
+        // T = [1, 1], H = I, τ = 2: min f₁² + f₂² s.t. f₁ + f₂ = 2 gives f = [1, 1].
+        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
+        let (f, it) = solve(&mut e, &[2.0], &LB[..2], &UB[..2]);
+        assert_close(&f, &[1.0, 1.0]);
+        assert!(it >= 1);
+    }
+
+    #[test]
+    fn weights_split_the_wrench_inversely() {
+        // H = diag(1, 3): f = H⁻¹Tᵀy with f₁ + f₂ = y + y/3 = 4, so y = 3 and f = [3, 1].
+        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 3.0], &[1.0]);
+        let (f, _) = solve(&mut e, &[4.0], &LB[..2], &UB[..2]);
+        assert_close(&f, &[3.0, 1.0]);
+    }
+
+    #[test]
+    fn an_active_bound_leaves_the_rest_to_the_free_thruster() {
+        // τ = 3 with f₁ ≤ 1: the unconstrained [1.5, 1.5] breaks the bound, so f₁ = 1 and
+        // f₂ = 2. Its multiplier is λ₁ = t₁ᵀΓs − h₁f₁ = y − f₁ = 2 − 1 = 1 > 0 (y = f₂ = 2):
+        // the bound stays active. J = 1 + 4 = 5.
+        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
+        let (f, _) = solve(&mut e, &[3.0], &LB[..2], &[1.0, 10.0]);
+        assert_close(&f, &[1.0, 2.0]);
+        assert!((e.problem().objective(&[3.0], &f) - 5.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn an_unattainable_wrench_saturates_both_thrusters() {
+        // τ = 5 with |fᵢ| ≤ 1: both at +1, 3 N unallocated; J = 2 + Γ·3² with Γ = 1e12.
+        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
+        let (f, _) = solve(&mut e, &[5.0], &[-1.0, -1.0], &[1.0, 1.0]);
+        assert_close(&f, &[1.0, 1.0]);
+        let j = e.problem().objective(&[5.0], &f);
+        assert!((j - 9e12).abs() < 1e-3 * 9e12, "{j}");
+        assert!(!e.problem().meets(&[5.0], &f));
+    }
+
+    #[test]
+    fn minimum_norm_over_three_thrusters_for_two_dofs() {
+        // T = [[1, 0, 1], [0, 1, 1]], H = I, τ = [1, 1]: f = Tᵀ(TTᵀ)⁻¹τ with
+        // TTᵀ = [[2, 1], [1, 2]], (TTᵀ)⁻¹τ = [1/3, 1/3], so f = [1/3, 1/3, 2/3].
+        let t = [1.0, 0.0, 1.0, 0.0, 1.0, 1.0];
+        let mut e = WlsEngine::new(&t, 2, 3, &[1.0; 3], &[1.0, 1.0]);
+        let (f, _) = solve(&mut e, &[1.0, 1.0], &LB, &UB);
+        assert_close(&f, &[1.0 / 3.0, 1.0 / 3.0, 2.0 / 3.0]);
+        assert!(e.problem().meets(&[1.0, 1.0], &f));
+    }
+
+    #[test]
+    fn priorities_weigh_the_unallocated_dofs() {
+        // One thruster on two DOFs (T = [1; 1], the QR step: fewer free thrusters than DOFs),
+        // τ = [1, 3], priorities [3, 1]: J = f² + Γ₀(3(f − 1)² + (f − 3)²) is least at
+        // f(2 + 8Γ₀) = 12Γ₀, f = 1.5 − O(1/Γ₀).
+        let mut e = WlsEngine::new(&[1.0, 1.0], 2, 1, &[1.0], &[3.0, 1.0]);
+        let (f, _) = solve(&mut e, &[1.0, 3.0], &LB[..1], &UB[..1]);
+        assert_close(&f, &[1.5]);
+    }
+
+    #[test]
+    fn a_warm_start_and_a_reset_reach_the_same_optimum() {
+        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
+        let (lb, ub) = (&LB[..2], &[1.0, 10.0][..]);
+        let _ = solve(&mut e, &[3.0], lb, ub); // leaves f₁ active at its bound
+        let (warm, _) = solve(&mut e, &[2.0], lb, ub);
+        e.reset();
+        let (cold, _) = solve(&mut e, &[2.0], lb, ub);
+        assert_close(&warm, &[1.0, 1.0]);
+        assert_close(&cold, &[1.0, 1.0]);
+    }
+
+    #[test]
+    fn the_objective_by_hand() {
+        // T = [1, 1], H = diag(1, 3), priority 1: Γ = 1e12 · max H = 3e12.
+        let p = WlsProblem::new(&[1.0, 1.0], 1, 2, &[1.0, 3.0], &[1.0]);
+        // f = [1, 2], τ = 3: Tf = τ, J = 1·1 + 3·4 = 13.
+        assert_eq!(p.objective(&[3.0], &[1.0, 2.0]), 13.0);
+        assert!(p.meets(&[3.0], &[1.0, 2.0]));
+        // f = 0, τ = 1: J = Γ · 1.
+        assert_eq!(p.objective(&[1.0], &[0.0, 0.0]), 3e12);
+        assert!(!p.meets(&[1.0], &[0.0, 0.0]));
     }
 }

@@ -1,0 +1,119 @@
+//! The output pass of every allocation, whichever engine answered: clamp to the bounds, thrust
+//! in file order, the achieved and unallocated wrench, the status and the saturation flags.
+
+use super::status::{Allocation, FallbackReason, Status, ACHIEVED_TOLERANCE, SATURATION_TOLERANCE};
+use crate::config::{Config, Method};
+
+/// What the output pass needs of one configuration, made once in [`super::Allocator::new`].
+pub struct OutputPass {
+    /// Row in the 6-DOF wrench of each configured DOF.
+    pub dof_rows: Vec<usize>,
+    /// File index of each enabled thruster (the engines' columns).
+    pub enabled: Vec<usize>,
+    /// Thrust limits of the enabled thrusters.
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+    /// Full 6 × k matrix of the enabled thrusters by columns (`[c * 6 + r]`), for the
+    /// achieved wrench as six independent accumulations.
+    full_enabled: Vec<f64>,
+    /// Saturation tolerance of each enabled thruster.
+    saturation_tol: Vec<f64>,
+}
+
+/// Which engine answered, why, and after how many iterations.
+pub struct Answer {
+    pub fallback: Option<FallbackReason>,
+    pub method_used: Method,
+    pub iterations: u32,
+}
+
+impl OutputPass {
+    pub fn new(config: &Config) -> OutputPass {
+        let enabled = config.enabled_indices();
+        let full_m = config.full_matrix();
+        let full_enabled: Vec<f64> = (0..6 * enabled.len())
+            .map(|x| full_m[(x % 6, enabled[x / 6])])
+            .collect();
+        let th = |f: fn(&crate::config::ThrusterConfig) -> f64| {
+            enabled
+                .iter()
+                .map(|&i| f(&config.thrusters[i]))
+                .collect::<Vec<f64>>()
+        };
+        OutputPass {
+            dof_rows: config.dofs.iter().map(|d| d.index()).collect(),
+            min: th(|t| t.min_thrust),
+            max: th(|t| t.max_thrust),
+            saturation_tol: th(|t| SATURATION_TOLERANCE * (t.max_thrust - t.min_thrust)),
+            full_enabled,
+            enabled,
+        }
+    }
+
+    /// Publishes the engine's answer `f` (k, clamped here to `[lb, ub]`) for `tau` into `out`:
+    /// thrust in file order, saturation flags, T·f, unallocated, status.
+    pub fn publish(
+        &self,
+        f: &mut [f64],
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        answer: Answer,
+        out: &mut Allocation,
+    ) {
+        if self.enabled.len() != out.thrust.len() {
+            out.thrust.iter_mut().for_each(|x| *x = 0.0);
+            out.saturated.iter_mut().for_each(|x| *x = false);
+        }
+        let k = f.len();
+        for ((f, &lo), &hi) in f.iter_mut().zip(lb).zip(ub) {
+            let v = if f.is_nan() {
+                0.0f64.max(lo).min(hi)
+            } else {
+                f.max(lo).min(hi)
+            };
+            *f = v;
+        }
+        if k == out.thrust.len() {
+            out.thrust.copy_from_slice(f);
+        } else {
+            for (&f, &i) in f.iter().zip(&self.enabled) {
+                out.thrust[i] = f;
+            }
+        }
+        let mut achieved = [0.0; 6];
+        for (col, &f) in self.full_enabled.chunks_exact(6).zip(f.iter()) {
+            for (a, &t) in achieved.iter_mut().zip(col) {
+                *a += t * f;
+            }
+        }
+        out.achieved6 = achieved;
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for (i, &row) in self.dof_rows.iter().enumerate() {
+            let (tau, achieved) = (tau[i], out.achieved6[row]);
+            out.desired[i] = tau;
+            out.achieved[i] = achieved;
+            out.unallocated[i] = tau - achieved;
+            worst = worst.max((tau - achieved).abs());
+            scale = scale.max(tau.abs());
+        }
+        let met = worst <= ACHIEVED_TOLERANCE * (1.0 + scale);
+        out.status = match answer.fallback {
+            Some(reason) => Status::Fallback { reason },
+            None if met => Status::Ok,
+            None => Status::Saturated,
+        };
+        // Saturation flags: at a bound. A bound of 0 N is the neutral command of a two-way
+        // thruster, not a limit, unless it is the thruster's own limit (a one-way thruster) and
+        // the wrench is not met.
+        for c in 0..k {
+            let (f, lo, hi, tol) = (f[c], lb[c], ub[c], self.saturation_tol[c]);
+            let limit = |bound: f64, own: f64| bound.abs() > tol || (own == 0.0 && !met);
+            out.saturated[self.enabled[c]] = (f - lo <= tol && limit(lo, self.min[c]))
+                || (hi - f <= tol && limit(hi, self.max[c]));
+        }
+        out.method_used = answer.method_used;
+        out.iterations = answer.iterations;
+    }
+}
