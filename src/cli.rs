@@ -246,8 +246,8 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
     let w = names.iter().map(|n| n.len()).max().unwrap_or(0).max(8);
     let _ = writeln!(
         s,
-        "{:<w$} {:>12} {:>14}  {:<6} {}",
-        "thruster", "thrust [N]", "command", "unit", "saturated"
+        "{:<w$} {:>12} {:>14}  {:<6} saturated",
+        "thruster", "thrust [N]", "command", "unit"
     );
     for (i, name) in names.iter().enumerate() {
         let (cmd, unit) = match config.curve_of(i) {

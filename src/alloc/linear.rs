@@ -176,11 +176,12 @@ impl Engine for LinearEngine {
                     // least-norm answer when T_F still spans τ_r).
                     self.free.clear();
                     self.free.extend((0..k).filter(|&j| !self.fixed[j]));
-                    for r in 0..m {
-                        let mut s = tau[r];
-                        for j in 0..k {
-                            if self.fixed[j] {
-                                s -= self.b[r * k + j] * f[j];
+                    for (r, &t) in tau.iter().enumerate().take(m) {
+                        let row = &self.b[r * k..(r + 1) * k];
+                        let mut s = t;
+                        for ((&b, &fixed), &fj) in row.iter().zip(&self.fixed).zip(f.iter()) {
+                            if fixed {
+                                s -= b * fj;
                             }
                         }
                         self.residual[r] = s;

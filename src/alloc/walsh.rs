@@ -91,16 +91,16 @@ pub fn walsh_inverse(
         row_group[start] = groups;
         while let Some((is_row, idx)) = stack.pop() {
             if is_row {
-                for j in 0..k {
-                    if nz(idx, j) && col_group[j] == usize::MAX {
-                        col_group[j] = groups;
+                for (j, group) in col_group.iter_mut().enumerate() {
+                    if nz(idx, j) && *group == usize::MAX {
+                        *group = groups;
                         stack.push((false, j));
                     }
                 }
             } else {
-                for i in 0..m {
-                    if nz(i, idx) && row_group[i] == usize::MAX {
-                        row_group[i] = groups;
+                for (i, group) in row_group.iter_mut().enumerate() {
+                    if nz(i, idx) && *group == usize::MAX {
+                        *group = groups;
                         stack.push((true, i));
                     }
                 }

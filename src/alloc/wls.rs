@@ -103,9 +103,9 @@ impl WlsProblem {
     pub fn objective(&self, tau: &[f64], f: &[f64]) -> f64 {
         let (m, k) = (self.m, self.k);
         let mut j: f64 = (0..k).map(|i| self.h[i] * f[i] * f[i]).sum();
-        for r in 0..m {
+        for (r, &tau_r) in tau.iter().enumerate().take(m) {
             let row = &self.t[r * k..(r + 1) * k];
-            let e = row.iter().zip(f).map(|(x, y)| x * y).sum::<f64>() - tau[r];
+            let e = row.iter().zip(f).map(|(x, y)| x * y).sum::<f64>() - tau_r;
             j += self.gamma[r] * e * e;
         }
         j
@@ -116,11 +116,11 @@ impl WlsProblem {
         let (m, k) = (self.m, self.k);
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;
-        for r in 0..m {
+        for (r, &tau_r) in tau.iter().enumerate().take(m) {
             let row = &self.t[r * k..(r + 1) * k];
             let tf: f64 = row.iter().zip(f).map(|(a, b)| a * b).sum();
-            worst = worst.max((tau[r] - tf).abs());
-            scale = scale.max(tau[r].abs());
+            worst = worst.max((tau_r - tf).abs());
+            scale = scale.max(tau_r.abs());
         }
         worst <= ACHIEVED_TOLERANCE * (1.0 + scale)
     }
@@ -184,12 +184,12 @@ impl WlsEngine {
     fn free_optimum(&mut self, tau: &[f64]) {
         let (m, k) = (self.problem.m, self.problem.k);
         // ρ = τ − T_A f_A
-        for r in 0..m {
+        for (r, &tau_r) in tau.iter().enumerate().take(m) {
             let row = &self.problem.t[r * k..(r + 1) * k];
-            let mut acc = tau[r];
-            for j in 0..k {
-                if self.active[j] != 0 {
-                    acc -= row[j] * self.f[j];
+            let mut acc = tau_r;
+            for ((&t, &active), &f) in row.iter().zip(&self.active).zip(&self.f) {
+                if active != 0 {
+                    acc -= t * f;
                 }
             }
             self.rho[r] = acc;
