@@ -9,7 +9,7 @@
 //! error and leaves the previous output untouched.
 //!
 //! This file builds the allocator and runs the fallback chain; the engines implement one
-//! [`Engine`] trait (`linear`: pseudoinverse, svd and walsh; `wls`; `qp`), [`output`] is the
+//! [`Engine`] trait (`linear`: pseudoinverse, svd and walsh; `wls`; `qp`), `output` is the
 //! output pass shared by all of them and [`status`] the types of what one call reports.
 
 pub mod attainable;
@@ -31,7 +31,6 @@ use output::{Answer, OutputPass};
 use qp::QpEngine;
 use wls::{WlsEngine, WlsProblem};
 
-pub use attainable::attainable_range;
 pub use engine::Engine;
 pub use status::{
     AllocError, Allocation, FallbackReason, SolveFailure, Status, ACHIEVED_TOLERANCE, BOUND_SLACK,
