@@ -3,9 +3,11 @@
 //! Each test starts its own node (in-process through `ros::spawn`, or the built binary for
 //! signals) in a namespace of its own, and talks to it from a second ros2-client participant
 //! (the probe of `support`). All tests of one run share a DDS domain derived from the process
-//! id (100..230), so concurrent runs do not see each other, and all participants use only
-//! the loopback interface (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` for the binary), so
-//! nothing leaves the host. Every wait has a timeout whose failure message says what never
+//! id (100..230), so concurrent runs do not see each other. In the loopback tier
+//! (`tests/ros2/netns.sh`) all participants use only the loopback interface
+//! (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` for the binary); in the two-host tier
+//! (`tests/ros2/twohost.sh`) every node is the binary on the "vehicle" namespace and the
+//! probe is on "topside", across a 1500-byte-MTU link (see `support::Tier`). Every wait has a timeout whose failure message says what never
 //! happened. The binary's argument errors are tested in `cli.rs`.
 
 #![cfg(feature = "node")]
@@ -312,40 +314,77 @@ fn parameter_sets_are_refused_with_a_reason_or_applied_live() {
         described.values[1].description
     );
 
-    let listed: ListParametersResponse = p.call(
-        "list_parameters",
-        "ListParameters",
-        ListParametersRequest {
-            prefixes: vec![],
-            depth: 0,
-        },
-    );
-    for name in [
-        "method",
-        "thrusters.hrr.enabled",
-        "wrench_timeout",
-        "dof_priority.yaw",
-        "use_sim_time",
-    ] {
-        assert!(
-            listed.result.names.iter().any(|n| n == name),
-            "{name} not listed"
-        );
+    // `ros2 param list` and `ros2 param dump`: all names, then every value at once.
+    let list_all = ListParametersRequest {
+        prefixes: vec![],
+        depth: 0,
+    };
+    match support::tier() {
+        support::Tier::Loopback => {
+            let listed: ListParametersResponse =
+                p.call("list_parameters", "ListParameters", list_all);
+            for name in [
+                "method",
+                "thrusters.hrr.enabled",
+                "wrench_timeout",
+                "dof_priority.yaw",
+                "use_sim_time",
+            ] {
+                assert!(
+                    listed.result.names.iter().any(|n| n == name),
+                    "{name} not listed"
+                );
+            }
+            let all: GetParametersResponse = p.call(
+                "get_parameters",
+                "GetParameters",
+                GetParametersRequest {
+                    names: listed.result.names.clone(),
+                },
+            );
+            assert_eq!(all.values.len(), listed.result.names.len());
+            assert!(all
+                .values
+                .iter()
+                .all(|v| v.ptype != raw::ParameterType::NOT_SET));
+        }
+        support::Tier::TwoHost { mtu, .. } => {
+            // Today's behaviour across a 1500-byte-MTU link (RustDDS 0.15.1): both replies
+            // (~1.7 and ~3.6 KB for Ukwial) exceed one datagram, are sent as DATA_FRAG with
+            // the request identity in inline QoS, are written malformed and never arrive
+            // (docs/rustdds-datafrag-inline-qos.md). A small listing does arrive.
+            let limit = support::largest_unfragmented_reply(mtu);
+            let lost: Option<ListParametersResponse> = p.try_call(
+                "list_parameters",
+                "ListParameters",
+                list_all,
+                Duration::from_secs(4),
+            );
+            assert!(
+                lost.is_none(),
+                "list_parameters of all parameters (over {limit} bytes) ARRIVED across the \
+                 {mtu}-MTU link: the RustDDS DATA_FRAG bug looks fixed; drop this branch and the \
+                 README's warning"
+            );
+            let small: ListParametersResponse = p.call(
+                "list_parameters",
+                "ListParameters",
+                ListParametersRequest {
+                    prefixes: vec!["thrusters.hrr".into()],
+                    depth: 0,
+                },
+            );
+            assert!(
+                small
+                    .result
+                    .names
+                    .iter()
+                    .any(|n| n == "thrusters.hrr.enabled"),
+                "{:?}",
+                small.result.names
+            );
+        }
     }
-
-    // `ros2 param dump` asks for every value at once.
-    let all: GetParametersResponse = p.call(
-        "get_parameters",
-        "GetParameters",
-        GetParametersRequest {
-            names: listed.result.names.clone(),
-        },
-    );
-    assert_eq!(all.values.len(), listed.result.names.len());
-    assert!(all
-        .values
-        .iter()
-        .all(|v| v.ptype != raw::ParameterType::NOT_SET));
 
     let accepted = p.set("method", ParameterValue::String("pseudoinverse".into()));
     assert!(

@@ -18,7 +18,8 @@ os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
 
 def pytest_report_header(config):
     return [f"ROS_DOMAIN_ID={DOMAIN_ID} node binary={rh.allocator_bin()} params={rh.params_file()} "
-            f"netns={'yes' if os.environ.get('ROV_NETNS') == '1' else 'no (host network)'}"]
+            f"netns={'yes' if os.environ.get('ROV_NETNS') == '1' else 'no (host network)'} tier={rh.tier()}"
+            + (f" (node on the vehicle, link MTU {rh.link_mtu()})" if rh.tier() == "twohost" else "")]
 
 
 @pytest.fixture(scope="session")
@@ -30,7 +31,8 @@ def domain_id():
 def ros_context():
     if os.environ.get("ROV_NETNS") != "1" and os.environ.get("ROV_ALLOW_HOST_NETWORK") != "1":
         pytest.fail("refusing to run DDS on the host network: run these tests through tests/ros2/run.sh "
-                    "(it uses a loopback-only network namespace), or tests/ros2/netns.sh pytest ..., "
+                    "(it uses a loopback-only network namespace, or with ROV_TIER=twohost the two-host "
+                    "namespaces of tests/ros2/twohost.sh), or tests/ros2/netns.sh pytest ..., "
                     "or set ROV_ALLOW_HOST_NETWORK=1", pytrace=False)
     import rclpy
     from rclpy.context import Context

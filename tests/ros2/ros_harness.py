@@ -48,6 +48,35 @@ LISTEN_QOS = QoSProfile(
 NODE_START_TIMEOUT = float(os.environ.get("ROV_TEST_NODE_START_TIMEOUT", "20"))
 
 
+# ----------------------------------------------------------------------- tier
+def tier() -> str:
+    """'twohost' inside tests/ros2/twohost.sh (the node on the "vehicle" namespace, this
+    process on "topside", a 1500-byte-MTU link between), else 'loopback'."""
+    return "twohost" if os.environ.get("ROV_TIER") == "twohost" else "loopback"
+
+
+def vehicle_launcher() -> list:
+    """Command prefix that runs a program on the vehicle (two-host tier), or []."""
+    return os.environ.get("ROV_NODE_LAUNCHER", "").split() if tier() == "twohost" else []
+
+
+def link_mtu() -> int:
+    """MTU of the interface between this process and the node: the two-host link, or
+    loopback's 65536."""
+    return int(os.environ["ROV_LINK_MTU"]) if tier() == "twohost" else 65536
+
+
+def largest_unfragmented_reply(mtu: int) -> int:
+    """Largest serialized reply (CDR with its 4-byte encapsulation header) that RustDDS
+    0.15.1 sends as one DATA submessage from a reliable writer to a reader reached over an
+    interface of this MTU: datagram budget mtu - 48 (payload_budget_for_mtu,
+    src/rtps/constant.rs), less a HEARTBEAT (32) and the DATA overhead (48)
+    (max_unfragmented_serialized_payload, src/rtps/writer.rs). Anything larger is sent as
+    DATA_FRAG, which 0.15.1 writes malformed when it carries inline QoS, as every service
+    reply does (docs/rustdds-datafrag-inline-qos.md)."""
+    return mtu - 48 - 32 - 48
+
+
 def allocator_bin() -> Path:
     return Path(os.environ.get("THRUST_ALLOCATOR_BIN", REPO / "target/release/thrust_allocator"))
 
@@ -93,7 +122,8 @@ class AllocatorProcess:
     """The Rust node as a subprocess: `thrust_allocator --ros-args ...`."""
 
     def __init__(self, log_dir: Path, domain_id: int, name: Optional[str] = None,
-                 namespace: Optional[str] = None, extra_ros_args=(), params: Optional[Path] = None):
+                 namespace: Optional[str] = None, extra_ros_args=(), params: Optional[Path] = None,
+                 on_vehicle: bool = True, extra_env: Optional[dict] = None):
         self.binary = allocator_bin()
         self.params = params or params_file()
         self.name = name or "thrust_allocator"
@@ -108,6 +138,10 @@ class AllocatorProcess:
             args += ["-r", f"__node:={name}"]
         args += list(extra_ros_args)
         self.args = args
+        # In the two-host tier the node runs on the vehicle unless a test wants it beside
+        # itself (on_vehicle=False: the single-host setting, on topside).
+        self.launcher = vehicle_launcher() if on_vehicle else []
+        self.extra_env = dict(extra_env or {})
         self.proc: Optional[subprocess.Popen] = None
         self.exit_code: Optional[int] = None
 
@@ -129,9 +163,12 @@ class AllocatorProcess:
         env = dict(os.environ)
         env["ROS_DOMAIN_ID"] = str(self.domain_id)
         env.setdefault("RUST_LOG", "info")
+        env.update(self.extra_env)
         self._log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(self.args, cwd=str(REPO), env=env, stdin=subprocess.DEVNULL,
-                                     stdout=self._log, stderr=subprocess.STDOUT)
+        # nsenter (the launcher) execs the node in place: self.proc.pid is the node's.
+        self.proc = subprocess.Popen(self.launcher + self.args, cwd=str(REPO), env=env,
+                                     stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=subprocess.STDOUT)
         return self
 
     def alive(self) -> bool:
@@ -146,7 +183,8 @@ class AllocatorProcess:
 
     def describe(self) -> str:
         state = "running" if self.alive() else f"exited with code {self.proc.returncode if self.proc else None}"
-        return (f"node {self.fqn} (`{' '.join(self.args)}`, ROS_DOMAIN_ID={self.domain_id}) {state}; "
+        where = f"on the vehicle via `{' '.join(self.launcher)}`, " if self.launcher else ""
+        return (f"node {self.fqn} (`{' '.join(self.args)}`, {where}ROS_DOMAIN_ID={self.domain_id}) {state}; "
                 f"log {self.log_path}:\n{self.log_tail()}")
 
     def stop(self, timeout: float = 5.0) -> Optional[int]:

@@ -5,7 +5,9 @@
 #
 # 1. tests/ros2/setup_env.sh   (venv + rov_thrust_allocator_msgs; a no-op when up to date)
 # 2. . tests/ros2/env.sh       (LD_LIBRARY_PATH, RMW_IMPLEMENTATION, ...)
-# 3. pytest -q tests/ros2 inside a loopback-only network namespace (tests/ros2/netns.sh)
+# 3. pytest -q tests/ros2 inside a loopback-only network namespace (tests/ros2/netns.sh),
+#    or with ROV_TEST_TIER=twohost across the two-host link of tests/ros2/twohost.sh (the
+#    node on the "vehicle" namespace, rclpy on "topside", MTU 1500)
 #
 # Env: THRUST_ALLOCATOR_BIN (default target/release/thrust_allocator; not built here),
 #      THRUST_ALLOCATOR_PARAMS (default params/ukwial.yaml), ROS2_VENV, ROV_TEST_DOMAIN_ID.
@@ -27,7 +29,12 @@ fi
 
 export PYTHONDONTWRITEBYTECODE=1  # keep tests/ros2 free of __pycache__
 set +e
-"$HERE/netns.sh" "$ROS2_VENV/bin/python" -m pytest -q "$HERE" "$@"
+case "${ROV_TEST_TIER:-loopback}" in
+  loopback) wrap="$HERE/netns.sh" ;;
+  twohost) wrap="$HERE/twohost.sh" ;;
+  *) echo "run.sh: ERROR: ROV_TEST_TIER must be loopback or twohost, not '$ROV_TEST_TIER'" >&2; exit 2 ;;
+esac
+"$wrap" "$ROS2_VENV/bin/python" -m pytest -q "$HERE" "$@"
 rc=$?
 set -e
 if [[ $rc -ne 0 ]]; then

@@ -83,7 +83,18 @@ def p(h, allocator):
 
 
 def test_list_parameters(p, params):
-    names = set(p.list().names)
+    if rh.tier() == "twohost":
+        # Across the 1500-MTU link this reply (~1.7 KB) is sent fragmented and never arrives
+        # (RustDDS 0.15.1; asserted in test_param_services_link.py): list in small pieces.
+        import param_calls
+
+        calls = param_calls.ParamCalls(p.h.node, p.h.executor, p.node.fqn, params)
+        try:
+            names = set(calls.names_by_small_calls())
+        finally:
+            calls.close()
+    else:
+        names = set(p.list().names)
     expected = set(TOP_LEVEL) | {f"thrusters.{n}.{f}" for n in UKWIAL_NAMES for f in THRUSTER_FIELDS}
     missing = expected - names
     assert not missing, f"list_parameters lacks {sorted(missing)}; it returned {sorted(names)}"

@@ -3,12 +3,16 @@
 //! failure says what never happened, and calls the node's parameter services.
 //!
 //! All participants of one test run share a DDS domain derived from the process id
-//! (100..230), so concurrent runs do not see each other, and use only the loopback
-//! interface, so nothing leaves the host.
+//! (100..230), so concurrent runs do not see each other. Where they talk depends on the
+//! tier ([`Tier`]): in the loopback tier (`tests/ros2/netns.sh`) the node runs in this
+//! process and everything uses only the loopback interface; in the two-host tier
+//! (`tests/ros2/twohost.sh`) the node is the built binary, started on the "vehicle"
+//! namespace through `ROV_NODE_LAUNCHER`, and the probe talks to it from the "topside"
+//! namespace over a 1500-byte-MTU link, on the topside address only.
 
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
@@ -40,6 +44,48 @@ pub fn domain_id() -> u16 {
     100 + (std::process::id() % 130) as u16
 }
 
+/// Where the tests run, from the environment that `tests/ros2/netns.sh` or
+/// `tests/ros2/twohost.sh` set up.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Tier {
+    /// One host, loopback only (MTU 65536): the node in this process.
+    Loopback,
+    /// Two hosts on a 1500-byte-MTU link (`ROV_TIER=twohost`): the node is the binary,
+    /// run through `launcher` on the vehicle; the probe uses `topside` only.
+    TwoHost {
+        launcher: Vec<String>,
+        topside: Ipv4Addr,
+        mtu: usize,
+    },
+}
+
+pub fn tier() -> Tier {
+    if std::env::var("ROV_TIER").as_deref() != Ok("twohost") {
+        return Tier::Loopback;
+    }
+    let var = |k: &str| {
+        std::env::var(k).unwrap_or_else(|_| {
+            panic!("ROV_TIER=twohost without {k}: run through tests/ros2/twohost.sh")
+        })
+    };
+    let launcher: Vec<String> = var("ROV_NODE_LAUNCHER")
+        .split_whitespace()
+        .map(str::to_string)
+        .collect();
+    assert!(!launcher.is_empty(), "ROV_NODE_LAUNCHER is empty");
+    Tier::TwoHost {
+        launcher,
+        topside: var("ROV_TOPSIDE_ADDR")
+            .parse()
+            .expect("ROV_TOPSIDE_ADDR is an IPv4 address"),
+        mtu: var("ROV_LINK_MTU")
+            .parse()
+            .expect("ROV_LINK_MTU is a number"),
+    }
+}
+
+/// The network of a node started in this process (loopback tier; in the two-host tier
+/// only for nodes that fail before touching DDS).
 pub fn network() -> ros::Network {
     ros::Network {
         domain_id: domain_id(),
@@ -47,12 +93,27 @@ pub fn network() -> ros::Network {
     }
 }
 
-/// The probe's own DDS participant, on the loopback interface only.
+/// The probe's own DDS participant: loopback only, or the topside address only.
 fn participant() -> Context {
-    let builder = DomainParticipantBuilder::new(domain_id())
-        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
+    let only = match tier() {
+        Tier::Loopback => Ipv4Addr::LOCALHOST,
+        Tier::TwoHost { topside, .. } => topside,
+    };
+    let builder =
+        DomainParticipantBuilder::new(domain_id()).with_only_networks([IpAddr::from(only)]);
     Context::from_domain_participant(builder.build().expect("probe DDS participant"))
         .expect("probe context")
+}
+
+/// The largest serialized sample (CDR with its 4-byte encapsulation header) that RustDDS
+/// 0.15.1 sends unfragmented from a reliable writer to a reader reached over an
+/// interface of this MTU: the datagram budget `mtu - 48` (`payload_budget_for_mtu`,
+/// src/rtps/constant.rs) less a HEARTBEAT (32) and the DATA submessage overhead (48)
+/// (`max_unfragmented_serialized_payload`, src/rtps/writer.rs). Larger replies go out as
+/// DATA_FRAG, which 0.15.1 writes malformed when it carries inline QoS, as every service
+/// reply does (docs/rustdds-datafrag-inline-qos.md).
+pub fn largest_unfragmented_reply(mtu: usize) -> usize {
+    mtu - 48 - 32 - 48
 }
 
 pub fn qos() -> QosProfile {
@@ -93,19 +154,115 @@ pub fn unique_ns(test: &str) -> String {
     format!("e2e_{}_{test}", std::process::id())
 }
 
-/// Starts the node in this process, in namespace `/<ns>` with `extra` arguments.
-pub fn start(ns: &str, extra: &[&str]) -> ros::NodeHandle {
-    match ros::spawn(node_args(ns, extra), network()) {
-        Ok(h) => h,
-        Err(e) => panic!("node did not start: {e}"),
+/// The node under test: in this process (loopback tier), or the binary on the vehicle
+/// (two-host tier).
+pub enum NodeUnderTest {
+    InProcess(ros::NodeHandle),
+    Vehicle(VehicleNode),
+}
+
+/// The binary started on the vehicle, with its stderr log; dropping it (a test that
+/// panicked) kills it, so that it cannot outlive the test.
+pub struct VehicleNode {
+    child: Child,
+    log: PathBuf,
+}
+
+impl NodeUnderTest {
+    /// Stops the node as a signal would (zero thrust first) and waits for it; `Err` says
+    /// why it did not stop cleanly.
+    pub fn shutdown(self) -> Result<(), String> {
+        match self {
+            NodeUnderTest::InProcess(h) => h.shutdown(),
+            NodeUnderTest::Vehicle(mut v) => v.stop(),
+        }
     }
 }
 
-/// The built binary, on this run's domain and the loopback interface only.
+impl VehicleNode {
+    fn stop(&mut self) -> Result<(), String> {
+        let log = || std::fs::read_to_string(&self.log).unwrap_or_default();
+        if let Ok(Some(status)) = self.child.try_wait() {
+            return Err(format!(
+                "the node had already exited ({status}); its log:\n{}",
+                log()
+            ));
+        }
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(s)) if s.success() => return Ok(()),
+                Ok(Some(s)) => {
+                    return Err(format!(
+                        "the node exited with {s} after SIGINT; its log:\n{}",
+                        log()
+                    ))
+                }
+                _ if Instant::now() > deadline => {
+                    let _ = self.child.kill();
+                    let _ = self.child.wait();
+                    return Err(format!(
+                        "the node did not exit within 5 s of SIGINT; its log:\n{}",
+                        log()
+                    ));
+                }
+                _ => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    }
+}
+
+impl Drop for VehicleNode {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Starts the node in namespace `/<ns>` with `extra` arguments: in this process, or in
+/// the two-host tier as the binary on the vehicle (its stderr in the test's target tmp
+/// dir). The binary is up when the probe sees it: every probe wait allows for discovery.
+pub fn start(ns: &str, extra: &[&str]) -> NodeUnderTest {
+    match tier() {
+        Tier::Loopback => match ros::spawn(node_args(ns, extra), network()) {
+            Ok(h) => NodeUnderTest::InProcess(h),
+            Err(e) => panic!("node did not start: {e}"),
+        },
+        Tier::TwoHost { .. } => {
+            let log = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{ns}.log"));
+            let log_file = std::fs::File::create(&log).expect("create the node's log file");
+            let child = binary()
+                .args(node_args(ns, extra))
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(log_file)
+                .spawn()
+                .expect("start the node binary on the vehicle");
+            NodeUnderTest::Vehicle(VehicleNode { child, log })
+        }
+    }
+}
+
+/// The built binary on this run's domain: loopback only, or in the two-host tier on the
+/// vehicle (through the launcher), discovering over the link (`SUBNET`).
 pub fn binary() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_thrust_allocator"));
+    let bin = env!("CARGO_BIN_EXE_thrust_allocator");
+    let (mut c, range) = match tier() {
+        Tier::Loopback => (Command::new(bin), "LOCALHOST"),
+        Tier::TwoHost { launcher, .. } => {
+            let mut c = Command::new(&launcher[0]);
+            c.args(&launcher[1..]).arg(bin);
+            (c, "SUBNET")
+        }
+    };
     c.env("ROS_DOMAIN_ID", domain_id().to_string());
-    c.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+    c.env("ROS_AUTOMATIC_DISCOVERY_RANGE", range);
+    c.env_remove("ROS_LOCALHOST_ONLY");
     c
 }
 
@@ -396,6 +553,21 @@ impl Probe {
         type_name: &str,
         req: Req,
     ) -> Resp {
+        match self.try_call(service, type_name, req, SERVICE_TIMEOUT) {
+            Some(resp) => resp,
+            None => panic!("no response from {service} within {SERVICE_TIMEOUT:?}"),
+        }
+    }
+
+    /// [`Probe::call`], but `None` when no answer came within `timeout` (the service
+    /// itself must appear within [`DISCOVERY_TIMEOUT`]).
+    pub fn try_call<Req: Message + Clone + 'static, Resp: Message + 'static>(
+        &mut self,
+        service: &str,
+        type_name: &str,
+        req: Req,
+        timeout: Duration,
+    ) -> Option<Resp> {
         let client: Client<Req, Resp> = self.client(service, type_name);
         let matched = smol::block_on(smol::future::or(
             async {
@@ -413,21 +585,20 @@ impl Probe {
         );
         // The client may see the server before the server sees the client; a reply sent
         // before that is lost (volatile), so ask again. Every request here is idempotent.
-        let deadline = Instant::now() + SERVICE_TIMEOUT;
+        let deadline = Instant::now() + timeout;
         loop {
             let id = client.send_request(req.clone()).expect("send request");
             let retry_at = Instant::now() + SERVICE_RETRY;
             while Instant::now() < retry_at {
                 match client.receive_response() {
-                    Ok(Some((rid, resp))) if rid == id => return resp,
+                    Ok(Some((rid, resp))) if rid == id => return Some(resp),
                     Ok(_) => std::thread::sleep(Duration::from_millis(5)),
                     Err(e) => panic!("bad response from {service}: {e}"),
                 }
             }
-            assert!(
-                Instant::now() < deadline,
-                "no response from {service} within {SERVICE_TIMEOUT:?}"
-            );
+            if Instant::now() >= deadline {
+                return None;
+            }
         }
     }
 

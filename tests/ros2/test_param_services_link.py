@@ -1,0 +1,155 @@
+"""Parameter services of every shipped vehicle (and a 16-thruster test vehicle) from a
+Fast DDS client (rclpy), calling them the way `ros2 param list/dump/describe` and
+`ros2 param get` of many names do: list, describe, get and get_types of all parameters.
+
+Loopback tier: every reply arrives.
+
+Two-host tier (tests/ros2/twohost.sh, a 1500-byte-MTU link): this asserts TODAY's
+behaviour with RustDDS 0.15.1 explicitly (docs/rustdds-datafrag-inline-qos.md):
+
+* every reply that fits one datagram (at most rh.largest_unfragmented_reply(1500) =
+  1372 bytes serialized) arrives, and equals the one assembled from one-name calls;
+* every larger reply is sent fragmented, malformed, and never arrives; and a lost reply
+  blocks every later reply to the same client.
+
+The day a fixed RustDDS lands, the second point fails with a message saying so: then
+drop the known-limitation branch here and in tests/node_e2e.rs, and the README's warning.
+
+The single-host setting (the node and the client on one host that has a 1500-MTU
+interface besides loopback: topside of the two-host tier) is tested as well: the default
+Fast DDS settings and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST lose the large replies; the
+shipped Fast DDS profile docs/fastdds-localhost.xml gets every reply.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import param_calls as pc
+import ros_harness as rh
+
+VEHICLES = [rh.REPO / "params/bluerov2.yaml", rh.REPO / "params/bluerov2_heavy.yaml",
+            rh.REPO / "params/ukwial.yaml", rh.REPO / "tests/data/sixteen_thrusters.yaml"]
+PROFILE = rh.REPO / "docs/fastdds-localhost.xml"
+# How long a large reply is given before it counts as lost. On the test link a reply that
+# can arrive does so within milliseconds (the small calls before it prove the path).
+LOST_AFTER = 4.0
+# Replies within this many bytes of the limit are not classified (CDR padding, rounding).
+MARGIN = 16
+
+KNOWN = ("RustDDS 0.15.1 writes a fragmented sample with inline QoS malformed "
+         "(docs/rustdds-datafrag-inline-qos.md)")
+FIXED = ("a reply larger than one datagram ARRIVED across the 1500-MTU link: RustDDS's DATA_FRAG "
+         "bug looks fixed. Update this test, tests/node_e2e.rs's two-host branch, and the README's "
+         "'Drive it from ROS 2' warning")
+
+
+def expect(results: dict, limit: int, where: str):
+    """Assert today's outcome of each call of all parameters for replies of this limit."""
+    for call, r in results.items():
+        size = r["size"]
+        if size <= limit - MARGIN:
+            assert r["answered"], f"{where}: {call} of all parameters ({size} bytes, fits one " \
+                                  f"datagram of limit {limit}) was not answered"
+            assert r["matches"], f"{where}: {call} of all parameters answered differently from " \
+                                 f"the one-name calls"
+        elif size > limit + MARGIN:
+            assert not r["answered"], f"{where}: {call} of all parameters ({size} bytes > {limit}): {FIXED}"
+
+
+@pytest.fixture(params=VEHICLES, ids=lambda p: p.stem)
+def vehicle(request, launcher, _harness):
+    path = request.param
+    proc = launcher(namespace=f"/link_{path.stem}", params=path)
+    _harness.current_node = proc
+    yield proc
+    _harness.current_node = None
+    launcher.stop(proc)
+
+
+def test_parameter_services_of_all_parameters(h, vehicle):
+    calls = pc.ParamCalls(h.node, h.executor, vehicle.fqn, rh.load_params_yaml(vehicle.params))
+    try:
+        names = calls.names_by_small_calls()
+        expected = calls.expected_replies(names)
+        results = calls.call_all(expected, LOST_AFTER if rh.tier() == "twohost" else 10.0)
+    finally:
+        calls.close()
+    sizes = {c: r["size"] for c, r in results.items()}
+    print(f"{vehicle.params.name}: {len(names)} parameters; reply sizes {sizes}")
+    yaml_names = {n for n in rh.load_params_yaml(vehicle.params)}
+    assert yaml_names <= set(names), f"names missing from the small listings: {sorted(yaml_names - set(names))}"
+    if rh.tier() == "loopback":
+        for call, r in results.items():
+            assert r["answered"] and r["matches"], f"{call} of all parameters ({r['size']} bytes) " \
+                                                   f"failed on loopback: {r}"
+    else:
+        expect(results, rh.largest_unfragmented_reply(rh.link_mtu()), f"two-host {vehicle.params.name}")
+
+
+needs_twohost = pytest.mark.skipif(rh.tier() != "twohost",
+                                   reason="the two-host tier's topside is the single host with a 1500-MTU interface")
+
+
+@needs_twohost
+def test_a_lost_reply_blocks_later_replies_to_the_same_client(h, launcher):
+    proc = launcher(namespace="/link_block", params=rh.REPO / "tests/data/sixteen_thrusters.yaml")
+    from rcl_interfaces.srv import ListParameters
+
+    cli = h.client(ListParameters, f"{proc.fqn}/list_parameters")
+    calls = pc.ParamCalls(h.node, h.executor, proc.fqn, {})
+    big = calls._call(ListParameters, "list_parameters", ListParameters.Request(), LOST_AFTER, cli)
+    assert big is None, f"list of all 16-thruster parameters: {FIXED}"
+    small = ListParameters.Request()
+    small.prefixes, small.depth = ["dof_priority"], 0
+    after = calls._call(ListParameters, "list_parameters", small, LOST_AFTER, cli)
+    assert after is None, ("a small reply on the client whose large reply was lost arrived: the "
+                           "reliable reply writer no longer stalls on the lost sample (" + KNOWN + ")")
+    fresh = calls._call(ListParameters, "list_parameters", small, 10.0)
+    assert fresh is not None, "the same small request on a fresh client was not answered"
+    launcher.stop(proc)
+
+
+def client_process(fqn: str, params: Path, env_extra: dict) -> dict:
+    env = dict(os.environ)
+    env.update(env_extra)
+    r = subprocess.run([sys.executable, str(Path(__file__).with_name("param_calls.py")), fqn, str(params),
+                        str(LOST_AFTER)], env=env, capture_output=True, text=True, timeout=150,
+                       cwd=str(Path(__file__).parent))
+    assert r.returncode == 0, f"param_calls.py failed ({r.returncode}):\n{r.stdout}\n{r.stderr}"
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@needs_twohost
+@pytest.mark.parametrize("client", ["default", "localhost_range", "profile"])
+def test_single_host(launcher, domain_id, client):
+    """The node and the client on one host with a 1500-MTU interface (no vehicle)."""
+    params = rh.REPO / "params/ukwial.yaml"
+    proc = launcher(namespace=f"/onehost_{client}", params=params, on_vehicle=False)
+    env = {"ROS_DOMAIN_ID": str(domain_id)}
+    if client == "localhost_range":
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if client == "profile":
+        assert PROFILE.is_file(), f"{PROFILE} missing"
+        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(PROFILE)
+    try:
+        results = client_process(proc.fqn, params, env)
+    finally:
+        launcher.stop(proc)
+    print(f"single host, client {client}: {results}")
+    names = results.pop("names")
+    assert names > 30
+    if client == "profile":
+        for call, r in results.items():
+            assert r["answered"] and r["matches"], f"with {PROFILE.name}: {call} of all parameters " \
+                                                   f"({r['size']} bytes) was not answered: {results}"
+    else:
+        # Fast DDS advertises the 1500-MTU interface's address even with LOCALHOST, so the
+        # node sends its replies to it in datagrams of that MTU: the large ones are lost.
+        expect(results, rh.largest_unfragmented_reply(rh.link_mtu()), f"single host, {client}")
+        assert any(not r["answered"] for r in results.values()), \
+            f"single host with client {client}: every reply arrived: {FIXED}"
