@@ -9,11 +9,16 @@
 # 3. cargo test --release                   (unit, golden, property, negative, CLI and
 #                                           end-to-end DDS tests of the node)
 # 4. tests/ros2/run.sh                      (real rclpy nodes drive the built node)
+# 5. the two-host tier: cargo test --test node_e2e and tests/ros2/run.sh again, with the
+#    node on a "vehicle" namespace and the tests on "topside", joined by a veth pair with
+#    a 1500-byte MTU (tests/ros2/twohost.sh), as a tethered ROV and a pilot's laptop
 #
-# Steps 3 and 4 run in a loopback-only network namespace (tests/ros2/netns.sh), so no DDS
-# traffic leaves the machine and parallel runs on different machines cannot meet; every run
-# also picks its own DDS domain ids. Needs root or unprivileged user namespaces for that;
-# ROV_ALLOW_HOST_NETWORK=1 runs on the host network instead.
+# Steps 3 and 4 run in a loopback-only network namespace (tests/ros2/netns.sh), step 5 in
+# the two namespaces of tests/ros2/twohost.sh, so no DDS traffic leaves the machine and
+# parallel runs on different machines cannot meet; every run also picks its own DDS domain
+# ids. Needs root or unprivileged user namespaces for that; ROV_ALLOW_HOST_NETWORK=1 runs
+# steps 3 and 4 on the host network instead and skips step 5 (said loudly) when no
+# namespace can be made.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -34,6 +39,19 @@ tests/ros2/netns.sh cargo test --release --offline 2>&1 | tee -a "$LOG"
 
 step "tests/ros2/run.sh (rclpy against the node)"
 THRUST_ALLOCATOR_BIN="$PWD/target/release/thrust_allocator" tests/ros2/run.sh 2>&1 | tee -a "$LOG"
+
+step "two-host tier: cargo test --release --test node_e2e (node on vehicle, probe on topside, MTU 1500)"
+set +e
+tests/ros2/twohost.sh cargo test --release --offline --test node_e2e 2>&1 | tee -a "$LOG"
+rc=$?
+set -e
+if [[ $rc -eq 3 && "${ROV_ALLOW_HOST_NETWORK:-}" == 1 ]]; then
+  echo "run.sh: WARNING: the two-host tier was SKIPPED (no network namespaces; see above)" >&2
+else
+  [[ $rc -eq 0 ]] || exit $rc
+  step "two-host tier: tests/ros2/run.sh (rclpy on topside, node on vehicle, MTU 1500)"
+  ROV_TEST_TIER=twohost THRUST_ALLOCATOR_BIN="$PWD/target/release/thrust_allocator" tests/ros2/run.sh 2>&1 | tee -a "$LOG"
+fi
 
 # cargo: "test result: ok. N passed; M failed; ..."; pytest: "N passed in 9.1s".
 passed=$(grep -hoE '^(test result: [a-zA-Z]+\. )?[0-9]+ passed' "$LOG" | grep -oE '[0-9]+' | awk '{s+=$1} END {print s+0}')
