@@ -459,7 +459,8 @@ fn spawn_reports_a_bad_params_file_instead_of_starting() {
         network(),
     )
     .err()
-    .expect("the node started without its params file");
+    .expect("the node started without its params file")
+    .to_string();
     assert!(err.contains("/nonexistent/params.yaml"), "{err}");
 }
 

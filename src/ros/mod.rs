@@ -106,13 +106,8 @@ pub struct NodeHandle {
 }
 
 /// Starts the node in a thread on `network` (the environment is not read) and returns
-/// once it is up, or with its start-up error as `main` would print it (the text of a
-/// [`NodeError`]).
-pub fn spawn(args: Vec<String>, network: Network) -> Result<NodeHandle, String> {
-    spawn_node(args, network).map_err(|e| e.to_string())
-}
-
-fn spawn_node(args: Vec<String>, network: Network) -> Result<NodeHandle, NodeError> {
+/// once it is up, or with its start-up error (which `main` would print).
+pub fn spawn(args: Vec<String>, network: Network) -> Result<NodeHandle, NodeError> {
     let plan = node::plan(&args)?;
     let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();

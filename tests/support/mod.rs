@@ -173,7 +173,7 @@ impl NodeUnderTest {
     /// why it did not stop cleanly.
     pub fn shutdown(self) -> Result<(), String> {
         match self {
-            NodeUnderTest::InProcess(h) => h.shutdown(),
+            NodeUnderTest::InProcess(h) => h.shutdown().map_err(|e| e.to_string()),
             NodeUnderTest::Vehicle(mut v) => v.stop(),
         }
     }
