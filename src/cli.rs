@@ -52,6 +52,10 @@ pub struct FileArgs {
     /// Node name whose section (or `/**`) is read from the params file.
     #[arg(long = "node-name", value_name = "NAME", default_value = DEFAULT_NODE_NAME)]
     pub node_name: String,
+    /// Take the thruster geometry from this URDF (sets `urdf_file`; relative to the working
+    /// directory); limits still come from the params file.
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
     /// Print one JSON object instead of tables.
     #[arg(long)]
     pub json: bool,
@@ -97,7 +101,13 @@ pub fn run(cli: Cli) -> Result<(), String> {
 fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Config, String> {
     let mut map = params::load_param_files(&files.params_file, &files.node_name, "/")
         .map_err(|e| e.to_string())?;
-    for (key, value) in overrides {
+    let urdf = files.urdf.as_ref().map(|p| p.to_string_lossy().into_owned());
+    let overrides: Vec<(&str, Option<&String>)> = overrides
+        .iter()
+        .copied()
+        .chain([("urdf_file", urdf.as_ref())])
+        .collect();
+    for (key, value) in &overrides {
         if let Some(v) = value {
             map.insert((*key).to_string(), ParamValue::String((*v).clone()));
         }
@@ -108,7 +118,8 @@ fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Confi
             .key()
             .filter(|k| overrides.iter().any(|(o, v)| o == k && v.is_some()))
         {
-            return format!("--{key}: {e}");
+            let flag = if key == "urdf_file" { "urdf" } else { key };
+            return format!("--{flag}: {e}");
         }
         match files.params_file.as_slice() {
             [one] => format!("{}: {e}", one.display()),
@@ -400,6 +411,7 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
             "walsh_applies": walsh.is_ok(),
             "walsh_reason": walsh.as_ref().err(),
             "attainable": range,
+            "urdf": urdf_json(&config),
         });
         return Ok(format!(
             "{}\n",
@@ -407,7 +419,7 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         ));
     }
 
-    let mut s = String::new();
+    let mut s = urdf_text(&config);
     let _ = writeln!(
         s,
         "configuration matrix T ({} DOFs x {} enabled thrusters):",
@@ -468,6 +480,81 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         );
     }
     Ok(s)
+}
+
+/// Where a URDF vehicle's thrusters came from, for `inspect --json` (null without a URDF).
+fn urdf_json(config: &Config) -> Value {
+    let Some(u) = &config.urdf else {
+        return Value::Null;
+    };
+    let thrusters: Vec<Value> = config
+        .thrusters
+        .iter()
+        .zip(&u.joints)
+        .map(|(t, (joint, by))| {
+            let (position, direction) = mounting_vectors(&t.mounting);
+            json!({"name": t.name, "joint": joint, "found_by": by.as_str(),
+                   "position": position, "direction": direction})
+        })
+        .collect();
+    json!({
+        "source": source_text(&u.source),
+        "control_frame": u.control_frame,
+        "thrusters": thrusters,
+    })
+}
+
+fn source_text(source: &config::DescriptionSource) -> String {
+    match source {
+        config::DescriptionSource::File(p) => format!("urdf_file {p}"),
+        config::DescriptionSource::Topic => "robot_description topic".into(),
+    }
+}
+
+fn mounting_vectors(m: &crate::geometry::Mounting) -> ([f64; 3], [f64; 3]) {
+    let c = m.column();
+    let u = [c[0], c[1], c[2]];
+    match m {
+        crate::geometry::Mounting::Vector { position, .. } => (*position, u),
+        _ => ([f64::NAN; 3], u),
+    }
+}
+
+/// `inspect`'s table of a URDF vehicle's thrusters: name, joint, rule, position and axis in
+/// the control frame ("" without a URDF).
+fn urdf_text(config: &Config) -> String {
+    let mut s = String::new();
+    let Some(u) = &config.urdf else {
+        return s;
+    };
+    let _ = writeln!(
+        s,
+        "thrusters from {} (control frame {}):",
+        source_text(&u.source),
+        u.control_frame
+    );
+    let wn = config.thrusters.iter().map(|t| t.name.len()).max().unwrap_or(0).max(8);
+    let wj = u.joints.iter().map(|(j, _)| j.len()).max().unwrap_or(0).max(5);
+    let _ = writeln!(
+        s,
+        "  {:<wn$} {:<wj$} {:<17} {:<26} axis",
+        "thruster", "joint", "found by", "position [m]"
+    );
+    let v = |x: [f64; 3]| format!("[{:.4}, {:.4}, {:.4}]", shown(x[0]), shown(x[1]), shown(x[2]));
+    for (t, (joint, by)) in config.thrusters.iter().zip(&u.joints) {
+        let (p, d) = mounting_vectors(&t.mounting);
+        let _ = writeln!(
+            s,
+            "  {:<wn$} {:<wj$} {:<17} {:<26} {}",
+            t.name,
+            joint,
+            by.as_str(),
+            v(p),
+            v(d)
+        );
+    }
+    let _ = writeln!(s);
+    s
 }
 
 /// A value for a 3–4 decimal table: values that would print as "-0.000" print as 0.

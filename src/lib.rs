@@ -19,8 +19,9 @@
 //! 1. [`params`]: literal ROS parameters (values, flat maps, params-file YAML with rcl's
 //!    section matching);
 //! 2. [`dof`]: the degrees of freedom of a wrench;
-//! 3. [`geometry`] (mountings → T, rank and controllability) and [`thruster`] (thrust →
-//!    command curves);
+//! 3. [`geometry`] (mountings → T, rank and controllability), [`urdf`] (the robot
+//!    description: thruster joints and their axes by forward kinematics) and [`thruster`]
+//!    (thrust → command curves);
 //! 4. [`config`]: parameters → validated [`config::Config`];
 //! 5. [`alloc`]: the allocators, built once per configuration, called per tick;
 //! 6. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
@@ -32,6 +33,7 @@ pub mod dof;
 pub mod geometry;
 pub mod params;
 pub mod thruster;
+pub mod urdf;
 
 #[cfg(feature = "node")]
 pub mod ros;

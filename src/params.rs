@@ -286,9 +286,26 @@ pub fn load_param_files(
                 file: path.to_path_buf(),
                 inner: Box::new(e),
             })?;
-        map.extend(file_map);
+        map.extend(resolve_paths(file_map, path));
     }
     Ok(map)
+}
+
+/// The parameters whose value is a file path. A relative path in a params file is resolved
+/// against that file's directory (so a vehicle's params file can name the URDF beside it);
+/// one given elsewhere (`-p`, the CLI) is relative to the working directory.
+pub const PATH_PARAMETERS: &[&str] = &["urdf_file"];
+
+fn resolve_paths(mut map: ParamMap, file: &std::path::Path) -> ParamMap {
+    let dir = file.parent().unwrap_or(std::path::Path::new(""));
+    for key in PATH_PARAMETERS {
+        if let Some(ParamValue::String(p)) = map.get_mut(*key) {
+            if !p.is_empty() && std::path::Path::new(p.as_str()).is_relative() {
+                *p = dir.join(p.as_str()).to_string_lossy().into_owned();
+            }
+        }
+    }
+    map
 }
 
 /// [`load_param_files`] for one file's text (tests, and `-p` free callers).

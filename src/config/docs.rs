@@ -106,8 +106,8 @@ pub const THRUSTER_NAMES: ParamDoc = doc(
     "thruster_names",
     "string array",
     "",
-    NoDefault("required"),
-    "thruster names, in output order; each has a thrusters.<name> block",
+    NoDefault("required without a URDF"),
+    "thruster names, in output order; each has a thrusters.<name> block; with a URDF, the thruster joints to use, in this order (default: the joints the urdf.* rules find, sorted by name)",
     true,
 );
 pub const SATURATION: ParamDoc = doc(
@@ -139,11 +139,22 @@ pub const WRENCH_TIMEOUT: ParamDoc = doc(
 pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
 pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: standard ROS parameter; accepted for compatibility (the allocator only uses message stamps and wall-clock dt)", true);
 
+pub const URDF_FILE: ParamDoc = doc("urdf_file", "string", "", Str(""), "robot description (plain URDF) that gives the thruster geometry; a relative path is resolved against the params file that sets it (the working directory for -p and --urdf); \"\" = the thrusters.<name> mountings", true);
+pub const USE_ROBOT_DESCRIPTION: ParamDoc = doc("use_robot_description", "bool", "", Bool(false), "node: the geometry comes from the robot_description topic (std_msgs/String, transient_local, as robot_state_publisher publishes it); zero thrust until it arrives; not with urdf_file", true);
+pub const URDF_CONTROL_FRAME: ParamDoc = doc("urdf.control_frame", "string", "", Str("base_link"), "URDF: the link the wrench and its moments are about (need not be the root); body_frame must name the same frame", true);
+pub const URDF_USE_GZ_PLUGIN: ParamDoc = doc("urdf.use_gz_plugin", "bool", "", Bool(true), "URDF: the <joint_name>s of every <gazebo><plugin> whose name contains systems::Thruster are thrusters", true);
+pub const URDF_THRUSTER_PREFIX: ParamDoc = doc("urdf.thruster_prefix", "string", "", Str(""), "URDF: every joint whose name starts with this is a thruster (with the plugin rule: the union); \"\" = off", true);
+
 /// Top-level parameters. `dof_priority.<dof>` stands for one key per DOF.
 pub const PARAMETERS: &[ParamDoc] = &[
     METHOD,
     DOFS,
     THRUSTER_NAMES,
+    URDF_FILE,
+    USE_ROBOT_DESCRIPTION,
+    URDF_CONTROL_FRAME,
+    URDF_USE_GZ_PLUGIN,
+    URDF_THRUSTER_PREFIX,
     SATURATION,
     DOF_PRIORITY,
     SVD_FLOOR,
@@ -158,7 +169,7 @@ pub const POSITION: ParamDoc = doc(
     "double array",
     "m",
     NoDefault("required (or the planar keys, or effectiveness)"),
-    "[x, y, z] of the thruster in the body frame, from the centre of gravity",
+    "[x, y, z] of the thruster in the body frame, from the centre of gravity; with a URDF the joint gives the mounting, and this key (or any other mounting key) is an error",
     true,
 );
 pub const DIRECTION: ParamDoc = doc(
@@ -247,6 +258,25 @@ pub const THRUSTER_PARAMETERS: &[ParamDoc] = &[
     CURVE,
 ];
 
+/// `thruster_defaults.<key>`: the same keys as [`THRUSTER_PARAMETERS`]' limits and settings,
+/// applied to every thruster whose `thrusters.<name>` block does not give the key.
+pub const THRUSTER_DEFAULT_PARAMETERS: &[ParamDoc] = &[
+    thruster_default(MIN_THRUST),
+    thruster_default(MAX_THRUST),
+    thruster_default(WEIGHT),
+    thruster_default(MAX_RATE),
+    thruster_default(CURVE),
+    thruster_default(ENABLED),
+];
+
+const fn thruster_default(d: ParamDoc) -> ParamDoc {
+    ParamDoc {
+        default: NoDefault("-"),
+        description: "for every thruster whose thrusters.<name> block does not give this key; same unit and range as there",
+        ..d
+    }
+}
+
 pub const CURVE_TYPE: ParamDoc = doc(
     "type",
     "string",
@@ -316,12 +346,18 @@ pub const CURVE_PARAMETERS: &[ParamDoc] = &[
     DEADBAND,
 ];
 
-/// Describes a flat parameter name, matching `thrusters.<name>.*`, `curves.<curve>.*` and
-/// `dof_priority.*`.
+/// Describes a flat parameter name, matching `thrusters.<name>.*`, `thruster_defaults.*`,
+/// `curves.<curve>.*` and `dof_priority.*`.
 pub fn describe(key: &str) -> Option<ParamDoc> {
     if let Some(rest) = key.strip_prefix("thrusters.") {
         let (_, field) = rest.rsplit_once('.')?;
         return THRUSTER_PARAMETERS
+            .iter()
+            .find(|d| d.name == field)
+            .copied();
+    }
+    if let Some(field) = key.strip_prefix("thruster_defaults.") {
+        return THRUSTER_DEFAULT_PARAMETERS
             .iter()
             .find(|d| d.name == field)
             .copied();

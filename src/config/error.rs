@@ -40,6 +40,9 @@ pub enum ConfigError {
         m: usize,
         hint: String,
     },
+    /// `use_robot_description` is true and no description has arrived (the node waits for it).
+    #[error("waiting for robot_description")]
+    NoDescription,
     #[error("{file}: {inner}", file = file.display())]
     InFile {
         file: PathBuf,

@@ -18,6 +18,7 @@
 //! top-level keys) and `thrusters` (one thruster's and one curve's block); this file holds the validated types.
 
 pub mod choices;
+mod description;
 pub mod docs;
 pub mod error;
 mod read;
@@ -26,6 +27,7 @@ mod thrusters;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use nalgebra::DMatrix;
 
@@ -33,10 +35,12 @@ use crate::dof::Dof;
 use crate::geometry::{self, Controllability, Mounting};
 use crate::params::{load_param_files, ParamMap, ParamValue};
 use crate::thruster::Curve;
+use crate::urdf::{FoundBy, Selection};
 
 pub use choices::{Method, SaturationPolicy};
 pub use docs::{
-    describe, ParamDefault, ParamDoc, CURVE_PARAMETERS, PARAMETERS, THRUSTER_PARAMETERS,
+    describe, ParamDefault, ParamDoc, CURVE_PARAMETERS, PARAMETERS, THRUSTER_DEFAULT_PARAMETERS,
+    THRUSTER_PARAMETERS,
 };
 pub use error::ConfigError;
 
@@ -97,6 +101,33 @@ pub enum Validation {
     AllowLostDofs,
 }
 
+/// Where a URDF vehicle's robot description comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DescriptionSource {
+    /// `urdf_file`, as given (a relative path is resolved against the params file that set
+    /// it when the file is loaded).
+    File(String),
+    /// `use_robot_description`: the `robot_description` topic.
+    Topic,
+}
+
+/// The geometry of a vehicle read from a robot description.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UrdfGeometry {
+    pub source: DescriptionSource,
+    /// `urdf.control_frame`: the link the columns of T are expressed and taken about.
+    pub control_frame: String,
+    /// `urdf.use_gz_plugin` and `urdf.thruster_prefix`.
+    pub selection: Selection,
+    /// `thruster_names` as given, if it was (then exactly those joints, in that order).
+    pub names_given: Option<Vec<String>>,
+    /// Per thruster, in [`Config::thrusters`] order: its joint and the rule that found it.
+    pub joints: Vec<(String, FoundBy)>,
+    /// The description the geometry was computed from; pass it back to
+    /// [`Config::from_params_with_description`] to revalidate without reading the file again.
+    pub text: Arc<str>,
+}
+
 /// A validated vehicle and allocator configuration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
@@ -110,6 +141,10 @@ pub struct Config {
     pub thrusters: Vec<ThrusterConfig>,
     pub curves: BTreeMap<String, Curve>,
     pub node: NodeSettings,
+    /// `thruster_defaults.<key>` as given, by key (`max_thrust`, …).
+    pub thruster_defaults: ParamMap,
+    /// The robot description's geometry, when the mountings come from one.
+    pub urdf: Option<UrdfGeometry>,
 }
 
 impl Config {
@@ -120,7 +155,19 @@ impl Config {
 
     /// [`Config::from_params`] with a choice of how strict the controllability check is.
     pub fn from_params_with(map: &ParamMap, validation: Validation) -> Result<Config, ConfigError> {
-        let config = read::read_config(map)?;
+        Config::from_params_with_description(map, validation, None)
+    }
+
+    /// [`Config::from_params_with`] with the robot description's text, when the caller has it:
+    /// the `robot_description` message for `use_robot_description` (without it, the error is
+    /// [`ConfigError::NoDescription`]), or the text of `urdf_file` read before (then the file
+    /// is not read again). Ignored when the geometry comes from the parameters.
+    pub fn from_params_with_description(
+        map: &ParamMap,
+        validation: Validation,
+        description: Option<&str>,
+    ) -> Result<Config, ConfigError> {
+        let config = read::read_config(map, description)?;
         match validation {
             Validation::Strict => config.check_controllable()?,
             Validation::AllowLostDofs => {
@@ -205,8 +252,37 @@ impl Config {
             "thruster_names".into(),
             P::StringArray(self.thrusters.iter().map(|t| t.name.clone()).collect()),
         );
+        m.insert("urdf_file".into(), P::String(String::new()));
+        m.insert("use_robot_description".into(), P::Bool(false));
+        m.insert(
+            "urdf.control_frame".into(),
+            P::String(docs::URDF_CONTROL_FRAME.default.to_string()),
+        );
+        m.insert("urdf.use_gz_plugin".into(), P::Bool(true));
+        m.insert("urdf.thruster_prefix".into(), P::String(String::new()));
+        if let Some(u) = &self.urdf {
+            description::description_params(u, &mut m);
+        }
+        for (key, value) in &self.thruster_defaults {
+            m.insert(format!("thruster_defaults.{key}"), value.clone());
+        }
         for t in &self.thrusters {
             let k = |f: &str| format!("thrusters.{}.{f}", t.name);
+            // A setting equal to its thruster_defaults entry is left to it.
+            let mut setting = |f: &str, v: ParamValue| {
+                if self.thruster_defaults.get(f) != Some(&v) {
+                    m.insert(k(f), v);
+                }
+            };
+            setting("min_thrust", P::Double(t.min_thrust));
+            setting("max_thrust", P::Double(t.max_thrust));
+            setting("weight", P::Double(t.weight));
+            setting("enabled", P::Bool(t.enabled));
+            setting("max_rate", P::Double(t.max_rate.unwrap_or(0.0)));
+            setting("curve", P::String(t.curve.clone().unwrap_or_default()));
+            if self.urdf.is_some() {
+                continue; // the mounting is the description's
+            }
             match &t.mounting {
                 Mounting::Vector {
                     position,
@@ -230,12 +306,6 @@ impl Config {
                     m.insert(k("effectiveness"), P::DoubleArray(c.to_vec()));
                 }
             }
-            m.insert(k("min_thrust"), P::Double(t.min_thrust));
-            m.insert(k("max_thrust"), P::Double(t.max_thrust));
-            m.insert(k("weight"), P::Double(t.weight));
-            m.insert(k("enabled"), P::Bool(t.enabled));
-            m.insert(k("max_rate"), P::Double(t.max_rate.unwrap_or(0.0)));
-            m.insert(k("curve"), P::String(t.curve.clone().unwrap_or_default()));
         }
         for (name, c) in &self.curves {
             for (key, value) in curve_params(c) {
@@ -366,9 +436,10 @@ mod tests {
                 checked += 1;
             }
         }
-        // method, dofs, saturation, 6 priorities, svd_floor, body_frame, wrench_timeout,
-        // publish_thruster_topics, use_sim_time; weight, enabled, max_rate, curve.
-        assert_eq!(checked, 18);
+        // method, dofs, urdf_file, use_robot_description, the 3 urdf.* keys, saturation,
+        // 6 priorities, svd_floor, body_frame, wrench_timeout, publish_thruster_topics,
+        // use_sim_time; weight, enabled, max_rate, curve.
+        assert_eq!(checked, 23);
         assert_eq!(config.method, Method::Wls);
         assert_eq!(config.node.wrench_timeout, 0.5);
     }

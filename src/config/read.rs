@@ -3,11 +3,15 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use super::docs::{self, CURVE_PARAMETERS, PARAMETERS, THRUSTER_PARAMETERS};
+use super::description::{read_source, read_urdf_vehicle};
+use super::docs::{
+    self, CURVE_PARAMETERS, PARAMETERS, THRUSTER_DEFAULT_PARAMETERS, THRUSTER_PARAMETERS,
+};
 use super::reader::Reader;
 use super::thrusters::{read_curve, read_thruster};
 use super::{
-    Config, ConfigError, Method, NodeSettings, SaturationPolicy, MAX_DOF_PRIORITY, MAX_THRUSTERS,
+    Config, ConfigError, DescriptionSource, Method, NodeSettings, SaturationPolicy,
+    MAX_DOF_PRIORITY, MAX_THRUSTERS,
 };
 use crate::dof::Dof;
 use crate::params::{fmt_num, ParamMap, ParamValue};
@@ -15,7 +19,10 @@ use crate::thruster::Curve;
 
 /// Reads and validates every key of `map` into a [`Config`] (the controllability check is the
 /// caller's, as it depends on the validation mode).
-pub(super) fn read_config(map: &ParamMap) -> Result<Config, ConfigError> {
+pub(super) fn read_config(
+    map: &ParamMap,
+    description: Option<&str>,
+) -> Result<Config, ConfigError> {
     let mut r = Reader::new(map);
     let method = read_method(&mut r)?;
     let saturation = read_saturation(&mut r)?;
@@ -32,14 +39,41 @@ pub(super) fn read_config(map: &ParamMap) -> Result<Config, ConfigError> {
     let node = read_node_settings(&mut r)?;
     // Curves first, so thrusters can refer to them.
     let curves = read_curves(&mut r, map)?;
-    let names = read_thruster_names(&mut r)?;
-    let mut thrusters = Vec::with_capacity(names.len());
-    for (i, name) in names.iter().enumerate() {
-        check_thruster_name(name, &names[..i])?;
-        thrusters.push(read_thruster(&mut r, name, &curves)?);
-    }
+    let thruster_defaults = read_thruster_defaults(&mut r, map)?;
+    let mut thrusters = Vec::new();
+    let urdf = match read_source(&mut r)? {
+        None => {
+            // Read (with their defaults) so that the keys are known; they apply to a URDF only.
+            r.string_or("urdf.control_frame", &docs::URDF_CONTROL_FRAME)?;
+            r.bool_or("urdf.use_gz_plugin", &docs::URDF_USE_GZ_PLUGIN)?;
+            r.string_or("urdf.thruster_prefix", &docs::URDF_THRUSTER_PREFIX)?;
+            let names = read_thruster_names(&mut r)?;
+            for (i, name) in names.iter().enumerate() {
+                check_thruster_name(name, &names[..i])?;
+                thrusters.push(read_thruster(&mut r, name, &curves, None)?);
+            }
+            None
+        }
+        Some(source) => {
+            let label = match source {
+                DescriptionSource::File(_) => "urdf_file",
+                DescriptionSource::Topic => "use_robot_description",
+            };
+            let (found, geometry) =
+                read_urdf_vehicle(&mut r, map, source, description, &node.body_frame)?;
+            for t in found {
+                thrusters.push(read_thruster(
+                    &mut r,
+                    &t.name,
+                    &curves,
+                    Some((t.mounting, label)),
+                )?);
+            }
+            Some(geometry)
+        }
+    };
     // Anything not read is unknown: a typo must not be silently ignored.
-    let known: Vec<&str> = names.iter().map(String::as_str).collect();
+    let known: Vec<&str> = thrusters.iter().map(|t| t.name.as_str()).collect();
     if let Some(key) = map.keys().find(|k| !r.used(k)) {
         return Err(unknown_key(key, &known));
     }
@@ -52,7 +86,28 @@ pub(super) fn read_config(map: &ParamMap) -> Result<Config, ConfigError> {
         thrusters,
         curves,
         node,
+        thruster_defaults,
+        urdf,
     })
+}
+
+/// `thruster_defaults.<key>`: each known key given is type-checked here (and so is known);
+/// its range is checked where a thruster takes it, naming this key.
+fn read_thruster_defaults(r: &mut Reader<'_>, map: &ParamMap) -> Result<ParamMap, ConfigError> {
+    let mut defaults = ParamMap::new();
+    for doc in THRUSTER_DEFAULT_PARAMETERS {
+        let key = format!("thruster_defaults.{}", doc.name);
+        if !map.contains_key(&key) {
+            continue;
+        }
+        let value = match doc.ty {
+            "bool" => ParamValue::Bool(r.bool_or(&key, doc)?),
+            "string" => ParamValue::String(r.string_or(&key, doc)?),
+            _ => ParamValue::Double(r.f64_or(&key, doc)?),
+        };
+        defaults.insert(doc.name.to_string(), value);
+    }
+    Ok(defaults)
 }
 
 fn read_method(r: &mut Reader<'_>) -> Result<Method, ConfigError> {
@@ -225,6 +280,13 @@ fn unknown_key(key: &str, thrusters: &[&str]) -> ConfigError {
             valid: format!("thrusters.{name}.{{{}}}", fields.join(", ")),
         };
     }
+    if key.starts_with("thruster_defaults.") {
+        let fields: Vec<&str> = THRUSTER_DEFAULT_PARAMETERS.iter().map(|d| d.name).collect();
+        return ConfigError::Unknown {
+            key: key.into(),
+            valid: format!("thruster_defaults.{{{}}}", fields.join(", ")),
+        };
+    }
     if let Some(rest) = key.strip_prefix("curves.") {
         let name = rest.split('.').next().unwrap_or(rest);
         let fields: Vec<&str> = CURVE_PARAMETERS.iter().map(|d| d.name).collect();
@@ -235,6 +297,7 @@ fn unknown_key(key: &str, thrusters: &[&str]) -> ConfigError {
     }
     let mut valid: Vec<String> = PARAMETERS.iter().map(|d| d.name.to_string()).collect();
     valid.push("thrusters.<name>.*".into());
+    valid.push("thruster_defaults.*".into());
     valid.push("curves.<curve>.*".into());
     ConfigError::Unknown {
         key: key.into(),

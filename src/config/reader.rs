@@ -67,6 +67,11 @@ impl<'a> Reader<'a> {
         self.used.contains(key)
     }
 
+    /// Whether `key` is given (without reading it).
+    pub(super) fn contains(&self, key: &str) -> bool {
+        self.map.contains_key(key)
+    }
+
     pub(super) fn new(map: &'a ParamMap) -> Reader<'a> {
         Reader {
             map,

@@ -13,21 +13,62 @@ use crate::geometry::Mounting;
 use crate::params::{fmt_num, ParamValue};
 use crate::thruster::{Curve, CurveError};
 
-/// One `thrusters.<name>` block.
+/// The mounting keys of a `thrusters.<name>` block (any one form).
+pub(super) const MOUNTING_KEYS: [&str; 7] = [
+    "position",
+    "direction",
+    "alpha_deg",
+    "distance",
+    "phi_deg",
+    "z",
+    "effectiveness",
+];
+
+/// The key a thruster setting is read from: `thrusters.<name>.<field>` when the block gives
+/// it, else `thruster_defaults.<field>` when that is given, else the block's key (whose
+/// documented default, or absence, then applies).
+fn pick(r: &Reader<'_>, name: &str, field: &str) -> String {
+    let own = format!("thrusters.{name}.{field}");
+    let default = format!("thruster_defaults.{field}");
+    if !r.contains(&own) && r.contains(&default) {
+        default
+    } else {
+        own
+    }
+}
+
+/// One `thrusters.<name>` block, with `thruster_defaults.*` for the keys it does not give.
+/// `mounting` is the URDF's, when there is one: then a mounting key in the block is an error.
 pub(super) fn read_thruster(
     r: &mut Reader<'_>,
     name: &str,
     curves: &BTreeMap<String, Curve>,
+    mounting: Option<(Mounting, &str)>,
 ) -> Result<ThrusterConfig, ConfigError> {
-    let k = |f: &str| format!("thrusters.{name}.{f}");
-    let mounting = read_mounting(r, name)?;
+    let mounting = match mounting {
+        None => read_mounting(r, name)?,
+        Some((m, source)) => {
+            if let Some(f) = MOUNTING_KEYS
+                .iter()
+                .find(|f| r.contains(&format!("thrusters.{name}.{f}")))
+            {
+                return Err(ConfigError::invalid(
+                    format!("thrusters.{name}.{f}"),
+                    "given",
+                    format!("cannot be set with {source}: the URDF joint gives the mounting; remove the key"),
+                ));
+            }
+            m
+        }
+    };
     let (min_thrust, max_thrust) = read_limits(r, name)?;
     let weight = read_weight(r, name)?;
-    let enabled = r.bool_or(&k("enabled"), &docs::ENABLED)?;
-    let max_rate = r.f64_or(&k("max_rate"), &docs::MAX_RATE)?;
+    let enabled = r.bool_or(&pick(r, name, "enabled"), &docs::ENABLED)?;
+    let key = pick(r, name, "max_rate");
+    let max_rate = r.f64_or(&key, &docs::MAX_RATE)?;
     if max_rate < 0.0 {
         return Err(ConfigError::invalid(
-            k("max_rate"),
+            key,
             format!("{} N/s", fmt_num(max_rate)),
             "must be >= 0 N/s (0 = no rate limit)",
         ));
@@ -154,46 +195,48 @@ fn read_mounting(r: &mut Reader<'_>, name: &str) -> Result<Mounting, ConfigError
     }
 }
 
-/// `(min_thrust, max_thrust)` in N: zero allowed, plausible, and in order.
+/// `(min_thrust, max_thrust)` in N: zero allowed, plausible, and in order. Each comes from the
+/// thruster's block or `thruster_defaults`; an error names the key it came from.
 fn read_limits(r: &mut Reader<'_>, name: &str) -> Result<(f64, f64), ConfigError> {
-    let k = |f: &str| format!("thrusters.{name}.{f}");
+    let min_key = pick(r, name, "min_thrust");
+    let max_key = pick(r, name, "max_thrust");
     let min_thrust = r.f64_req(
-        &k("min_thrust"),
-        "the most negative thrust in N (e.g. -40.0)",
+        &min_key,
+        "give it, or thruster_defaults.min_thrust: the most negative thrust in N (e.g. -40.0)",
     )?;
     let max_thrust = r.f64_req(
-        &k("max_thrust"),
-        "the largest positive thrust in N (e.g. 50.0)",
+        &max_key,
+        "give it, or thruster_defaults.max_thrust: the largest positive thrust in N (e.g. 50.0)",
     )?;
     if min_thrust > 0.0 {
         return Err(ConfigError::invalid(
-            k("min_thrust"),
+            min_key,
             format!("{} N", fmt_num(min_thrust)),
             "must be <= 0 N: zero thrust must be allowed, it is the safe command",
         ));
     }
     if max_thrust < 0.0 {
         return Err(ConfigError::invalid(
-            k("max_thrust"),
+            max_key,
             format!("{} N", fmt_num(max_thrust)),
             "must be >= 0 N: zero thrust must be allowed, it is the safe command",
         ));
     }
     if min_thrust < -MAX_THRUST || max_thrust > MAX_THRUST {
         let (key, v) = if max_thrust > MAX_THRUST {
-            ("max_thrust", max_thrust)
+            (max_key, max_thrust)
         } else {
-            ("min_thrust", min_thrust)
+            (min_key, min_thrust)
         };
         return Err(ConfigError::invalid(
-            k(key),
+            key,
             format!("{} N", fmt_num(v)),
             format!("is beyond {MAX_THRUST:e} N; thrust limits are in newtons"),
         ));
     }
     if max_thrust <= min_thrust {
         return Err(ConfigError::invalid(
-            k("max_thrust"),
+            max_key,
             format!("{} N", fmt_num(max_thrust)),
             format!(
                 "must be greater than min_thrust ({} N)",
@@ -206,18 +249,18 @@ fn read_limits(r: &mut Reader<'_>, name: &str) -> Result<(f64, f64), ConfigError
 
 /// The weight, a diagonal entry of H.
 fn read_weight(r: &mut Reader<'_>, name: &str) -> Result<f64, ConfigError> {
-    let k = |f: &str| format!("thrusters.{name}.{f}");
-    let weight = r.f64_or(&k("weight"), &docs::WEIGHT)?;
+    let key = pick(r, name, "weight");
+    let weight = r.f64_or(&key, &docs::WEIGHT)?;
     if weight > WEIGHT_RANGE.1 || (weight > 0.0 && weight < WEIGHT_RANGE.0) {
         return Err(ConfigError::invalid(
-            k("weight"),
+            key.clone(),
             fmt_num(weight),
             format!("must be in [{:e}, {:e}]: weights are relative, and beyond that range the solvers lose precision", WEIGHT_RANGE.0, WEIGHT_RANGE.1),
         ));
     }
     if weight <= 0.0 {
         return Err(ConfigError::invalid(
-            k("weight"),
+            key.clone(),
             fmt_num(weight),
             "must be greater than 0 (it is a diagonal entry of the positive definite H)",
         ));
@@ -231,15 +274,15 @@ fn read_curve_ref(
     name: &str,
     curves: &BTreeMap<String, Curve>,
 ) -> Result<Option<String>, ConfigError> {
-    let k = |f: &str| format!("thrusters.{name}.{f}");
-    let curve = r.string_or(&k("curve"), &docs::CURVE)?;
+    let key = pick(r, name, "curve");
+    let curve = r.string_or(&key, &docs::CURVE)?;
     Ok(match curve.as_str() {
         "" => None,
         c => {
             if !curves.contains_key(c) {
                 let have: Vec<&str> = curves.keys().map(|s| s.as_str()).collect();
                 return Err(ConfigError::invalid(
-                    k("curve"),
+                    key.clone(),
                     format!("\"{c}\""),
                     if have.is_empty() {
                         "names no curve: there is no curves.<name> block".to_string()
