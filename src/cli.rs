@@ -101,7 +101,10 @@ pub fn run(cli: Cli) -> Result<(), String> {
 fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Config, String> {
     let mut map = params::load_param_files(&files.params_file, &files.node_name, "/")
         .map_err(|e| e.to_string())?;
-    let urdf = files.urdf.as_ref().map(|p| p.to_string_lossy().into_owned());
+    let urdf = files
+        .urdf
+        .as_ref()
+        .map(|p| p.to_string_lossy().into_owned());
     let overrides: Vec<(&str, Option<&String>)> = overrides
         .iter()
         .copied()
@@ -533,14 +536,33 @@ fn urdf_text(config: &Config) -> String {
         source_text(&u.source),
         u.control_frame
     );
-    let wn = config.thrusters.iter().map(|t| t.name.len()).max().unwrap_or(0).max(8);
-    let wj = u.joints.iter().map(|(j, _)| j.len()).max().unwrap_or(0).max(5);
+    let wn = config
+        .thrusters
+        .iter()
+        .map(|t| t.name.len())
+        .max()
+        .unwrap_or(0)
+        .max(8);
+    let wj = u
+        .joints
+        .iter()
+        .map(|(j, _)| j.len())
+        .max()
+        .unwrap_or(0)
+        .max(5);
     let _ = writeln!(
         s,
         "  {:<wn$} {:<wj$} {:<17} {:<26} axis",
         "thruster", "joint", "found by", "position [m]"
     );
-    let v = |x: [f64; 3]| format!("[{:.4}, {:.4}, {:.4}]", shown(x[0]), shown(x[1]), shown(x[2]));
+    let v = |x: [f64; 3]| {
+        format!(
+            "[{:.4}, {:.4}, {:.4}]",
+            shown(x[0]),
+            shown(x[1]),
+            shown(x[2])
+        )
+    };
     for (t, (joint, by)) in config.thrusters.iter().zip(&u.joints) {
         let (p, d) = mounting_vectors(&t.mounting);
         let _ = writeln!(

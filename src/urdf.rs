@@ -176,7 +176,9 @@ impl Urdf {
             ));
         }
         let is_xacro = |n: &roxmltree::Node| {
-            n.tag_name().namespace().is_some_and(|ns| ns.contains("xacro"))
+            n.tag_name()
+                .namespace()
+                .is_some_and(|ns| ns.contains("xacro"))
         };
         if let Some(x) = root.descendants().find(|n| n.is_element() && is_xacro(n)) {
             return err(format!(
@@ -479,11 +481,7 @@ pub fn list(names: &[&str]) -> String {
         return "none".into();
     }
     if names.len() > 20 {
-        return format!(
-            "{}, … ({} in all)",
-            names[..20].join(", "),
-            names.len()
-        );
+        return format!("{}, … ({} in all)", names[..20].join(", "), names.len());
     }
     names.join(", ")
 }
@@ -510,7 +508,10 @@ mod tests {
 
     #[test]
     fn names_are_mapped_to_ros_tokens() {
-        assert_eq!(thruster_name("rexrov/thruster_0_joint"), "rexrov_thruster_0_joint");
+        assert_eq!(
+            thruster_name("rexrov/thruster_0_joint"),
+            "rexrov_thruster_0_joint"
+        );
         assert_eq!(thruster_name("a-b.c"), "a_b_c");
     }
 }

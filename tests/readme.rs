@@ -2,7 +2,9 @@
 
 mod common;
 
-use rov_thrust_allocator::config::{ParamDoc, CURVE_PARAMETERS, PARAMETERS, THRUSTER_PARAMETERS};
+use rov_thrust_allocator::config::{
+    ParamDoc, CURVE_PARAMETERS, PARAMETERS, THRUSTER_DEFAULT_PARAMETERS, THRUSTER_PARAMETERS,
+};
 
 fn table(prefix: &str, docs: &[ParamDoc]) -> String {
     let mut s = String::from(
@@ -30,12 +32,13 @@ fn readme_parameter_tables_match_the_code() {
     for (prefix, docs) in [
         ("", PARAMETERS),
         ("thrusters.<name>.", THRUSTER_PARAMETERS),
+        ("thruster_defaults.", THRUSTER_DEFAULT_PARAMETERS),
         ("curves.<curve>.", CURVE_PARAMETERS),
     ] {
         let t = table(prefix, docs);
         assert!(
             readme.contains(&t),
-            "README.md lacks this table (generated from src/config.rs); paste it in:\n\n{t}"
+            "README.md lacks this table (generated from src/config/docs.rs); paste it in:\n\n{t}"
         );
     }
 }
