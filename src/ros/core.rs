@@ -92,7 +92,14 @@ pub struct Engine {
 impl Engine {
     /// Validates `map` as the core validates a params file and builds the allocator.
     pub fn build(map: &ParamMap) -> Result<Engine, String> {
-        let config = Config::from_params(map).map_err(|e| e.to_string())?;
+        Engine::build_with(map, None)
+    }
+
+    /// [`Engine::build`] with the robot description's text (the `robot_description`
+    /// message; see [`Config::from_params_with_description`]).
+    pub fn build_with(map: &ParamMap, description: Option<&str>) -> Result<Engine, String> {
+        let config = Config::from_params_with_description(map, Validation::Strict, description)
+            .map_err(|e| e.to_string())?;
         Engine::from_config(config)
     }
 
@@ -101,9 +108,30 @@ impl Engine {
     /// uncontrollable. That is accepted (they are reported in `uncontrollable_dofs`),
     /// provided the same map with every thruster enabled is valid.
     pub fn rebuild(map: &ParamMap) -> Result<Engine, String> {
+        Engine::rebuild_with(map, None)
+    }
+
+    /// [`Engine::rebuild`] with the robot description's text: the running node passes the
+    /// one its geometry came from ([`Engine::description`]), so a parameter change neither
+    /// rereads `urdf_file` nor forgets a `robot_description` message, or a new message.
+    pub fn rebuild_with(map: &ParamMap, description: Option<&str>) -> Result<Engine, String> {
         let config =
-            Config::from_params_with(map, Validation::AllowLostDofs).map_err(|e| e.to_string())?;
+            Config::from_params_with_description(map, Validation::AllowLostDofs, description)
+                .map_err(|e| e.to_string())?;
         Engine::from_config(config)
+    }
+
+    /// The robot description the geometry came from, if it came from one.
+    pub fn description(&self) -> Option<&str> {
+        self.config.urdf.as_ref().map(|u| &*u.text)
+    }
+
+    /// Whether the geometry comes from the `robot_description` topic.
+    pub fn uses_robot_description(&self) -> bool {
+        self.config
+            .urdf
+            .as_ref()
+            .is_some_and(|u| u.source == config::DescriptionSource::Topic)
     }
 
     fn from_config(config: Config) -> Result<Engine, String> {

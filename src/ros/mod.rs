@@ -27,6 +27,7 @@
 
 pub mod args;
 pub mod core;
+pub mod description;
 pub mod log;
 pub mod msgs;
 pub mod names;

@@ -21,6 +21,7 @@ use serde::Serialize;
 
 use super::args::{self, RosArgs};
 use super::core::{self, Engine};
+use super::description::{self, StringMsg, Waiting};
 use super::log::{LogLevel, Logger};
 use super::msgs::{
     AllocationStatus, DiagnosticArray, Float64, ThrustCommand, Time, WrenchStamped, MSGS_PACKAGE,
@@ -62,7 +63,10 @@ fn wrench_qos() -> QosProfile {
 pub struct Plan {
     pub args: RosArgs,
     pub id: NodeIdentity,
-    pub engine: Engine,
+    /// `None` while a `use_robot_description` node waits for the description.
+    pub engine: Option<Engine>,
+    /// The start-up parameters (what the first description is validated with).
+    pub startup: crate::params::ParamMap,
     pub topics: Topics,
 }
 
@@ -75,6 +79,24 @@ pub struct Topics {
     pub diagnostics: String,
     /// `thrusters/<name>/cmd_thrust`, one per thruster, if `publish_thruster_topics`.
     pub thruster_commands: Vec<String>,
+    /// `robot_description`, if `use_robot_description`.
+    pub robot_description: Option<String>,
+}
+
+/// `thrusters/<name>/cmd_thrust` of the engine's thrusters, if `publish_thruster_topics`.
+fn thruster_topics(
+    id: &NodeIdentity,
+    args: &RosArgs,
+    engine: &Engine,
+) -> Result<Vec<String>, String> {
+    if !engine.settings().publish_thruster_topics {
+        return Ok(Vec::new());
+    }
+    engine
+        .names()
+        .iter()
+        .map(|n| id.resolve_topic(&format!("thrusters/{n}/cmd_thrust"), &args.remaps))
+        .collect()
 }
 
 /// Parses the command line, loads and validates the configuration and resolves the
@@ -83,19 +105,23 @@ pub fn plan(argv: &[String]) -> Result<Plan, String> {
     let args = args::parse(argv).map_err(|e| e.to_string())?;
     let id = NodeIdentity::from_args(&args)?;
     let map = core::startup_params(&args, &id)?;
-    if let Err(e) = crate::config::Config::from_params(&map) {
-        return Err(core::attribute(&e, &args));
-    }
-    let engine = Engine::build(&map)?;
+    let engine = match crate::config::Config::from_params(&map) {
+        // use_robot_description: everything else is valid; the geometry is to come.
+        Err(crate::config::ConfigError::NoDescription) => None,
+        Err(e) => return Err(core::attribute(&e, &args)),
+        Ok(_) => Some(Engine::build(&map)?),
+    };
     let resolve = |name: &str| id.resolve_topic(name, &args.remaps);
-    let thruster_commands = if engine.settings().publish_thruster_topics {
-        engine
-            .names()
-            .iter()
-            .map(|n| resolve(&format!("thrusters/{n}/cmd_thrust")))
-            .collect::<Result<_, _>>()?
+    let thruster_commands = match &engine {
+        Some(engine) => thruster_topics(&id, &args, engine)?,
+        None => Vec::new(),
+    };
+    let uses_description =
+        map.get("use_robot_description") == Some(&crate::params::ParamValue::Bool(true));
+    let robot_description = if uses_description {
+        Some(resolve(description::TOPIC)?)
     } else {
-        Vec::new()
+        None
     };
     let topics = Topics {
         wrench: resolve("wrench")?,
@@ -104,11 +130,13 @@ pub fn plan(argv: &[String]) -> Result<Plan, String> {
         achieved_wrench: resolve("achieved_wrench")?,
         diagnostics: resolve("/diagnostics")?,
         thruster_commands,
+        robot_description,
     };
     Ok(Plan {
         args,
         id,
         engine,
+        startup: map,
         topics,
     })
 }
@@ -246,7 +274,10 @@ pub fn run(
             plan.args.stdout_logs,
         );
         let context = create_context(network)?;
-        let declared = plan.engine.params();
+        let declared = plan
+            .engine
+            .as_ref()
+            .map_or_else(|| plan.startup.clone(), Engine::params);
         let mut options = NodeOptions::new()
             .enable_rosout(plan.args.rosout_logs)
             // Our own services answer (see `params`); ros2-client's store only mirrors the
@@ -296,7 +327,11 @@ async fn serve(
     ready: &mut Option<impl FnOnce(Result<(), String>)>,
 ) -> Result<(), String> {
     let Plan {
-        id, engine, topics, ..
+        id,
+        engine,
+        topics,
+        args,
+        startup,
     } = plan;
     let fqn = id.fully_qualified_name();
     let spinner = node
@@ -313,7 +348,23 @@ async fn serve(
     let wrench_sub: Subscription<WrenchStamped> = node
         .create_subscription(&wrench_topic, Some(wrench_qos()))
         .map_err(|e| dds_error(&format!("subscription {}", topics.wrench), e))?;
-    let pubs = Publishers {
+    let description_sub: Option<Subscription<StringMsg>> = match &topics.robot_description {
+        Some(name) => {
+            let topic = node
+                .create_topic(
+                    &ros_name(name)?,
+                    MessageTypeName::new("std_msgs", "String"),
+                    &description::qos(),
+                )
+                .map_err(|e| dds_error(&format!("topic {name}"), e))?;
+            Some(
+                node.create_subscription(&topic, Some(description::qos()))
+                    .map_err(|e| dds_error(&format!("subscription {name}"), e))?,
+            )
+        }
+        None => None,
+    };
+    let mut pubs = Publishers {
         command: publisher(node, &topics.thrust_command, MSGS_PACKAGE, "ThrustCommand")?,
         status: publisher(
             node,
@@ -357,18 +408,44 @@ async fn serve(
         server(node, &fqn, "describe_parameters", "DescribeParameters")?;
 
     let started = Instant::now();
-    let (mut sup, first) = Supervisor::new(engine, &id.name, started, now_stamp(node));
-    pubs.publish(first, log);
-    log.log(
-        LogLevel::Info,
-        &format!(
-            "{fqn} up (domain {}): wrench on {}, method {}, {} thrusters; zero thrust commanded until a wrench arrives",
-            node.domain_id(),
-            topics.wrench,
-            sup.engine().method(),
-            sup.engine().names().len()
-        ),
-    );
+    let body_frame = match startup.get("body_frame") {
+        Some(crate::params::ParamValue::String(f)) => f.clone(),
+        _ => crate::config::docs::BODY_FRAME.default.to_string(),
+    };
+    let mut waiting = Waiting::new(&id.name, &body_frame);
+    let mut sup = match engine {
+        Some(engine) => {
+            let (sup, first) = Supervisor::new(engine, &id.name, started, now_stamp(node));
+            pubs.publish(first, log);
+            log.log(
+                LogLevel::Info,
+                &format!(
+                    "{fqn} up (domain {}): wrench on {}, method {}, {} thrusters; zero thrust commanded until a wrench arrives",
+                    node.domain_id(),
+                    topics.wrench,
+                    sup.engine().method(),
+                    sup.engine().names().len()
+                ),
+            );
+            Some(sup)
+        }
+        None => {
+            pubs.publish(waiting.on_tick(started, now_stamp(node)), log);
+            log.log(
+                LogLevel::Info,
+                &format!(
+                    "{fqn} up (domain {}): {} on {}; zero thrust commanded until it arrives",
+                    node.domain_id(),
+                    description::WAITING,
+                    topics
+                        .robot_description
+                        .as_deref()
+                        .unwrap_or(description::TOPIC)
+                ),
+            );
+            None
+        }
+    };
     if let Some(ready) = ready.take() {
         ready(Ok(()));
     }
@@ -382,6 +459,10 @@ async fn serve(
     }
     .fuse();
     let wrenches = wrench_sub.async_stream();
+    let descriptions = match &description_sub {
+        Some(s) => s.async_stream().left_stream(),
+        None => futures::stream::pending().right_stream(),
+    };
     let ticks = StreamExt::fuse(smol::Timer::interval(TICK_PERIOD));
     let get_reqs = get_srv.receive_request_stream();
     let types_reqs = types_srv.receive_request_stream();
@@ -393,6 +474,7 @@ async fn serve(
     pin_mut!(
         spin,
         wrenches,
+        descriptions,
         ticks,
         get_reqs,
         types_reqs,
@@ -425,6 +507,10 @@ async fn serve(
                     }
                 }
                 let skip = if backlog.len() <= IN_ORDER_BACKLOG { 0 } else { backlog.len() - 1 };
+                let Some(sup) = sup.as_mut() else {
+                    log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, &format!("wrench ignored: {}", description::WAITING));
+                    continue;
+                };
                 for (i, sample) in backlog.drain(..).enumerate().skip(skip) {
                     let superseded = if i == skip { skip as u64 } else { 0 };
                     let out = match sample {
@@ -434,13 +520,64 @@ async fn serve(
                     pubs.publish(out, log);
                 }
             }
+            sample = descriptions.select_next_some() => {
+                let text = match sample {
+                    Ok((msg, _)) => msg.data,
+                    Err(e) => {
+                        log.log(LogLevel::Warn, &format!("robot_description not decodable: {e}"));
+                        continue;
+                    }
+                };
+                let now = Instant::now();
+                let built = match &sup {
+                    None => Engine::build_with(store.values(), Some(&text)),
+                    Some(_) => Engine::rebuild_with(&description::params_for_new_description(store.values()), Some(&text)),
+                };
+                match built {
+                    Ok(engine) => {
+                        let names_changed = sup.as_ref().is_none_or(|s| s.engine().names() != engine.names());
+                        if names_changed {
+                            pubs.thrusters = thruster_topics(&id, &args, &engine)?
+                                .iter()
+                                .map(|t| publisher(node, t, "std_msgs", "Float64"))
+                                .collect::<Result<_, _>>()?;
+                        }
+                        store = ParamStore::new(engine.params());
+                        waiting.refused = None;
+                        log.log(LogLevel::Info, &format!("robot_description accepted: {} thrusters ({})", engine.names().len(), engine.names().join(", ")));
+                        let out = match sup.as_mut() {
+                            Some(s) => s.reconfigure(engine, now, now_stamp(node)),
+                            None => {
+                                let (s, first) = Supervisor::new(engine, &id.name, now, now_stamp(node));
+                                sup = Some(s);
+                                first
+                            }
+                        };
+                        pubs.publish(out, log);
+                    }
+                    Err(reason) => {
+                        let out = waiting.refuse(reason);
+                        pubs.publish(out, log);
+                    }
+                }
+            }
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
-                let out = sup.on_tick(now, now_stamp(node));
+                let out = match sup.as_mut() {
+                    Some(sup) => sup.on_tick(now, now_stamp(node)),
+                    None => waiting.on_tick(now, now_stamp(node)),
+                };
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
                     next_diagnostics = now + DIAGNOSTICS_PERIOD;
-                    let diag = sup.diagnostics(now, now_stamp(node));
+                    let diag = match sup.as_mut() {
+                        Some(sup) => {
+                            let mut d = sup.diagnostics(now, now_stamp(node));
+                            description::add_refusal(&mut d, waiting.refused.as_deref());
+                            d
+                        }
+                        None => waiting.diagnostics(now_stamp(node)),
+                    };
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);
                 }
             }
@@ -461,13 +598,23 @@ async fn serve(
                 report(describe_srv.send_response(id, DescribeParametersResponse { values }), "describe_parameters response", log);
             },
             req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let outcome = store.set_each(requested(req), Engine::rebuild);
-                let results = apply(outcome, &mut sup, node, &pubs, log);
+                let text = sup.as_ref().and_then(|s| s.engine().description()).map(str::to_owned);
+                let rebuild = |m: &crate::params::ParamMap| match &sup {
+                    Some(_) => Engine::rebuild_with(m, text.as_deref()),
+                    None => Err(description::WAITING.to_string()),
+                };
+                let outcome = store.set_each(requested(req), rebuild);
+                let results = apply(outcome, sup.as_mut(), node, &pubs, log);
                 report(set_srv.send_response(id, SetParametersResponse { results }), "set_parameters response", log);
             },
             req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let outcome = store.set_atomically(requested(req), Engine::rebuild);
-                let mut results = apply(outcome, &mut sup, node, &pubs, log);
+                let text = sup.as_ref().and_then(|s| s.engine().description()).map(str::to_owned);
+                let rebuild = |m: &crate::params::ParamMap| match &sup {
+                    Some(_) => Engine::rebuild_with(m, text.as_deref()),
+                    None => Err(description::WAITING.to_string()),
+                };
+                let outcome = store.set_atomically(requested(req), rebuild);
+                let mut results = apply(outcome, sup.as_mut(), node, &pubs, log);
                 let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
                     successful: false,
                     reason: "empty request".into(),
@@ -477,8 +624,10 @@ async fn serve(
         }
     }
 
-    let out = sup.shutdown(Instant::now(), now_stamp(node));
-    pubs.publish(out, log);
+    if let Some(sup) = sup.as_mut() {
+        let out = sup.shutdown(Instant::now(), now_stamp(node));
+        pubs.publish(out, log);
+    }
     log.log(LogLevel::Info, "shutting down: zero thrust commanded");
     smol::Timer::after(SHUTDOWN_FLUSH).await;
     Ok(())
@@ -498,7 +647,7 @@ fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterVa
 /// (which publishes /parameter_events), logs, and converts the results for the wire.
 fn apply(
     outcome: SetOutcome<Engine>,
-    sup: &mut Supervisor,
+    sup: Option<&mut Supervisor>,
     node: &Node,
     pubs: &Publishers,
     log: &mut Logger,
@@ -523,7 +672,7 @@ fn apply(
             &format!("parameter change refused: {reason}"),
         );
     }
-    if let Some(engine) = accepted {
+    if let (Some(engine), Some(sup)) = (accepted, sup) {
         let out = sup.reconfigure(engine, Instant::now(), now_stamp(node));
         pubs.publish(out, log);
     }

@@ -252,6 +252,8 @@ class Harness:
                     self.node.destroy_subscription(ent)
                 elif kind == "client":
                     self.node.destroy_client(ent)
+                elif kind == "pub":
+                    self.node.destroy_publisher(ent)
                 elif kind == "streamer":
                     ent.close()
             except Exception:  # noqa: BLE001 - best effort at teardown
