@@ -5,25 +5,27 @@
 //! parameter change; accepted, it (re)configures the allocator; refused, the previous geometry
 //! (or the waiting state) stays and the reason is logged and shown in diagnostics.
 
+use std::fmt::Write as _;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use ros2_client::qos::{Durability, History, QosProfile};
+use ros2_client::{MessageTypeName, Name, Node, Subscription};
 use serde::{Deserialize, Serialize};
 
+use super::error::NodeError;
 use super::log::LogLevel;
 use super::msgs::{
     AllocationStatus, DiagnosticArray, DiagnosticStatus, Header, KeyValue, ThrustCommand, Time,
-    Wrench,
 };
-use super::supervisor::{LogEvent, Outputs, HARDWARE_ID};
-use crate::config::describe;
-use crate::params::ParamMap;
+use super::supervisor::messages::Text;
+use super::supervisor::{LogEvent, LogText, Outputs, Supervisor, HARDWARE_ID};
+use super::vehicle::Vehicle;
+use crate::config::{describe, docs, ConfigError};
+use crate::params::{ParamMap, ParamValue};
 
 /// The relative topic robot_state_publisher publishes the description on.
 pub const TOPIC: &str = "robot_description";
-
-/// The status text while no description has been accepted.
-pub const WAITING: &str = "waiting for robot_description";
 
 /// How often the waiting zero command is repeated, for late subscribers.
 pub const REPEAT: Duration = Duration::from_millis(500);
@@ -44,6 +46,22 @@ pub fn qos() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// Whether the start-up parameters ask for the description from the topic.
+pub fn wanted(startup: &ParamMap) -> bool {
+    startup.get("use_robot_description") == Some(&ParamValue::Bool(true))
+}
+
+/// The subscription to `full_name` (the resolved `robot_description`).
+pub fn subscribe(node: &mut Node, full_name: &str) -> Result<Subscription<StringMsg>, NodeError> {
+    let name = Name::parse(full_name)
+        .map_err(|e| NodeError::Name(format!("topic name '{full_name}': {e}")))?;
+    let topic = node
+        .create_topic(&name, MessageTypeName::new("std_msgs", "String"), &qos())
+        .map_err(|e| NodeError::dds(format!("topic {full_name}"), e))?;
+    node.create_subscription(&topic, Some(qos()))
+        .map_err(|e| NodeError::dds(format!("subscription {full_name}"), e))
+}
+
 /// The parameters a new description is validated with: the node's, less the per-thruster
 /// keys that only restate their documented default (the declared parameters carry one for
 /// every thruster; they must not pin the thruster set of the old description).
@@ -58,30 +76,70 @@ pub fn params_for_new_description(values: &ParamMap) -> ParamMap {
         .collect()
 }
 
-/// The node before a description is accepted.
+/// Validates a received description: the first one with the node's parameters as a params
+/// file is validated, a later one like a parameter change ([`params_for_new_description`]).
+pub fn validate(
+    text: &str,
+    sup: Option<&Supervisor>,
+    values: &ParamMap,
+) -> Result<Vehicle, ConfigError> {
+    match sup {
+        None => Vehicle::build_with(values, Some(text)),
+        Some(_) => Vehicle::rebuild_with(&params_for_new_description(values), Some(text)),
+    }
+}
+
+/// Validates a parameter change with the description the running geometry came from (so
+/// `urdf_file` is read once); refused while no description has been accepted.
+pub fn rebuild(map: &ParamMap, sup: Option<&Supervisor>) -> Result<Vehicle, ConfigError> {
+    match sup {
+        Some(s) => Vehicle::rebuild_with(map, s.vehicle().description()),
+        None => Err(ConfigError::NoDescription),
+    }
+}
+
+/// The robot description's side of the node: the state before a description is accepted
+/// (zero thrust, no thrusters, IDLE) and the last refusal, which shows in the diagnostics
+/// until a description is accepted.
 pub struct Waiting {
     node_name: String,
-    body_frame: String,
+    /// The waiting zero command and status, reused (only the stamp and text change).
+    command: Arc<ThrustCommand>,
+    status: Arc<AllocationStatus>,
     sent_at: Option<Instant>,
     /// Why the last description was refused.
-    pub refused: Option<String>,
+    refused: Option<String>,
 }
 
 impl Waiting {
-    pub fn new(node_name: &str, body_frame: &str) -> Waiting {
+    /// `body_frame` of the start-up parameters (or its default) is the messages' frame.
+    pub fn new(node_name: &str, startup: &ParamMap) -> Waiting {
+        let frame_id = match startup.get("body_frame") {
+            Some(ParamValue::String(f)) => f.clone(),
+            _ => docs::BODY_FRAME.default.to_string(),
+        };
+        let header = Header {
+            stamp: Time::default(),
+            frame_id,
+        };
         Waiting {
             node_name: node_name.to_string(),
-            body_frame: body_frame.to_string(),
+            command: Arc::new(ThrustCommand {
+                header: header.clone(),
+                ..ThrustCommand::default()
+            }),
+            status: Arc::new(AllocationStatus {
+                header,
+                status: AllocationStatus::STATUS_IDLE,
+                ..AllocationStatus::default()
+            }),
             sent_at: None,
             refused: None,
         }
     }
 
-    fn text(&self) -> String {
-        match &self.refused {
-            Some(r) => format!("{WAITING}; the last one was refused: {r}"),
-            None => WAITING.to_string(),
-        }
+    pub fn refused(&self) -> Option<&str> {
+        self.refused.as_deref()
     }
 
     /// The zero command (no thrusters yet) and the IDLE status, every [`REPEAT`].
@@ -93,46 +151,111 @@ impl Waiting {
             return Outputs::default();
         }
         self.sent_at = Some(now);
-        let header = Header {
-            stamp,
-            frame_id: self.body_frame.clone(),
-        };
+        Arc::make_mut(&mut self.command).header.stamp = stamp;
+        let status = Arc::make_mut(&mut self.status);
+        status.header.stamp = stamp;
+        status.status_text.clear();
+        let _ = write!(
+            status.status_text,
+            "{}",
+            Text::Waiting {
+                refused: self.refused.as_deref()
+            }
+        );
         Outputs {
-            command: Some(ThrustCommand {
-                header: header.clone(),
-                ..ThrustCommand::default()
-            }),
-            status: Some(AllocationStatus {
-                header,
-                desired: Wrench::default(),
-                achieved: Wrench::default(),
-                unallocated: Wrench::default(),
-                status: AllocationStatus::STATUS_IDLE,
-                status_text: self.text(),
-                ..AllocationStatus::default()
-            }),
-            achieved: None,
-            logs: Vec::new(),
-        }
-    }
-
-    /// A refused description: logged, and shown in the status and diagnostics.
-    pub fn refuse(&mut self, reason: String) -> Outputs {
-        self.refused = Some(reason.clone());
-        self.sent_at = None;
-        Outputs {
-            logs: vec![refusal_log(&reason)],
+            command: Some(Arc::clone(&self.command)),
+            status: Some(Arc::clone(&self.status)),
             ..Outputs::default()
         }
     }
 
-    pub fn diagnostics(&self, stamp: Time) -> DiagnosticArray {
+    /// A refused description: logged, and shown in the diagnostics (and, while waiting, in
+    /// the status, from the next repetition on, which is due at once).
+    pub fn refuse(&mut self, reason: &ConfigError) -> Outputs {
+        let reason = reason.to_string();
+        let mut out = Outputs::default();
+        out.logs.push(LogEvent {
+            level: LogLevel::Error,
+            key: "robot_description",
+            throttle: None,
+            message: LogText::Owned(Text::DescriptionRefused(&reason).to_string()),
+        });
+        self.refused = Some(reason);
+        self.sent_at = None;
+        out
+    }
+
+    /// An accepted description: swaps its vehicle in (or starts the supervisor with it) and
+    /// forgets the last refusal.
+    pub fn accept(
+        &mut self,
+        vehicle: Vehicle,
+        sup: &mut Option<Supervisor>,
+        now: Instant,
+        stamp: Time,
+    ) -> Outputs {
+        self.refused = None;
+        let message = format!(
+            "robot_description accepted: {} thrusters ({})",
+            vehicle.names().len(),
+            vehicle.names().join(", ")
+        );
+        let mut out = match sup {
+            Some(s) => s.reconfigure(vehicle, now, stamp),
+            None => {
+                let (s, first) = Supervisor::new(vehicle, &self.node_name, now, stamp);
+                *sup = Some(s);
+                first
+            }
+        };
+        out.logs.push(LogEvent {
+            level: LogLevel::Info,
+            key: "robot_description",
+            throttle: None,
+            message: LogText::Owned(message),
+        });
+        out
+    }
+
+    /// The periodic tick: the supervisor's, or the waiting zero command.
+    pub fn on_tick_of(
+        &mut self,
+        sup: Option<&mut Supervisor>,
+        now: Instant,
+        stamp: Time,
+    ) -> Outputs {
+        match sup {
+            Some(s) => s.on_tick(now, stamp),
+            None => self.on_tick(now, stamp),
+        }
+    }
+
+    /// The 1 Hz diagnostic: the supervisor's, or the waiting state's; the last refusal is
+    /// added either way.
+    pub fn diagnostics_of(
+        &self,
+        sup: Option<&mut Supervisor>,
+        now: Instant,
+        stamp: Time,
+    ) -> DiagnosticArray {
+        let mut d = match sup {
+            Some(s) => s.diagnostics(now, stamp),
+            None => self.diagnostics(stamp),
+        };
+        add_refusal(&mut d, self.refused.as_deref());
+        d
+    }
+
+    fn diagnostics(&self, stamp: Time) -> DiagnosticArray {
         let level = if self.refused.is_some() {
             DiagnosticStatus::ERROR
         } else {
             DiagnosticStatus::WARN
         };
-        let mut d = DiagnosticArray {
+        let summary = Text::WaitingSummary {
+            refused: self.refused.as_deref(),
+        };
+        DiagnosticArray {
             header: Header {
                 stamp,
                 frame_id: String::new(),
@@ -140,34 +263,23 @@ impl Waiting {
             status: vec![DiagnosticStatus {
                 level,
                 name: format!("{}: allocation", self.node_name),
-                message: format!("{}; zero thrust commanded", self.text()),
+                message: summary.to_string(),
                 hardware_id: HARDWARE_ID.to_string(),
                 values: vec![KeyValue {
                     key: "watchdog".into(),
                     value: "idle".into(),
                 }],
             }],
-        };
-        add_refusal(&mut d, self.refused.as_deref());
-        d
-    }
-}
-
-pub fn refusal_log(reason: &str) -> LogEvent {
-    LogEvent {
-        level: LogLevel::Error,
-        key: "robot_description",
-        throttle: None,
-        message: format!("robot_description refused, the previous geometry stays: {reason}"),
+        }
     }
 }
 
 /// Adds the last refusal, if any, to a diagnostic (`robot_description` key; at least WARN).
-pub fn add_refusal(d: &mut DiagnosticArray, refused: Option<&str>) {
+fn add_refusal(d: &mut DiagnosticArray, refused: Option<&str>) {
     let Some(reason) = refused else { return };
     if let Some(s) = d.status.first_mut() {
         s.level = s.level.max(DiagnosticStatus::WARN);
-        s.message = format!("{}; robot_description refused: {reason}", s.message);
+        let _ = write!(s.message, "; {}", Text::DescriptionRefusedSummary(reason));
         s.values.push(KeyValue {
             key: "robot_description".into(),
             value: format!("refused: {reason}"),
@@ -178,26 +290,37 @@ pub fn add_refusal(d: &mut DiagnosticArray, refused: Option<&str>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::ParamValue;
+    use crate::ros::supervisor::messages::WAITING_FOR_DESCRIPTION;
 
     #[test]
     fn waiting_commands_zero_with_status_idle_and_repeats() {
-        let mut w = Waiting::new("ta", "base_link");
+        let mut startup = ParamMap::new();
+        startup.insert("body_frame".into(), ParamValue::String("hull".into()));
+        let mut w = Waiting::new("ta", &startup);
         let t0 = Instant::now();
         let out = w.on_tick(t0, Time::default());
         let status = out.status.unwrap();
         assert_eq!(status.status, AllocationStatus::STATUS_IDLE);
-        assert_eq!(status.status_text, WAITING);
+        assert_eq!(status.status_text, WAITING_FOR_DESCRIPTION);
+        assert_eq!(status.header.frame_id, "hull");
         assert!(out.command.unwrap().thrust.is_empty());
         assert_eq!(
             w.on_tick(t0 + REPEAT / 2, Time::default()),
             Outputs::default()
         );
         assert!(w.on_tick(t0 + REPEAT, Time::default()).command.is_some());
-        let out = w.refuse("bad".into());
-        assert_eq!(out.logs.len(), 1);
-        let d = w.diagnostics(Time::default());
+        let out = w.refuse(&ConfigError::NoDescription);
+        assert_eq!(out.logs.iter().count(), 1);
+        let text = w.on_tick(t0 + REPEAT, Time::default()).status.unwrap();
+        assert_eq!(
+            text.status_text,
+            format!(
+                "{WAITING_FOR_DESCRIPTION}; the last one was refused: {WAITING_FOR_DESCRIPTION}"
+            )
+        );
+        let d = w.diagnostics_of(None, t0, Time::default());
         assert_eq!(d.status[0].level, DiagnosticStatus::ERROR);
+        assert!(d.status[0].message.contains("robot_description refused"));
         assert!(d.status[0]
             .values
             .iter()
@@ -213,5 +336,13 @@ mod tests {
         m.insert("method".into(), ParamValue::String("wls".into()));
         let kept: Vec<String> = params_for_new_description(&m).into_keys().collect();
         assert_eq!(kept, ["method", "thrusters.a.max_thrust"]);
+    }
+
+    #[test]
+    fn a_parameter_change_is_refused_while_waiting() {
+        assert_eq!(
+            rebuild(&ParamMap::new(), None).err(),
+            Some(ConfigError::NoDescription)
+        );
     }
 }

@@ -2,6 +2,7 @@
 //! that feeds [`Supervisor`] and publishes what it decides.
 
 use std::net::{IpAddr, Ipv4Addr};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::{pin_mut, FutureExt, StreamExt};
@@ -17,19 +18,22 @@ use ros2_client::{
     Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, Publisher,
     Server, ServiceMapping, ServiceTypeName, Subscription,
 };
-use serde::Serialize;
+use serde::{Serialize, Serializer};
 
 use super::args::{self, RosArgs};
-use super::core::{self, Engine};
 use super::description::{self, StringMsg, Waiting};
+use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
     AllocationStatus, DiagnosticArray, Float64, ThrustCommand, Time, WrenchStamped, MSGS_PACKAGE,
 };
 use super::names::NodeIdentity;
 use super::params::{self, ParamStore, SetOutcome};
-use super::supervisor::{Outputs, Supervisor, LOG_THROTTLE};
+use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
+use super::vehicle::{self, Vehicle};
 use super::Network;
+use crate::config::{Config, ConfigError};
+use crate::params::ParamMap;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
 pub const TICK_PERIOD: Duration = Duration::from_millis(20);
@@ -64,9 +68,9 @@ pub struct Plan {
     pub args: RosArgs,
     pub id: NodeIdentity,
     /// `None` while a `use_robot_description` node waits for the description.
-    pub engine: Option<Engine>,
+    pub vehicle: Option<Vehicle>,
     /// The start-up parameters (what the first description is validated with).
-    pub startup: crate::params::ParamMap,
+    pub startup: ParamMap,
     pub topics: Topics,
 }
 
@@ -83,42 +87,47 @@ pub struct Topics {
     pub robot_description: Option<String>,
 }
 
-/// `thrusters/<name>/cmd_thrust` of the engine's thrusters, if `publish_thruster_topics`.
+/// `thrusters/<name>/cmd_thrust` of the vehicle's thrusters, if `publish_thruster_topics`.
 fn thruster_topics(
     id: &NodeIdentity,
     args: &RosArgs,
-    engine: &Engine,
-) -> Result<Vec<String>, String> {
-    if !engine.settings().publish_thruster_topics {
+    vehicle: &Vehicle,
+) -> Result<Vec<String>, NodeError> {
+    if !vehicle.settings().publish_thruster_topics {
         return Ok(Vec::new());
     }
-    engine
+    vehicle
         .names()
         .iter()
-        .map(|n| id.resolve_topic(&format!("thrusters/{n}/cmd_thrust"), &args.remaps))
+        .map(|n| {
+            id.resolve_topic(&format!("thrusters/{n}/cmd_thrust"), &args.remaps)
+                .map_err(NodeError::Name)
+        })
         .collect()
 }
 
-/// Parses the command line, loads and validates the configuration and resolves the
-/// topic names. Every user error surfaces here, before any DDS entity exists.
-pub fn plan(argv: &[String]) -> Result<Plan, String> {
-    let args = args::parse(argv).map_err(|e| e.to_string())?;
-    let id = NodeIdentity::from_args(&args)?;
-    let map = core::startup_params(&args, &id)?;
-    let engine = match crate::config::Config::from_params(&map) {
-        // use_robot_description: everything else is valid; the geometry is to come.
-        Err(crate::config::ConfigError::NoDescription) => None,
-        Err(e) => return Err(core::attribute(&e, &args)),
-        Ok(_) => Some(Engine::build(&map)?),
+/// Parses the command line, loads and validates the configuration (once, as a params
+/// file) and resolves the topic names. Every user error surfaces here, before any DDS
+/// entity exists. A `use_robot_description` node has no vehicle yet: everything else is
+/// valid, the geometry is to come.
+pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
+    let args = args::parse(argv)?;
+    let id = NodeIdentity::from_args(&args).map_err(NodeError::Name)?;
+    let map = vehicle::startup_params(&args, &id)?;
+    let vehicle = match Config::from_params(&map) {
+        Err(ConfigError::NoDescription) => None,
+        Err(e) => return Err(NodeError::config(e, &args)),
+        Ok(config) => Some(Vehicle::new(config).map_err(NodeError::unattributed)?),
     };
-    let resolve = |name: &str| id.resolve_topic(name, &args.remaps);
-    let thruster_commands = match &engine {
-        Some(engine) => thruster_topics(&id, &args, engine)?,
+    let resolve = |name: &str| {
+        id.resolve_topic(name, &args.remaps)
+            .map_err(NodeError::Name)
+    };
+    let thruster_commands = match &vehicle {
+        Some(v) => thruster_topics(&id, &args, v)?,
         None => Vec::new(),
     };
-    let uses_description =
-        map.get("use_robot_description") == Some(&crate::params::ParamValue::Bool(true));
-    let robot_description = if uses_description {
+    let robot_description = if description::wanted(&map) {
         Some(resolve(description::TOPIC)?)
     } else {
         None
@@ -135,7 +144,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, String> {
     Ok(Plan {
         args,
         id,
-        engine,
+        vehicle,
         startup: map,
         topics,
     })
@@ -149,7 +158,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, String> {
 /// 1500-byte-MTU interface: `ros2 param list`/`dump` of this node) never arrives. Peers
 /// that advertise only loopback locators get 64 KB datagrams and are not affected
 /// (a loopback-only network namespace, or RustDDS peers with `localhost_only`).
-fn create_context(network: Network) -> Result<Context, String> {
+fn create_context(network: Network) -> Result<Context, NodeError> {
     let Network {
         domain_id,
         localhost_only,
@@ -159,16 +168,23 @@ fn create_context(network: Network) -> Result<Context, String> {
     if localhost_only {
         builder = builder.with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
     }
-    let participant = builder.build().map_err(|e| dds_error(&what(), e))?;
-    Context::from_domain_participant(participant).map_err(|e| dds_error(&what(), e))
+    let participant = builder.build().map_err(|e| NodeError::dds(what(), e))?;
+    Context::from_domain_participant(participant).map_err(|e| NodeError::dds(what(), e))
 }
 
-fn dds_error(what: &str, e: impl std::fmt::Display) -> String {
-    format!("cannot create {what}: {e}")
+fn ros_name(full: &str) -> Result<Name, NodeError> {
+    Name::parse(full).map_err(|e| NodeError::Name(format!("topic name '{full}': {e}")))
 }
 
-fn ros_name(full: &str) -> Result<Name, String> {
-    Name::parse(full).map_err(|e| format!("topic name '{full}': {e}"))
+/// A message the supervisor keeps and reuses, published without copying it: serialized
+/// exactly as `T` (DDS serializes at once and drops the sample, so the supervisor's `Arc`
+/// is unique again afterwards).
+struct Shared<T>(Arc<T>);
+
+impl<T: Serialize> Serialize for Shared<T> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.0.as_ref().serialize(serializer)
+    }
 }
 
 fn publisher<M: Serialize>(
@@ -176,16 +192,16 @@ fn publisher<M: Serialize>(
     full_name: &str,
     package: &str,
     type_name: &str,
-) -> Result<Publisher<M>, String> {
+) -> Result<Publisher<M>, NodeError> {
     let topic = node
         .create_topic(
             &ros_name(full_name)?,
             MessageTypeName::new(package, type_name),
             &reliable_qos(),
         )
-        .map_err(|e| dds_error(&format!("topic {full_name}"), e))?;
+        .map_err(|e| NodeError::dds(format!("topic {full_name}"), e))?;
     node.create_publisher(&topic, Some(reliable_qos()))
-        .map_err(|e| dds_error(&format!("publisher {full_name}"), e))
+        .map_err(|e| NodeError::dds(format!("publisher {full_name}"), e))
 }
 
 fn server<Req, Resp>(
@@ -193,12 +209,13 @@ fn server<Req, Resp>(
     fqn: &str,
     service: &str,
     type_name: &str,
-) -> Result<Server<Req, Resp>, String>
+) -> Result<Server<Req, Resp>, NodeError>
 where
     Req: Message + Clone + 'static,
     Resp: Message + 'static,
 {
-    let name = Name::new(fqn, service).map_err(|e| format!("service name {fqn}/{service}: {e}"))?;
+    let name = Name::new(fqn, service)
+        .map_err(|e| NodeError::Name(format!("service name {fqn}/{service}: {e}")))?;
     node.create_server(
         ServiceMapping::Enhanced,
         &name,
@@ -206,23 +223,35 @@ where
         reliable_qos(),
         reliable_qos(),
     )
-    .map_err(|e| dds_error(&format!("service {fqn}/{service}"), e))
+    .map_err(|e| NodeError::dds(format!("service {fqn}/{service}"), e))
+}
+
+/// One `std_msgs/Float64` publisher per thruster topic.
+fn thruster_publishers(
+    node: &mut Node,
+    topics: &[String],
+) -> Result<Vec<Publisher<Float64>>, NodeError> {
+    topics
+        .iter()
+        .map(|t| publisher(node, t, "std_msgs", "Float64"))
+        .collect()
 }
 
 struct Publishers {
-    command: Publisher<ThrustCommand>,
-    status: Publisher<AllocationStatus>,
-    achieved: Publisher<WrenchStamped>,
+    command: Publisher<Shared<ThrustCommand>>,
+    status: Publisher<Shared<AllocationStatus>>,
+    achieved: Publisher<Shared<WrenchStamped>>,
     diagnostics: Publisher<DiagnosticArray>,
     thrusters: Vec<Publisher<Float64>>,
 }
 
 impl Publishers {
     fn publish(&self, out: Outputs, log: &mut Logger) {
-        for event in &out.logs {
+        for event in out.logs.iter() {
+            let text = out.log_text(event);
             match event.throttle {
-                Some(period) => log.throttled(event.key, period, event.level, &event.message),
-                None => log.log(event.level, &event.message),
+                Some(period) => log.throttled(event.key, period, event.level, text),
+                None => log.log(event.level, text),
             }
         }
         if let Some(cmd) = out.command {
@@ -233,13 +262,21 @@ impl Publishers {
                     log,
                 );
             }
-            report(self.command.publish(cmd), "thrust_command", log);
+            report(self.command.publish(Shared(cmd)), "thrust_command", log);
         }
         if let Some(status) = out.status {
-            report(self.status.publish(status), "allocation_status", log);
+            report(
+                self.status.publish(Shared(status)),
+                "allocation_status",
+                log,
+            );
         }
         if let Some(achieved) = out.achieved {
-            report(self.achieved.publish(achieved), "achieved_wrench", log);
+            report(
+                self.achieved.publish(Shared(achieved)),
+                "achieved_wrench",
+                log,
+            );
         }
     }
 }
@@ -259,43 +296,50 @@ fn now_stamp(node: &Node) -> Time {
     Time::from_nanos(node.time_now().to_nanos())
 }
 
-/// Runs the node until `stop` yields or closes. `ready` is called once: with `Ok` when
-/// the node is up, or with the start-up error (which is also returned).
+/// Everything [`run`] needs before it serves: the plan, the DDS context and node, the
+/// logger and the declared parameters.
+type Started = (Plan, Context, Node, Logger, ParamMap);
+
+fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
+    let mut log = Logger::new(
+        &plan.id.logger_name(),
+        &plan.args.log_levels,
+        plan.args.stdout_logs,
+    );
+    let context = create_context(network)?;
+    let declared = plan
+        .vehicle
+        .as_ref()
+        .map_or_else(|| plan.startup.clone(), Vehicle::params);
+    let mut options = NodeOptions::new()
+        .enable_rosout(plan.args.rosout_logs)
+        // Our own services answer (see `params`); ros2-client's store only mirrors the
+        // values so that /parameter_events are published.
+        .start_parameter_services(false);
+    for (name, value) in &declared {
+        options = options.declare_parameter(name, params::to_ros(value));
+    }
+    let node_name = NodeName::new(&plan.id.namespace, &plan.id.name).map_err(|e| {
+        NodeError::Name(format!("node name {}: {e}", plan.id.fully_qualified_name()))
+    })?;
+    let node = context
+        .new_node(node_name, options)
+        .map_err(|e| NodeError::dds(format!("node {}", plan.id.fully_qualified_name()), e))?;
+    if plan.args.rosout_logs {
+        log.attach_rosout(node.logging_handle());
+    }
+    Ok((plan, context, node, log, declared))
+}
+
+/// Runs the node of `plan` until `stop` yields or closes. `ready` is called once: with
+/// `Ok` when the node is up, or with the start-up error (which is also returned).
 pub fn run(
-    argv: &[String],
+    plan: Plan,
     network: Network,
     stop: smol::channel::Receiver<()>,
-    ready: impl FnOnce(Result<(), String>),
-) -> Result<(), String> {
-    let setup = plan(argv).and_then(|plan| {
-        let mut log = Logger::new(
-            &plan.id.logger_name(),
-            &plan.args.log_levels,
-            plan.args.stdout_logs,
-        );
-        let context = create_context(network)?;
-        let declared = plan
-            .engine
-            .as_ref()
-            .map_or_else(|| plan.startup.clone(), Engine::params);
-        let mut options = NodeOptions::new()
-            .enable_rosout(plan.args.rosout_logs)
-            // Our own services answer (see `params`); ros2-client's store only mirrors the
-            // values so that /parameter_events are published.
-            .start_parameter_services(false);
-        for (name, value) in &declared {
-            options = options.declare_parameter(name, params::to_ros(value));
-        }
-        let node_name = NodeName::new(&plan.id.namespace, &plan.id.name)
-            .map_err(|e| format!("node name {}: {e}", plan.id.fully_qualified_name()))?;
-        let node = context
-            .new_node(node_name, options)
-            .map_err(|e| dds_error(&format!("node {}", plan.id.fully_qualified_name()), e))?;
-        if plan.args.rosout_logs {
-            log.attach_rosout(node.logging_handle());
-        }
-        Ok((plan, context, node, log, declared))
-    });
+    ready: impl FnOnce(Result<(), NodeError>),
+) -> Result<(), NodeError> {
+    let setup = start(plan, network);
     let (plan, _context, mut node, mut log, declared) = match setup {
         Ok(s) => s,
         Err(e) => {
@@ -324,19 +368,19 @@ async fn serve(
     log: &mut Logger,
     mut store: ParamStore,
     stop: &smol::channel::Receiver<()>,
-    ready: &mut Option<impl FnOnce(Result<(), String>)>,
-) -> Result<(), String> {
+    ready: &mut Option<impl FnOnce(Result<(), NodeError>)>,
+) -> Result<(), NodeError> {
     let Plan {
-        id,
-        engine,
-        topics,
         args,
+        id,
+        vehicle,
         startup,
+        topics,
     } = plan;
     let fqn = id.fully_qualified_name();
     let spinner = node
         .spinner()
-        .map_err(|e| dds_error("the node's spinner", e))?;
+        .map_err(|e| NodeError::dds("the node's spinner", e))?;
 
     let wrench_topic = node
         .create_topic(
@@ -344,24 +388,12 @@ async fn serve(
             MessageTypeName::new("geometry_msgs", "WrenchStamped"),
             &wrench_qos(),
         )
-        .map_err(|e| dds_error(&format!("topic {}", topics.wrench), e))?;
+        .map_err(|e| NodeError::dds(format!("topic {}", topics.wrench), e))?;
     let wrench_sub: Subscription<WrenchStamped> = node
         .create_subscription(&wrench_topic, Some(wrench_qos()))
-        .map_err(|e| dds_error(&format!("subscription {}", topics.wrench), e))?;
+        .map_err(|e| NodeError::dds(format!("subscription {}", topics.wrench), e))?;
     let description_sub: Option<Subscription<StringMsg>> = match &topics.robot_description {
-        Some(name) => {
-            let topic = node
-                .create_topic(
-                    &ros_name(name)?,
-                    MessageTypeName::new("std_msgs", "String"),
-                    &description::qos(),
-                )
-                .map_err(|e| dds_error(&format!("topic {name}"), e))?;
-            Some(
-                node.create_subscription(&topic, Some(description::qos()))
-                    .map_err(|e| dds_error(&format!("subscription {name}"), e))?,
-            )
-        }
+        Some(name) => Some(description::subscribe(node, name)?),
         None => None,
     };
     let mut pubs = Publishers {
@@ -384,11 +416,7 @@ async fn serve(
             "diagnostic_msgs",
             "DiagnosticArray",
         )?,
-        thrusters: topics
-            .thruster_commands
-            .iter()
-            .map(|t| publisher(node, t, "std_msgs", "Float64"))
-            .collect::<Result<_, _>>()?,
+        thrusters: thruster_publishers(node, &topics.thruster_commands)?,
     };
     let get_srv: Server<GetParametersRequest, GetParametersResponse> =
         server(node, &fqn, "get_parameters", "GetParameters")?;
@@ -408,14 +436,10 @@ async fn serve(
         server(node, &fqn, "describe_parameters", "DescribeParameters")?;
 
     let started = Instant::now();
-    let body_frame = match startup.get("body_frame") {
-        Some(crate::params::ParamValue::String(f)) => f.clone(),
-        _ => crate::config::docs::BODY_FRAME.default.to_string(),
-    };
-    let mut waiting = Waiting::new(&id.name, &body_frame);
-    let mut sup = match engine {
-        Some(engine) => {
-            let (sup, first) = Supervisor::new(engine, &id.name, started, now_stamp(node));
+    let mut waiting = Waiting::new(&id.name, &startup);
+    let mut sup = match vehicle {
+        Some(vehicle) => {
+            let (sup, first) = Supervisor::new(vehicle, &id.name, started, now_stamp(node));
             pubs.publish(first, log);
             log.log(
                 LogLevel::Info,
@@ -423,8 +447,8 @@ async fn serve(
                     "{fqn} up (domain {}): wrench on {}, method {}, {} thrusters; zero thrust commanded until a wrench arrives",
                     node.domain_id(),
                     topics.wrench,
-                    sup.engine().method(),
-                    sup.engine().names().len()
+                    sup.vehicle().method(),
+                    sup.vehicle().names().len()
                 ),
             );
             Some(sup)
@@ -436,7 +460,7 @@ async fn serve(
                 &format!(
                     "{fqn} up (domain {}): {} on {}; zero thrust commanded until it arrives",
                     node.domain_id(),
-                    description::WAITING,
+                    messages::WAITING_FOR_DESCRIPTION,
                     topics
                         .robot_description
                         .as_deref()
@@ -508,7 +532,7 @@ async fn serve(
                 }
                 let skip = if backlog.len() <= IN_ORDER_BACKLOG { 0 } else { backlog.len() - 1 };
                 let Some(sup) = sup.as_mut() else {
-                    log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, &format!("wrench ignored: {}", description::WAITING));
+                    log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, messages::WRENCH_IGNORED_WAITING);
                     continue;
                 };
                 for (i, sample) in backlog.drain(..).enumerate().skip(skip) {
@@ -528,56 +552,25 @@ async fn serve(
                         continue;
                     }
                 };
-                let now = Instant::now();
-                let built = match &sup {
-                    None => Engine::build_with(store.values(), Some(&text)),
-                    Some(_) => Engine::rebuild_with(&description::params_for_new_description(store.values()), Some(&text)),
-                };
-                match built {
-                    Ok(engine) => {
-                        let names_changed = sup.as_ref().is_none_or(|s| s.engine().names() != engine.names());
-                        if names_changed {
-                            pubs.thrusters = thruster_topics(&id, &args, &engine)?
-                                .iter()
-                                .map(|t| publisher(node, t, "std_msgs", "Float64"))
-                                .collect::<Result<_, _>>()?;
+                match description::validate(&text, sup.as_ref(), store.values()) {
+                    Ok(vehicle) => {
+                        if sup.as_ref().is_none_or(|s| s.vehicle().names() != vehicle.names()) {
+                            pubs.thrusters = thruster_publishers(node, &thruster_topics(&id, &args, &vehicle)?)?;
                         }
-                        store = ParamStore::new(engine.params());
-                        waiting.refused = None;
-                        log.log(LogLevel::Info, &format!("robot_description accepted: {} thrusters ({})", engine.names().len(), engine.names().join(", ")));
-                        let out = match sup.as_mut() {
-                            Some(s) => s.reconfigure(engine, now, now_stamp(node)),
-                            None => {
-                                let (s, first) = Supervisor::new(engine, &id.name, now, now_stamp(node));
-                                sup = Some(s);
-                                first
-                            }
-                        };
+                        store = ParamStore::new(vehicle.params());
+                        let out = waiting.accept(vehicle, &mut sup, Instant::now(), now_stamp(node));
                         pubs.publish(out, log);
                     }
-                    Err(reason) => {
-                        let out = waiting.refuse(reason);
-                        pubs.publish(out, log);
-                    }
+                    Err(reason) => pubs.publish(waiting.refuse(&reason), log),
                 }
             }
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
-                let out = match sup.as_mut() {
-                    Some(sup) => sup.on_tick(now, now_stamp(node)),
-                    None => waiting.on_tick(now, now_stamp(node)),
-                };
+                let out = waiting.on_tick_of(sup.as_mut(), now, now_stamp(node));
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
                     next_diagnostics = now + DIAGNOSTICS_PERIOD;
-                    let diag = match sup.as_mut() {
-                        Some(sup) => {
-                            let mut d = sup.diagnostics(now, now_stamp(node));
-                            description::add_refusal(&mut d, waiting.refused.as_deref());
-                            d
-                        }
-                        None => waiting.diagnostics(now_stamp(node)),
-                    };
+                    let diag = waiting.diagnostics_of(sup.as_mut(), now, now_stamp(node));
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);
                 }
             }
@@ -598,22 +591,12 @@ async fn serve(
                 report(describe_srv.send_response(id, DescribeParametersResponse { values }), "describe_parameters response", log);
             },
             req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let text = sup.as_ref().and_then(|s| s.engine().description()).map(str::to_owned);
-                let rebuild = |m: &crate::params::ParamMap| match &sup {
-                    Some(_) => Engine::rebuild_with(m, text.as_deref()),
-                    None => Err(description::WAITING.to_string()),
-                };
-                let outcome = store.set_each(requested(req), rebuild);
+                let outcome = store.set_each(requested(req), |m| description::rebuild(m, sup.as_ref()));
                 let results = apply(outcome, sup.as_mut(), node, &pubs, log);
                 report(set_srv.send_response(id, SetParametersResponse { results }), "set_parameters response", log);
             },
             req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let text = sup.as_ref().and_then(|s| s.engine().description()).map(str::to_owned);
-                let rebuild = |m: &crate::params::ParamMap| match &sup {
-                    Some(_) => Engine::rebuild_with(m, text.as_deref()),
-                    None => Err(description::WAITING.to_string()),
-                };
-                let outcome = store.set_atomically(requested(req), rebuild);
+                let outcome = store.set_atomically(requested(req), |m| description::rebuild(m, sup.as_ref()));
                 let mut results = apply(outcome, sup.as_mut(), node, &pubs, log);
                 let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
                     successful: false,
@@ -646,7 +629,7 @@ fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterVa
 /// Swaps in an accepted configuration, mirrors changed values into ros2-client's store
 /// (which publishes /parameter_events), logs, and converts the results for the wire.
 fn apply(
-    outcome: SetOutcome<Engine>,
+    outcome: SetOutcome<Vehicle>,
     sup: Option<&mut Supervisor>,
     node: &Node,
     pubs: &Publishers,
@@ -672,8 +655,8 @@ fn apply(
             &format!("parameter change refused: {reason}"),
         );
     }
-    if let (Some(engine), Some(sup)) = (accepted, sup) {
-        let out = sup.reconfigure(engine, Instant::now(), now_stamp(node));
+    if let (Some(vehicle), Some(sup)) = (accepted, sup) {
+        let out = sup.reconfigure(vehicle, Instant::now(), now_stamp(node));
         pubs.publish(out, log);
     }
     results.into_iter().map(Into::into).collect()
