@@ -5,9 +5,10 @@
 
 Arguments (all optional; `ros2 launch ... --show-args` lists them):
 
-    vehicle               a shipped params file's name (bluerov2, bluerov2_heavy, ukwial: the
-                          files in share/rov_thrust_allocator/params/), or a path to a params
-                          file of your own (anything with a '/' or ending in .yaml/.yml)
+    vehicle               a shipped params file's name (bluerov2, bluerov2_heavy,
+                          bluerov2_heavy_urdf, ukwial: the files in
+                          share/rov_thrust_allocator/params/), or a path to a params file of
+                          your own (anything with a '/' or ending in .yaml/.yml)
     namespace             the node's namespace (default: none, i.e. '/')
     node_name             the node's name (default thrust_allocator; empty: the executable's own)
     method                qp | wls | pseudoinverse | svd | walsh; empty (default): the params
@@ -45,7 +46,7 @@ ROBOT_DESCRIPTION_PARAMETERS = False
 
 ARGUMENTS = [
     ('vehicle', 'bluerov2_heavy',
-     "a shipped params file's name (bluerov2, bluerov2_heavy, ukwial) or a path to a params file"),
+     "a shipped params file's name (bluerov2, bluerov2_heavy, bluerov2_heavy_urdf, ukwial) or a path to a params file"),
     ('namespace', '', "the node's namespace (empty: none)"),
     ('node_name', EXECUTABLE, "the node's name (empty: the executable's own, thrust_allocator)"),
     ('method', '', "allocation method: qp, wls, pseudoinverse, svd, walsh (empty: the params file's)"),

@@ -9,6 +9,8 @@
 //!   every output (the node's way into the numerical core);
 //! * [`params`]: the parameter services' store, validated through [`vehicle`] (pure);
 //! * [`supervisor`]: screening, watchdog, status and diagnostics with time passed in (pure);
+//! * [`description`]: `use_robot_description`, the geometry from the `robot_description`
+//!   topic (the waiting state, accepting and refusing a description);
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
 //!
@@ -17,6 +19,7 @@
 //! | direction | topic (relative, so namespace and remaps apply) | type |
 //! |---|---|---|
 //! | in | `wrench` | `geometry_msgs/msg/WrenchStamped` (best-effort reader: matches reliable and best-effort writers) |
+//! | in | `robot_description` | `std_msgs/msg/String` (reliable, transient_local, depth 1), if `use_robot_description` |
 //! | out | `thrust_command` | `rov_thrust_allocator_msgs/msg/ThrustCommand` |
 //! | out | `allocation_status` | `rov_thrust_allocator_msgs/msg/AllocationStatus` |
 //! | out | `achieved_wrench` | `geometry_msgs/msg/WrenchStamped` |
@@ -28,6 +31,7 @@
 //! node's name, so `ros2 param list/get/set/describe/dump` work.
 
 pub mod args;
+pub mod description;
 pub mod error;
 pub mod log;
 pub mod msgs;

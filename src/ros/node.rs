@@ -21,6 +21,7 @@ use ros2_client::{
 use serde::{Serialize, Serializer};
 
 use super::args::{self, RosArgs};
+use super::description::{self, StringMsg, Waiting};
 use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
@@ -28,10 +29,11 @@ use super::msgs::{
 };
 use super::names::NodeIdentity;
 use super::params::{self, ParamStore, SetOutcome};
-use super::supervisor::{Outputs, Supervisor, LOG_THROTTLE};
+use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::Network;
-use crate::config::Config;
+use crate::config::{Config, ConfigError};
+use crate::params::ParamMap;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
 pub const TICK_PERIOD: Duration = Duration::from_millis(20);
@@ -65,7 +67,10 @@ fn wrench_qos() -> QosProfile {
 pub struct Plan {
     pub args: RosArgs,
     pub id: NodeIdentity,
-    pub vehicle: Vehicle,
+    /// `None` while a `use_robot_description` node waits for the description.
+    pub vehicle: Option<Vehicle>,
+    /// The start-up parameters (what the first description is validated with).
+    pub startup: ParamMap,
     pub topics: Topics,
 }
 
@@ -78,29 +83,54 @@ pub struct Topics {
     pub diagnostics: String,
     /// `thrusters/<name>/cmd_thrust`, one per thruster, if `publish_thruster_topics`.
     pub thruster_commands: Vec<String>,
+    /// `robot_description`, if `use_robot_description`.
+    pub robot_description: Option<String>,
+}
+
+/// `thrusters/<name>/cmd_thrust` of the vehicle's thrusters, if `publish_thruster_topics`.
+fn thruster_topics(
+    id: &NodeIdentity,
+    args: &RosArgs,
+    vehicle: &Vehicle,
+) -> Result<Vec<String>, NodeError> {
+    if !vehicle.settings().publish_thruster_topics {
+        return Ok(Vec::new());
+    }
+    vehicle
+        .names()
+        .iter()
+        .map(|n| {
+            id.resolve_topic(&format!("thrusters/{n}/cmd_thrust"), &args.remaps)
+                .map_err(NodeError::Name)
+        })
+        .collect()
 }
 
 /// Parses the command line, loads and validates the configuration (once, as a params
 /// file) and resolves the topic names. Every user error surfaces here, before any DDS
-/// entity exists.
+/// entity exists. A `use_robot_description` node has no vehicle yet: everything else is
+/// valid, the geometry is to come.
 pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
     let args = args::parse(argv)?;
     let id = NodeIdentity::from_args(&args).map_err(NodeError::Name)?;
     let map = vehicle::startup_params(&args, &id)?;
-    let config = Config::from_params(&map).map_err(|e| NodeError::config(e, &args))?;
-    let vehicle = Vehicle::new(config).map_err(NodeError::unattributed)?;
+    let vehicle = match Config::from_params(&map) {
+        Err(ConfigError::NoDescription) => None,
+        Err(e) => return Err(NodeError::config(e, &args)),
+        Ok(config) => Some(Vehicle::new(config).map_err(NodeError::unattributed)?),
+    };
     let resolve = |name: &str| {
         id.resolve_topic(name, &args.remaps)
             .map_err(NodeError::Name)
     };
-    let thruster_commands = if vehicle.settings().publish_thruster_topics {
-        vehicle
-            .names()
-            .iter()
-            .map(|n| resolve(&format!("thrusters/{n}/cmd_thrust")))
-            .collect::<Result<_, _>>()?
+    let thruster_commands = match &vehicle {
+        Some(v) => thruster_topics(&id, &args, v)?,
+        None => Vec::new(),
+    };
+    let robot_description = if description::wanted(&map) {
+        Some(resolve(description::TOPIC)?)
     } else {
-        Vec::new()
+        None
     };
     let topics = Topics {
         wrench: resolve("wrench")?,
@@ -109,11 +139,13 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
         achieved_wrench: resolve("achieved_wrench")?,
         diagnostics: resolve("/diagnostics")?,
         thruster_commands,
+        robot_description,
     };
     Ok(Plan {
         args,
         id,
         vehicle,
+        startup: map,
         topics,
     })
 }
@@ -194,6 +226,17 @@ where
     .map_err(|e| NodeError::dds(format!("service {fqn}/{service}"), e))
 }
 
+/// One `std_msgs/Float64` publisher per thruster topic.
+fn thruster_publishers(
+    node: &mut Node,
+    topics: &[String],
+) -> Result<Vec<Publisher<Float64>>, NodeError> {
+    topics
+        .iter()
+        .map(|t| publisher(node, t, "std_msgs", "Float64"))
+        .collect()
+}
+
 struct Publishers {
     command: Publisher<Shared<ThrustCommand>>,
     status: Publisher<Shared<AllocationStatus>>,
@@ -255,7 +298,7 @@ fn now_stamp(node: &Node) -> Time {
 
 /// Everything [`run`] needs before it serves: the plan, the DDS context and node, the
 /// logger and the declared parameters.
-type Started = (Plan, Context, Node, Logger, crate::params::ParamMap);
+type Started = (Plan, Context, Node, Logger, ParamMap);
 
 fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
     let mut log = Logger::new(
@@ -264,7 +307,10 @@ fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
         plan.args.stdout_logs,
     );
     let context = create_context(network)?;
-    let declared = plan.vehicle.params();
+    let declared = plan
+        .vehicle
+        .as_ref()
+        .map_or_else(|| plan.startup.clone(), Vehicle::params);
     let mut options = NodeOptions::new()
         .enable_rosout(plan.args.rosout_logs)
         // Our own services answer (see `params`); ros2-client's store only mirrors the
@@ -325,10 +371,11 @@ async fn serve(
     ready: &mut Option<impl FnOnce(Result<(), NodeError>)>,
 ) -> Result<(), NodeError> {
     let Plan {
+        args,
         id,
         vehicle,
+        startup,
         topics,
-        ..
     } = plan;
     let fqn = id.fully_qualified_name();
     let spinner = node
@@ -345,7 +392,11 @@ async fn serve(
     let wrench_sub: Subscription<WrenchStamped> = node
         .create_subscription(&wrench_topic, Some(wrench_qos()))
         .map_err(|e| NodeError::dds(format!("subscription {}", topics.wrench), e))?;
-    let pubs = Publishers {
+    let description_sub: Option<Subscription<StringMsg>> = match &topics.robot_description {
+        Some(name) => Some(description::subscribe(node, name)?),
+        None => None,
+    };
+    let mut pubs = Publishers {
         command: publisher(node, &topics.thrust_command, MSGS_PACKAGE, "ThrustCommand")?,
         status: publisher(
             node,
@@ -365,11 +416,7 @@ async fn serve(
             "diagnostic_msgs",
             "DiagnosticArray",
         )?,
-        thrusters: topics
-            .thruster_commands
-            .iter()
-            .map(|t| publisher(node, t, "std_msgs", "Float64"))
-            .collect::<Result<_, _>>()?,
+        thrusters: thruster_publishers(node, &topics.thruster_commands)?,
     };
     let get_srv: Server<GetParametersRequest, GetParametersResponse> =
         server(node, &fqn, "get_parameters", "GetParameters")?;
@@ -389,18 +436,40 @@ async fn serve(
         server(node, &fqn, "describe_parameters", "DescribeParameters")?;
 
     let started = Instant::now();
-    let (mut sup, first) = Supervisor::new(vehicle, &id.name, started, now_stamp(node));
-    pubs.publish(first, log);
-    log.log(
-        LogLevel::Info,
-        &format!(
-            "{fqn} up (domain {}): wrench on {}, method {}, {} thrusters; zero thrust commanded until a wrench arrives",
-            node.domain_id(),
-            topics.wrench,
-            sup.vehicle().method(),
-            sup.vehicle().names().len()
-        ),
-    );
+    let mut waiting = Waiting::new(&id.name, &startup);
+    let mut sup = match vehicle {
+        Some(vehicle) => {
+            let (sup, first) = Supervisor::new(vehicle, &id.name, started, now_stamp(node));
+            pubs.publish(first, log);
+            log.log(
+                LogLevel::Info,
+                &format!(
+                    "{fqn} up (domain {}): wrench on {}, method {}, {} thrusters; zero thrust commanded until a wrench arrives",
+                    node.domain_id(),
+                    topics.wrench,
+                    sup.vehicle().method(),
+                    sup.vehicle().names().len()
+                ),
+            );
+            Some(sup)
+        }
+        None => {
+            pubs.publish(waiting.on_tick(started, now_stamp(node)), log);
+            log.log(
+                LogLevel::Info,
+                &format!(
+                    "{fqn} up (domain {}): {} on {}; zero thrust commanded until it arrives",
+                    node.domain_id(),
+                    messages::WAITING_FOR_DESCRIPTION,
+                    topics
+                        .robot_description
+                        .as_deref()
+                        .unwrap_or(description::TOPIC)
+                ),
+            );
+            None
+        }
+    };
     if let Some(ready) = ready.take() {
         ready(Ok(()));
     }
@@ -414,6 +483,10 @@ async fn serve(
     }
     .fuse();
     let wrenches = wrench_sub.async_stream();
+    let descriptions = match &description_sub {
+        Some(s) => s.async_stream().left_stream(),
+        None => futures::stream::pending().right_stream(),
+    };
     let ticks = StreamExt::fuse(smol::Timer::interval(TICK_PERIOD));
     let get_reqs = get_srv.receive_request_stream();
     let types_reqs = types_srv.receive_request_stream();
@@ -425,6 +498,7 @@ async fn serve(
     pin_mut!(
         spin,
         wrenches,
+        descriptions,
         ticks,
         get_reqs,
         types_reqs,
@@ -457,6 +531,10 @@ async fn serve(
                     }
                 }
                 let skip = if backlog.len() <= IN_ORDER_BACKLOG { 0 } else { backlog.len() - 1 };
+                let Some(sup) = sup.as_mut() else {
+                    log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, messages::WRENCH_IGNORED_WAITING);
+                    continue;
+                };
                 for (i, sample) in backlog.drain(..).enumerate().skip(skip) {
                     let superseded = if i == skip { skip as u64 } else { 0 };
                     let out = match sample {
@@ -466,13 +544,33 @@ async fn serve(
                     pubs.publish(out, log);
                 }
             }
+            sample = descriptions.select_next_some() => {
+                let text = match sample {
+                    Ok((msg, _)) => msg.data,
+                    Err(e) => {
+                        log.log(LogLevel::Warn, &format!("robot_description not decodable: {e}"));
+                        continue;
+                    }
+                };
+                match description::validate(&text, sup.as_ref(), store.values()) {
+                    Ok(vehicle) => {
+                        if sup.as_ref().is_none_or(|s| s.vehicle().names() != vehicle.names()) {
+                            pubs.thrusters = thruster_publishers(node, &thruster_topics(&id, &args, &vehicle)?)?;
+                        }
+                        store = ParamStore::new(vehicle.params());
+                        let out = waiting.accept(vehicle, &mut sup, Instant::now(), now_stamp(node));
+                        pubs.publish(out, log);
+                    }
+                    Err(reason) => pubs.publish(waiting.refuse(&reason), log),
+                }
+            }
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
-                let out = sup.on_tick(now, now_stamp(node));
+                let out = waiting.on_tick_of(sup.as_mut(), now, now_stamp(node));
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
                     next_diagnostics = now + DIAGNOSTICS_PERIOD;
-                    let diag = sup.diagnostics(now, now_stamp(node));
+                    let diag = waiting.diagnostics_of(sup.as_mut(), now, now_stamp(node));
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);
                 }
             }
@@ -493,13 +591,13 @@ async fn serve(
                 report(describe_srv.send_response(id, DescribeParametersResponse { values }), "describe_parameters response", log);
             },
             req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let outcome = store.set_each(requested(req), Vehicle::rebuild);
-                let results = apply(outcome, &mut sup, node, &pubs, log);
+                let outcome = store.set_each(requested(req), |m| description::rebuild(m, sup.as_ref()));
+                let results = apply(outcome, sup.as_mut(), node, &pubs, log);
                 report(set_srv.send_response(id, SetParametersResponse { results }), "set_parameters response", log);
             },
             req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
-                let outcome = store.set_atomically(requested(req), Vehicle::rebuild);
-                let mut results = apply(outcome, &mut sup, node, &pubs, log);
+                let outcome = store.set_atomically(requested(req), |m| description::rebuild(m, sup.as_ref()));
+                let mut results = apply(outcome, sup.as_mut(), node, &pubs, log);
                 let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
                     successful: false,
                     reason: "empty request".into(),
@@ -509,8 +607,10 @@ async fn serve(
         }
     }
 
-    let out = sup.shutdown(Instant::now(), now_stamp(node));
-    pubs.publish(out, log);
+    if let Some(sup) = sup.as_mut() {
+        let out = sup.shutdown(Instant::now(), now_stamp(node));
+        pubs.publish(out, log);
+    }
     log.log(LogLevel::Info, "shutting down: zero thrust commanded");
     smol::Timer::after(SHUTDOWN_FLUSH).await;
     Ok(())
@@ -530,7 +630,7 @@ fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterVa
 /// (which publishes /parameter_events), logs, and converts the results for the wire.
 fn apply(
     outcome: SetOutcome<Vehicle>,
-    sup: &mut Supervisor,
+    sup: Option<&mut Supervisor>,
     node: &Node,
     pubs: &Publishers,
     log: &mut Logger,
@@ -555,7 +655,7 @@ fn apply(
             &format!("parameter change refused: {reason}"),
         );
     }
-    if let Some(vehicle) = accepted {
+    if let (Some(vehicle), Some(sup)) = (accepted, sup) {
         let out = sup.reconfigure(vehicle, Instant::now(), now_stamp(node));
         pubs.publish(out, log);
     }

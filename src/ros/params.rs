@@ -111,8 +111,8 @@ impl ParamStore {
         ParamStore { values }
     }
 
-    /// The values held (what the tests inspect; the services answer through the methods below).
-    #[cfg(test)]
+    /// The values held (what a new robot description is validated with, and what the tests
+    /// inspect; the services answer through the methods below).
     pub fn values(&self) -> &ParamMap {
         &self.values
     }

@@ -127,7 +127,34 @@ impl Vehicle {
     /// uncontrollable. That is accepted (they are reported in `uncontrollable_dofs`),
     /// provided the same map with every thruster enabled is valid.
     pub fn rebuild(map: &ParamMap) -> Result<Vehicle, ConfigError> {
-        Vehicle::new(Config::from_params_with(map, Validation::AllowLostDofs)?)
+        Vehicle::rebuild_with(map, None)
+    }
+
+    /// Validates `map` as a params file is, with the robot description's text (the
+    /// `robot_description` message; see [`Config::from_params_with_description`]), and builds
+    /// the allocator: the first description a `use_robot_description` node accepts.
+    pub fn build_with(map: &ParamMap, description: Option<&str>) -> Result<Vehicle, ConfigError> {
+        Vehicle::new(Config::from_params_with_description(
+            map,
+            Validation::Strict,
+            description,
+        )?)
+    }
+
+    /// [`Vehicle::rebuild`] with the robot description's text: the running node passes the
+    /// one its geometry came from ([`Vehicle::description`]), so a parameter change neither
+    /// rereads `urdf_file` nor forgets a `robot_description` message, or a new message.
+    pub fn rebuild_with(map: &ParamMap, description: Option<&str>) -> Result<Vehicle, ConfigError> {
+        Vehicle::new(Config::from_params_with_description(
+            map,
+            Validation::AllowLostDofs,
+            description,
+        )?)
+    }
+
+    /// The robot description the geometry came from, if it came from one.
+    pub fn description(&self) -> Option<&str> {
+        self.config.urdf.as_ref().map(|u| &*u.text)
     }
 
     /// Every parameter of this configuration, defaults filled in (what the node declares).

@@ -55,9 +55,11 @@ def test_share_has_package_xml_launch_params_urdf():
     assert f"<name>{PKG}</name>" in xml and "<build_type>ament_cargo</build_type>" in xml
     assert (share / "launch" / "thrust_allocator.launch.py").is_file()
     assert sorted(p.name for p in (share / "params").glob("*.yaml")) == \
-        ["bluerov2.yaml", "bluerov2_heavy.yaml", "ukwial.yaml"]
+        ["bluerov2.yaml", "bluerov2_heavy.yaml", "bluerov2_heavy_urdf.yaml", "ukwial.yaml"]
     assert (share / "urdf").is_dir()
-    for f in ("params/bluerov2_heavy.yaml", "launch/thrust_allocator.launch.py"):
+    # bluerov2_heavy_urdf.yaml names ../urdf/bluerov2_heavy.urdf, relative to itself.
+    for f in ("params/bluerov2_heavy.yaml", "params/bluerov2_heavy_urdf.yaml",
+              "urdf/bluerov2_heavy.urdf", "launch/thrust_allocator.launch.py"):
         assert (share / f).read_bytes() == (rh.REPO / f).read_bytes(), f"installed {f} differs from the source"
 
 

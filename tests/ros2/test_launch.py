@@ -202,7 +202,7 @@ def test_launch_file_empty_node_name_and_unknown_vehicle(tmp_path):
     argv = launch_shim.render(node, "exe", tmp_dir=tmp_path)
     assert "__node:=" not in " ".join(argv)
     assert argv[argv.index("--params-file") + 1] == str(SHARE / "params" / "bluerov2.yaml")
-    with pytest.raises(RuntimeError, match=r"vehicle:=nautilus: .*shipped vehicles: bluerov2, bluerov2_heavy, ukwial"):
+    with pytest.raises(RuntimeError, match=r"vehicle:=nautilus: .*shipped vehicles: bluerov2, bluerov2_heavy, bluerov2_heavy_urdf, ukwial"):
         launch_shim.evaluate(LAUNCH_FILE, {"vehicle": "nautilus"}, SHARE)
     with pytest.raises(RuntimeError, match="use_sim_time"):
         launch_shim.evaluate(LAUNCH_FILE, {"use_sim_time": "maybe"}, SHARE)

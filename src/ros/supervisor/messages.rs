@@ -39,6 +39,11 @@ pub const WATCHDOG_RECONFIGURED: &str = "watchdog: configuration changed; zero t
 pub const SHUTDOWN: &str = "shutting down: zero thrust commanded";
 /// The first valid wrench after the watchdog tripped (a log line).
 pub const RESUMED: &str = "valid wrenches resumed; watchdog cleared";
+/// `use_robot_description`: no description accepted yet; zero thrust, no thrusters (status
+/// text, and the start of the diagnostic summary).
+pub const WAITING_FOR_DESCRIPTION: &str = "waiting for robot_description";
+/// A wrench that arrived while waiting for the description (a throttled log line).
+pub const WRENCH_IGNORED_WAITING: &str = "wrench ignored: waiting for robot_description";
 
 /// The text of a status or diagnostic, with what it needs; written with `Display`, into the
 /// reused `status_text` (no allocation once its capacity suffices).
@@ -68,6 +73,18 @@ pub enum Text<'a> {
     Fallback(FallbackReason),
     Failed(&'a str),
     Rejected(&'a str),
+    /// No robot description accepted yet; `refused` is why the last one was refused.
+    Waiting {
+        refused: Option<&'a str>,
+    },
+    /// The same, in the diagnostic summary.
+    WaitingSummary {
+        refused: Option<&'a str>,
+    },
+    /// A refused robot description (a log line).
+    DescriptionRefused(&'a str),
+    /// The same, appended to the diagnostic summary (`<summary>; <this>`).
+    DescriptionRefusedSummary(&'a str),
     /// Wrenches rejected during a diagnostic period.
     RejectedSummary {
         count: u64,
@@ -118,6 +135,23 @@ impl fmt::Display for Text<'_> {
             }
             Text::Rejected(reason) => {
                 write!(f, "rejected wrench: {reason}; previous command stands")
+            }
+            Text::Waiting { refused: None } => f.write_str(WAITING_FOR_DESCRIPTION),
+            Text::Waiting {
+                refused: Some(reason),
+            } => write!(
+                f,
+                "{WAITING_FOR_DESCRIPTION}; the last one was refused: {reason}"
+            ),
+            Text::WaitingSummary { refused } => {
+                write!(f, "{}; zero thrust commanded", Text::Waiting { refused })
+            }
+            Text::DescriptionRefused(reason) => write!(
+                f,
+                "robot_description refused, the previous geometry stays: {reason}"
+            ),
+            Text::DescriptionRefusedSummary(reason) => {
+                write!(f, "robot_description refused: {reason}")
             }
             Text::RejectedSummary {
                 count,
