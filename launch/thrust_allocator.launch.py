@@ -20,9 +20,10 @@ Arguments (all optional; `ros2 launch ... --show-args` lists them):
     urdf_file             a URDF to take the thruster geometry from (default empty); see below
     use_robot_description true | false (default false): take it from /robot_description; see below
 
-The node refuses parameters it does not know, so everything here is passed only as the node's
-own parameters (or names and remaps); `urdf_file` and `use_robot_description` are declared
-already but are not passed to the node yet (see ROBOT_DESCRIPTION_PARAMETERS below).
+The robot-description choice overrides the params file's: `urdf_file:=PATH` passes
+`urdf_file` (absolute) and `use_robot_description: false`; `use_robot_description:=true` passes
+`use_robot_description: true` and `urdf_file: ''`, so the geometry comes from the topic even
+when the params file names a URDF. Both at once is an error, as it is for the node.
 """
 
 import os
@@ -30,19 +31,11 @@ import os
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
-import launch.logging
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = 'rov_thrust_allocator'
 EXECUTABLE = 'thrust_allocator'
-
-# Robot description (issue 7, section 3, still to come): the node does not know the parameters
-# `urdf_file` and `use_robot_description` yet, and it refuses unknown parameters at start-up.
-# So the launch arguments exist today but are not passed through. When the node learns them,
-# set this to True: each is then passed as a parameter of the same name, and only when set
-# (urdf_file non-empty, use_robot_description true).
-ROBOT_DESCRIPTION_PARAMETERS = False
 
 ARGUMENTS = [
     ('vehicle', 'bluerov2_heavy',
@@ -53,9 +46,9 @@ ARGUMENTS = [
     ('wrench_topic', '', "topic the node reads its wrench from (empty: 'wrench' in its namespace)"),
     ('use_sim_time', 'false', 'use the /clock topic as time source (true or false)'),
     ('log_level', 'info', 'log level: debug, info, warn, error, fatal'),
-    ('urdf_file', '', 'path to a URDF with the thruster geometry (empty: none) [not passed to the node yet]'),
+    ('urdf_file', '', "path to a URDF with the thruster geometry (empty: the params file's choice)"),
     ('use_robot_description', 'false',
-     'take the thruster geometry from /robot_description (true or false) [not passed to the node yet]'),
+     "take the thruster geometry from the robot_description topic (true or false; false: the params file's choice)"),
 ]
 
 
@@ -97,15 +90,14 @@ def _node(context, *args, **kwargs):
         overrides['method'] = arg['method']
     urdf_file = arg['urdf_file']
     use_robot_description = _flag('use_robot_description', arg['use_robot_description'])
-    if ROBOT_DESCRIPTION_PARAMETERS:
-        if urdf_file:
-            overrides['urdf_file'] = os.path.abspath(os.path.expanduser(urdf_file))
-        if use_robot_description:
-            overrides['use_robot_description'] = True
-    elif urdf_file or use_robot_description:
-        launch.logging.get_logger('thrust_allocator.launch').warning(
-            'urdf_file and use_robot_description are not supported by the node yet; ignored '
-            '(the thruster geometry comes from the params file)')
+    if urdf_file and use_robot_description:
+        raise RuntimeError('urdf_file and use_robot_description:=true are two geometry sources; give one')
+    if urdf_file:
+        overrides['urdf_file'] = os.path.abspath(os.path.expanduser(urdf_file))
+        overrides['use_robot_description'] = False
+    elif use_robot_description:
+        overrides['use_robot_description'] = True
+        overrides['urdf_file'] = ''
     parameters.append(overrides)
 
     remappings = [('wrench', arg['wrench_topic'])] if arg['wrench_topic'] else []

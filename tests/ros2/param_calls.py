@@ -79,11 +79,13 @@ class ParamCalls:
             req.prefixes, req.depth = list(prefixes), depth
             return list(self.small(ListParameters, "list_parameters", req).result.names)
 
-        names = set(listed([], 1))
+        # Depth 2: the top level and one level below it (dof_priority.*, urdf.*,
+        # thruster_defaults.*); each thruster's and curve's block on its own.
+        names = set(listed([], 2))
         req = GetParameters.Request()
         req.names = ["thruster_names"]
         thrusters = list(self.small(GetParameters, "get_parameters", req).values[0].string_array_value)
-        groups = [f"thrusters.{t}" for t in thrusters] + ["dof_priority"]
+        groups = [f"thrusters.{t}" for t in thrusters]
         groups += sorted({f"curves.{k.split('.')[1]}" for k in self.yaml_params
                           if k.startswith("curves.")})
         for g in groups:

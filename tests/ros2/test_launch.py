@@ -208,16 +208,51 @@ def test_launch_file_empty_node_name_and_unknown_vehicle(tmp_path):
         launch_shim.evaluate(LAUNCH_FILE, {"use_sim_time": "maybe"}, SHARE)
 
 
-def test_launch_file_does_not_pass_robot_description_yet(tmp_path):
-    """The node refuses unknown parameters, and does not know urdf_file/use_robot_description
-    yet: they are declared but not passed."""
-    [node] = launch_shim.evaluate(LAUNCH_FILE, {"urdf_file": str(tmp_path / "x.urdf"),
-                                                "use_robot_description": "true"}, SHARE)
+def _overrides(node):
     flat = {}
     for p in node.parameters:
         if isinstance(p, dict):
             flat.update(p)
-    assert set(flat) == {"use_sim_time"}, flat
+    return flat
+
+
+def test_launch_file_passes_the_robot_description_choice(tmp_path):
+    """urdf_file:= and use_robot_description:= override the params file's geometry source:
+    each names its source and clears the other; both at once is refused."""
+    urdf = tmp_path / "x.urdf"
+    [node] = launch_shim.evaluate(LAUNCH_FILE, {"urdf_file": str(urdf)}, SHARE)
+    assert _overrides(node) == {"use_sim_time": False, "urdf_file": str(urdf), "use_robot_description": False}
+    [node] = launch_shim.evaluate(LAUNCH_FILE, {"use_robot_description": "true"}, SHARE)
+    assert _overrides(node) == {"use_sim_time": False, "use_robot_description": True, "urdf_file": ""}
+    [node] = launch_shim.evaluate(LAUNCH_FILE, {}, SHARE)
+    assert _overrides(node) == {"use_sim_time": False}
+    with pytest.raises(RuntimeError, match="two geometry sources"):
+        launch_shim.evaluate(LAUNCH_FILE, {"urdf_file": str(urdf), "use_robot_description": "true"}, SHARE)
+
+
+def test_launch_file_urdf_vehicle_and_urdf_file(h, start, tmp_path):
+    """vehicle:=bluerov2_heavy_urdf urdf_file:=<share>/urdf/bluerov2_heavy.urdf: the node takes
+    its eight thrusters from the URDF and answers wrenches."""
+    urdf = SHARE / "urdf" / "bluerov2_heavy.urdf"
+    [node] = launch_shim.evaluate(LAUNCH_FILE, {"vehicle": "bluerov2_heavy_urdf", "namespace": "rov3",
+                                                "urdf_file": str(urdf)}, SHARE)
+    argv = launch_shim.render(node, rh.allocator_bin(), tmp_dir=tmp_path)
+    proc = start(argv, "thrust_allocator", "/rov3")
+    got = get_params(h, proc, "urdf_file", "use_robot_description")
+    assert got == {"urdf_file": str(urdf), "use_robot_description": False}, got
+    wait_answer(h, "/rov3/wrench", "/rov3/thrust_command", len(HEAVY_NAMES))
+
+
+def test_launch_file_use_robot_description_overrides_the_params_files_urdf(h, start, tmp_path):
+    """vehicle:=bluerov2_heavy_urdf (whose params file names a URDF) use_robot_description:=true:
+    the node starts and waits for robot_description instead of reading the file."""
+    [node] = launch_shim.evaluate(LAUNCH_FILE, {"vehicle": "bluerov2_heavy_urdf", "namespace": "rov4",
+                                                "use_robot_description": "true"}, SHARE)
+    argv = launch_shim.render(node, rh.allocator_bin(), tmp_dir=tmp_path)
+    proc = start(argv, "thrust_allocator", "/rov4")
+    got = get_params(h, proc, "urdf_file", "use_robot_description")
+    assert got == {"urdf_file": "", "use_robot_description": True}, got
+    assert "waiting for robot_description" in proc.log_tail(200), proc.describe()
 
 
 # ------------------------------------------------------------------- the second SIGINT
