@@ -23,7 +23,7 @@
 //! The constraint rows and cones are those of [`super::sparse`].
 
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolution, DefaultSolver, IPSolver, SolverStatus,
 };
 
 use super::engine::Engine;
@@ -53,6 +53,25 @@ pub struct QpEngine {
     /// The active-set method: attainability probe, and the fallback.
     wls: WlsEngine,
     probe_f: Vec<f64>,
+    /// The active set Clarabel's answer identifies, for the polish.
+    active: Vec<i8>,
+}
+
+/// The active set of a Clarabel answer to either stage (rows `[T f (+ s) = τ; f ≤ ub; −f ≤
+/// −lb]`): a bound is active where its dual exceeds its slack, i.e. on the side of the
+/// complementarity pair (slack · dual → 0) that went to zero.
+fn active_set_of(solution: &DefaultSolution<f64>, m: usize, k: usize, active: &mut [i8]) {
+    let (s, z) = (&solution.s, &solution.z);
+    for (j, a) in active.iter_mut().enumerate().take(k) {
+        let (up, low) = (m + j, m + k + j);
+        *a = if z[up] > s[up] && z[up] >= z[low] {
+            1
+        } else if z[low] > s[low] {
+            -1
+        } else {
+            0
+        };
+    }
 }
 
 fn settings() -> Result<DefaultSettings<f64>, String> {
@@ -124,6 +143,7 @@ impl QpEngine {
             b_slack: b0,
             wls: WlsEngine::new(t, m, k, weights, priority),
             probe_f: vec![0.0; k],
+            active: vec![0; k],
         })
     }
 }
@@ -161,14 +181,20 @@ impl Engine for QpEngine {
             self.exact.solve();
             iterations += self.exact.info.iterations;
             if usable(self.exact.solution.status) {
-                out[..k].copy_from_slice(&self.exact.solution.x[..k]);
+                active_set_of(&self.exact.solution, m, k, &mut self.active);
+                if !self.wls.polish(tau, lb, ub, &self.active, true, out) {
+                    out[..k].copy_from_slice(&self.exact.solution.x[..k]);
+                }
                 return Ok(iterations);
             }
         }
         self.slack.solve();
         iterations += self.slack.info.iterations;
         if usable(self.slack.solution.status) {
-            out[..k].copy_from_slice(&self.slack.solution.x[..k]);
+            active_set_of(&self.slack.solution, m, k, &mut self.active);
+            if !self.wls.polish(tau, lb, ub, &self.active, false, out) {
+                out[..k].copy_from_slice(&self.slack.solution.x[..k]);
+            }
             return Ok(iterations);
         }
         Err(SolveFailure {

@@ -45,6 +45,11 @@ pub const MAX_ITERATIONS: u32 = 100;
 /// Relative tolerance on the Lagrange multipliers below which an active bound is optimal.
 pub const MULTIPLIER_TOLERANCE: f64 = 1e-12;
 
+/// How far (relative to 1 + the larger |bound|) a free thruster of a polished answer may lie
+/// outside its bounds and still pass as optimal (then clamped): rounding, not a different
+/// active set.
+pub const POLISH_BOUND_TOLERANCE: f64 = 1e-9;
+
 /// The range-space step is used while the Cholesky pivots of `T_F H_F⁻¹ T_Fᵀ + Γ⁻¹` stay above
 /// this fraction of its largest diagonal entry; below it the QR step takes over.
 pub const RANGE_SPACE_MIN_PIVOT: f64 = 1e-6;
@@ -180,8 +185,10 @@ impl WlsEngine {
     }
 
     /// The optimum over the free thrusters with the active ones fixed, into `self.target`;
-    /// leaves Γ s (s = the slack at that optimum) in `self.s`.
-    fn free_optimum(&mut self, tau: &[f64]) {
+    /// leaves Γ s (s = the slack at that optimum) in `self.s`. Returns false when it took the
+    /// QR step, whose null-space part is less precise (module doc); true for the range-space
+    /// step and when no thruster is free.
+    fn free_optimum(&mut self, tau: &[f64]) -> bool {
         let (m, k) = (self.problem.m, self.problem.k);
         // ρ = τ − T_A f_A
         for (r, &tau_r) in tau.iter().enumerate().take(m) {
@@ -198,7 +205,7 @@ impl WlsEngine {
             for r in 0..m {
                 self.s[r] = self.problem.gamma[r] * self.rho[r];
             }
-            return;
+            return true;
         }
         // Range space: G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹, Cholesky in place (lower triangle). Fewer free
         // thrusters than DOFs cannot span them: go straight to QR.
@@ -271,7 +278,7 @@ impl WlsEngine {
                 }
                 self.target[j] = acc * self.inv_h[j];
             }
-            return;
+            return true;
         }
         // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
         let target = &mut self.target;
@@ -291,6 +298,102 @@ impl WlsEngine {
             let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
             self.s[r] = self.problem.gamma[r] * (self.rho[r] - tf);
         }
+        false
+    }
+
+    /// The most negative multiplier of the active bounds at the current point, with the
+    /// magnitude it is judged against: `(i, λᵢ, scale)`, or None when no bound is active. Needs
+    /// Γ s of the free optimum in `self.s` ([`Self::free_optimum`]). λᵢ = ±(tᵢᵀ Γ s − hᵢ fᵢ),
+    /// half the negative gradient of J, signed so that λᵢ ≥ 0 means the bound holds J down.
+    /// With `skip_fixed`, a thruster with lb = ub (a rate limit at dt = 0), which is held
+    /// whatever the sign, is left out ([`Self::polish`]; the active-set loop keeps its
+    /// historical behaviour).
+    fn worst_multiplier(
+        &self,
+        lb: &[f64],
+        ub: &[f64],
+        skip_fixed: bool,
+    ) -> Option<(usize, f64, f64)> {
+        let (m, k) = (self.problem.m, self.problem.k);
+        let mut worst: Option<(usize, f64)> = None;
+        let mut scale: f64 = 0.0;
+        for i in 0..k {
+            if self.active[i] == 0 || (skip_fixed && lb[i] >= ub[i]) {
+                continue;
+            }
+            let mut g = -self.problem.h[i] * self.f[i];
+            let mut size = (self.problem.h[i] * self.f[i]).abs();
+            for r in 0..m {
+                let term = self.problem.t[r * k + i] * self.s[r];
+                g += term;
+                size += term.abs();
+            }
+            scale = scale.max(size);
+            let lambda = self.active[i] as f64 * g;
+            if worst.is_none_or(|(_, l)| lambda < l) {
+                worst = Some((i, lambda));
+            }
+        }
+        worst.map(|(i, l)| (i, l, scale))
+    }
+
+    /// Polishes another solver's answer (`qp`: Clarabel's) on the active set it identified:
+    /// with the thrusters of `active` (−1 at lb, +1 at ub, 0 free) held at those bounds, solves
+    /// for the free optimum once (the step of [`Self::active_set`]) and checks the optimality
+    /// conditions of J: every free thruster within its bounds (to [`POLISH_BOUND_TOLERANCE`],
+    /// then clamped) and every active bound's multiplier ≥ 0 (to [`MULTIPLIER_TOLERANCE`], as
+    /// the active-set method judges them). J is strictly convex (H > 0), so a point that passes
+    /// is *the* optimum: it is written to `out` and the result is true. Otherwise `out` is left
+    /// alone and the result is false. The point becomes the warm start either way.
+    ///
+    /// Without `allow_qr` the polish also declines when the free thrusters needed the QR step:
+    /// its null-space part carries an error ~κ²·eps·|residual| (module doc), which for a large
+    /// unallocated wrench is more than an interior-point answer's.
+    pub fn polish(
+        &mut self,
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        active: &[i8],
+        allow_qr: bool,
+        out: &mut [f64],
+    ) -> bool {
+        let k = self.problem.k;
+        for i in 0..k {
+            // A fixed thruster (lb = ub) is active whatever the other solver said.
+            self.active[i] = if lb[i] >= ub[i] && active[i] == 0 {
+                1
+            } else {
+                active[i]
+            };
+            match self.active[i] {
+                -1 => self.f[i] = lb[i],
+                1 => self.f[i] = ub[i],
+                _ => {}
+            }
+        }
+        self.free.clear();
+        self.free.extend((0..k).filter(|&i| self.active[i] == 0));
+        if !self.free_optimum(tau) && !allow_qr {
+            return false;
+        }
+        for &j in &self.free {
+            let x = self.target[j];
+            let slack = POLISH_BOUND_TOLERANCE * (1.0 + lb[j].abs().max(ub[j].abs()));
+            if !(x >= lb[j] - slack && x <= ub[j] + slack) {
+                return false;
+            }
+        }
+        for &j in &self.free {
+            self.f[j] = self.target[j].max(lb[j]).min(ub[j]);
+        }
+        if let Some((_, l, scale)) = self.worst_multiplier(lb, ub, true) {
+            if l < -MULTIPLIER_TOLERANCE * scale {
+                return false;
+            }
+        }
+        out[..k].copy_from_slice(&self.f);
+        true
     }
 
     /// The active-set method for `tau` within `[lb, ub]`, writing `out` (k). Returns the
@@ -343,7 +446,7 @@ impl WlsEngine {
             iterations += 1;
             self.free.clear();
             self.free.extend((0..k).filter(|&i| self.active[i] == 0));
-            self.free_optimum(tau);
+            let _ = self.free_optimum(tau);
             // Step towards the free optimum as far as the bounds allow.
             let mut alpha = 1.0;
             let mut blocking: Option<(usize, i8)> = None;
@@ -373,29 +476,9 @@ impl WlsEngine {
                 continue;
             }
             // Optimal on this active set (the full step reached the free optimum, so Γ s is in
-            // self.s). The multiplier of an active bound is λᵢ = wᵢ (tᵢᵀ Γ s − hᵢ fᵢ), half the
-            // negative gradient of J; all λ ≥ 0 means optimal, else release the most negative.
-            let mut worst: Option<(usize, f64)> = None;
-            let mut scale: f64 = 0.0;
-            for i in 0..k {
-                if self.active[i] == 0 {
-                    continue;
-                }
-                let mut g = -self.problem.h[i] * self.f[i];
-                let mut size = (self.problem.h[i] * self.f[i]).abs();
-                for r in 0..m {
-                    let term = self.problem.t[r * k + i] * self.s[r];
-                    g += term;
-                    size += term.abs();
-                }
-                scale = scale.max(size);
-                let lambda = self.active[i] as f64 * g;
-                if worst.is_none_or(|(_, l)| lambda < l) {
-                    worst = Some((i, lambda));
-                }
-            }
-            match worst {
-                Some((i, l)) if l < -MULTIPLIER_TOLERANCE * scale => self.active[i] = 0,
+            // self.s): all multipliers ≥ 0 means optimal, else release the most negative.
+            match self.worst_multiplier(lb, ub, false) {
+                Some((i, l, scale)) if l < -MULTIPLIER_TOLERANCE * scale => self.active[i] = 0,
                 _ => break,
             }
         }
