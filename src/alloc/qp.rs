@@ -16,6 +16,18 @@
 //! produces the answer. The same active-set engine is the allocator's fallback when neither
 //! stage is usable ([`Engine::fallback`]).
 //!
+//! **Polish.** An interior-point answer is optimal only to Clarabel's tolerance, and the slack
+//! stage's fᵀHf term sits 1e-12 below its slack term, under that tolerance: on its own it leaves
+//! the null-space part of f (which only fᵀHf decides) wherever the iterations stopped — up to
+//! O(1) N when the exact stage failed (MaxIterations) and the slack stage answered an
+//! attainable wrench. So, as OSQP polishes, the active set is read off Clarabel's answer (a
+//! bound is active where its dual exceeds its slack), the free thrusters are solved once with
+//! the active ones at their bounds ([`WlsEngine::polish`]) and the optimality conditions are
+//! checked; a point that passes is the optimum (J is strictly convex) and is the answer, else
+//! Clarabel's is. In the slack stage the polish is used only when the free thrusters span the
+//! DOFs: otherwise its QR step is less precise in the null space than Clarabel (`wls` module
+//! doc).
+//!
 //! Both solvers are built once per configuration; each call only updates the right-hand side
 //! `b` (τ and the bounds). Any status other than Solved / AlmostSolved from the stage that
 //! decides is a failure, which the allocator answers with its documented fallback.

@@ -339,7 +339,7 @@ impl WlsEngine {
 
     /// Polishes another solver's answer (`qp`: Clarabel's) on the active set it identified:
     /// with the thrusters of `active` (−1 at lb, +1 at ub, 0 free) held at those bounds, solves
-    /// for the free optimum once (the step of [`Self::active_set`]) and checks the optimality
+    /// for the free optimum once (the active-set method's step) and checks the optimality
     /// conditions of J: every free thruster within its bounds (to [`POLISH_BOUND_TOLERANCE`],
     /// then clamped) and every active bound's multiplier ≥ 0 (to [`MULTIPLIER_TOLERANCE`], as
     /// the active-set method judges them). J is strictly convex (H > 0), so a point that passes
