@@ -137,7 +137,7 @@ pub const WRENCH_TIMEOUT: ParamDoc = doc(
     false,
 );
 pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
-pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: standard ROS parameter; accepted for compatibility (the allocator only uses message stamps and wall-clock dt)", true);
+pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: stamp the node's own messages (diagnostics, idle and watchdog commands) with /clock (rosgraph_msgs/Clock) instead of the system clock, 0 until the first /clock; the watchdog and rate limits keep wall-clock time", false);
 
 /// Top-level parameters. `dof_priority.<dof>` stands for one key per DOF.
 pub const PARAMETERS: &[ParamDoc] = &[

@@ -9,6 +9,9 @@
 //!   every output (the node's way into the numerical core);
 //! * [`params`]: the parameter services' store, validated through [`vehicle`] (pure);
 //! * [`supervisor`]: screening, watchdog, status and diagnostics with time passed in (pure);
+//! * [`reply_limit`]: when a parameter-service reply will be fragmented, and so lost
+//!   (RustDDS 0.15.1);
+//! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
 //!
@@ -28,12 +31,14 @@
 //! node's name, so `ros2 param list/get/set/describe/dump` work.
 
 pub mod args;
+pub mod clock;
 pub mod error;
 pub mod log;
 pub mod msgs;
 pub mod names;
 pub mod node;
 pub mod params;
+pub mod reply_limit;
 pub mod supervisor;
 pub mod vehicle;
 

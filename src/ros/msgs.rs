@@ -30,6 +30,13 @@ impl Time {
     }
 }
 
+/// `rosgraph_msgs/msg/Clock`: the simulation time a simulator (Gazebo through
+/// `ros_gz_bridge`) publishes on `/clock`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Clock {
+    pub clock: Time,
+}
+
 /// `std_msgs/msg/Header`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Header {

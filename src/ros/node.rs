@@ -5,7 +5,7 @@ use std::net::{IpAddr, Ipv4Addr};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use futures::{pin_mut, FutureExt, StreamExt};
+use futures::{pin_mut, StreamExt};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{History, QosProfile};
 use ros2_client::rcl_interfaces::{
@@ -16,22 +16,27 @@ use ros2_client::rcl_interfaces::{
 };
 use ros2_client::{
     Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, Publisher,
-    Server, ServiceMapping, ServiceTypeName, Subscription,
+    RmwRequestId, Server, ServiceMapping, ServiceTypeName, Subscription,
 };
 use serde::{Serialize, Serializer};
 
 use super::args::{self, RosArgs};
+use super::clock::RosClock;
 use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
-    AllocationStatus, DiagnosticArray, Float64, ThrustCommand, Time, WrenchStamped, MSGS_PACKAGE,
+    AllocationStatus, DiagnosticArray, Float64, ThrustCommand, WrenchStamped, MSGS_PACKAGE,
 };
 use super::names::NodeIdentity;
 use super::params::{self, ParamStore, SetOutcome};
+use super::reply_limit::Replies;
 use super::supervisor::{Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::Network;
 use crate::config::Config;
+
+/// The parameter that switches the node's time to `/clock`.
+const USE_SIM_TIME: &str = crate::config::docs::USE_SIM_TIME.name;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
 pub const TICK_PERIOD: Duration = Duration::from_millis(20);
@@ -249,10 +254,6 @@ fn report<T, E: std::fmt::Display>(result: Result<T, E>, topic: &'static str, lo
     }
 }
 
-fn now_stamp(node: &Node) -> Time {
-    Time::from_nanos(node.time_now().to_nanos())
-}
-
 /// Everything [`run`] needs before it serves: the plan, the DDS context and node, the
 /// logger and the declared parameters.
 type Started = (Plan, Context, Node, Logger, crate::params::ParamMap);
@@ -294,7 +295,7 @@ pub fn run(
     ready: impl FnOnce(Result<(), NodeError>),
 ) -> Result<(), NodeError> {
     let setup = start(plan, network);
-    let (plan, _context, mut node, mut log, declared) = match setup {
+    let (plan, context, mut node, mut log, declared) = match setup {
         Ok(s) => s,
         Err(e) => {
             ready(Err(e.clone()));
@@ -302,8 +303,10 @@ pub fn run(
         }
     };
     let mut ready = Some(ready);
+    let replies = Replies::new(context.domain_participant(), &plan.id.fully_qualified_name());
     let result = smol::block_on(serve(
         plan,
+        replies,
         &mut node,
         &mut log,
         ParamStore::new(declared),
@@ -318,6 +321,7 @@ pub fn run(
 
 async fn serve(
     plan: Plan,
+    mut replies: Replies,
     node: &mut Node,
     log: &mut Logger,
     mut store: ParamStore,
@@ -331,9 +335,10 @@ async fn serve(
         ..
     } = plan;
     let fqn = id.fully_qualified_name();
-    let spinner = node
-        .spinner()
-        .map_err(|e| NodeError::dds("the node's spinner", e))?;
+    // ros2-client's Spinner is not run: it would subscribe `/clock` as
+    // `builtin_interfaces/msg/Time` (see `super::clock`); the node needs none of its
+    // discovery bookkeeping, and answers its parameter services itself.
+    let mut clock = RosClock::new(node, vehicle.settings().use_sim_time)?;
 
     let wrench_topic = node
         .create_topic(
@@ -389,7 +394,7 @@ async fn serve(
         server(node, &fqn, "describe_parameters", "DescribeParameters")?;
 
     let started = Instant::now();
-    let (mut sup, first) = Supervisor::new(vehicle, &id.name, started, now_stamp(node));
+    let (mut sup, first) = Supervisor::new(vehicle, &id.name, started, clock.now());
     pubs.publish(first, log);
     log.log(
         LogLevel::Info,
@@ -405,14 +410,6 @@ async fn serve(
         ready(Ok(()));
     }
 
-    let spin = async {
-        if let Err(e) = spinner.spin().await {
-            // Discovery bookkeeping stops; publishing and services keep working.
-            log_detached(&format!("ros2-client spinner stopped: {e}"));
-        }
-        futures::future::pending::<()>().await
-    }
-    .fuse();
     let wrenches = wrench_sub.async_stream();
     let ticks = StreamExt::fuse(smol::Timer::interval(TICK_PERIOD));
     let get_reqs = get_srv.receive_request_stream();
@@ -423,7 +420,6 @@ async fn serve(
     let describe_reqs = describe_srv.receive_request_stream();
     let stop_stream = stop.clone();
     pin_mut!(
-        spin,
         wrenches,
         ticks,
         get_reqs,
@@ -439,7 +435,6 @@ async fn serve(
 
     loop {
         futures::select! {
-            _ = spin => {}
             _ = stop_stream.next() => break,
             sample = wrenches.select_next_some() => {
                 let now = Instant::now();
@@ -461,59 +456,76 @@ async fn serve(
                     let superseded = if i == skip { skip as u64 } else { 0 };
                     let out = match sample {
                         Ok(msg) => sup.on_wrench(&msg, superseded, now),
-                        Err(e) => sup.on_undecodable(&e, now_stamp(node)),
+                        Err(e) => sup.on_undecodable(&e, clock.now()),
                     };
                     pubs.publish(out, log);
                 }
             }
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
-                let out = sup.on_tick(now, now_stamp(node));
+                let out = sup.on_tick(now, clock.now());
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
                     next_diagnostics = now + DIAGNOSTICS_PERIOD;
-                    let diag = sup.diagnostics(now, now_stamp(node));
+                    let diag = sup.diagnostics(now, clock.now());
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);
                 }
             }
             req = get_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let values = store.get(&req.names);
-                report(get_srv.send_response(id, GetParametersResponse { values }), "get_parameters response", log);
+                respond(&get_srv, id, GetParametersResponse { values }, "get_parameters", &mut replies, log);
             },
             req = types_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let values = store.types(&req.names);
-                report(types_srv.send_response(id, GetParameterTypesResponse { values }), "get_parameter_types response", log);
+                respond(&types_srv, id, GetParameterTypesResponse { values }, "get_parameter_types", &mut replies, log);
             },
             req = list_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let result = store.list(&req.prefixes, req.depth);
-                report(list_srv.send_response(id, ListParametersResponse { result }), "list_parameters response", log);
+                respond(&list_srv, id, ListParametersResponse { result }, "list_parameters", &mut replies, log);
             },
             req = describe_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let values = store.describe(&req.names);
-                report(describe_srv.send_response(id, DescribeParametersResponse { values }), "describe_parameters response", log);
+                respond(&describe_srv, id, DescribeParametersResponse { values }, "describe_parameters", &mut replies, log);
             },
             req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let outcome = store.set_each(requested(req), Vehicle::rebuild);
-                let results = apply(outcome, &mut sup, node, &pubs, log);
-                report(set_srv.send_response(id, SetParametersResponse { results }), "set_parameters response", log);
+                let results = apply(outcome, &mut sup, node, &mut clock, &pubs, log);
+                respond(&set_srv, id, SetParametersResponse { results }, "set_parameters", &mut replies, log);
             },
             req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let outcome = store.set_atomically(requested(req), Vehicle::rebuild);
-                let mut results = apply(outcome, &mut sup, node, &pubs, log);
+                let mut results = apply(outcome, &mut sup, node, &mut clock, &pubs, log);
                 let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
                     successful: false,
                     reason: "empty request".into(),
                 });
-                report(atomic_srv.send_response(id, SetParametersAtomicallyResponse { result }), "set_parameters_atomically response", log);
+                respond(&atomic_srv, id, SetParametersAtomicallyResponse { result }, "set_parameters_atomically", &mut replies, log);
             },
         }
     }
 
-    let out = sup.shutdown(Instant::now(), now_stamp(node));
+    let out = sup.shutdown(Instant::now(), clock.now());
     pubs.publish(out, log);
     log.log(LogLevel::Info, "shutting down: zero thrust commanded");
     smol::Timer::after(SHUTDOWN_FLUSH).await;
     Ok(())
+}
+
+/// Sends a parameter-service reply, first warning (once per process) when it is larger than
+/// RustDDS sends unfragmented to the client, which then never receives it
+/// ([`super::reply_limit`]).
+fn respond<Req: Message + 'static, Resp: Message + 'static>(
+    srv: &Server<Req, Resp>,
+    id: RmwRequestId,
+    reply: Resp,
+    service: &'static str,
+    replies: &mut Replies,
+    log: &mut Logger,
+) {
+    if let Some(warning) = replies.check(service, &id, &reply) {
+        log.log(LogLevel::Warn, &warning);
+    }
+    report(srv.send_response(id, reply), service, log);
 }
 
 fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterValue)> {
@@ -531,7 +543,8 @@ fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterVa
 fn apply(
     outcome: SetOutcome<Vehicle>,
     sup: &mut Supervisor,
-    node: &Node,
+    node: &mut Node,
+    clock: &mut RosClock,
     pubs: &Publishers,
     log: &mut Logger,
 ) -> Vec<ros2_client::parameters::raw::SetParametersResult> {
@@ -548,6 +561,11 @@ fn apply(
             );
         }
         log.log(LogLevel::Info, &format!("parameter {name} set to {value}"));
+        if let (USE_SIM_TIME, crate::params::ParamValue::Bool(on)) = (name.as_str(), value) {
+            if let Err(e) = clock.set_use_sim_time(node, *on) {
+                log.log(LogLevel::Error, &format!("use_sim_time {on}: {e}"));
+            }
+        }
     }
     for reason in results.iter().filter_map(|r| r.as_ref().err()) {
         log.log(
@@ -556,13 +574,9 @@ fn apply(
         );
     }
     if let Some(vehicle) = accepted {
-        let out = sup.reconfigure(vehicle, Instant::now(), now_stamp(node));
+        let out = sup.reconfigure(vehicle, Instant::now(), clock.now());
         pubs.publish(out, log);
     }
     results.into_iter().map(Into::into).collect()
 }
 
-/// For the rare message that has no logger at hand.
-fn log_detached(message: &str) {
-    eprintln!("[WARN] [thrust_allocator]: {message}");
-}

@@ -36,6 +36,7 @@ ROS_WHEELS=(
   ros-geometry-msgs==5.5.1
   ros-diagnostic-msgs==5.5.1
   ros-rcl-interfaces==2.3.0
+  ros-rosgraph-msgs==2.3.0   # /clock (rosgraph_msgs/msg/Clock) for the use_sim_time tests
   # build-time: ament_cmake + rosidl generators for msgs/
   ros-ament-cmake==2.7.3
   ros-ament-cmake-python==2.7.3

@@ -25,6 +25,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -83,12 +84,47 @@ def test_parameter_services_of_all_parameters(h, vehicle):
     print(f"{vehicle.params.name}: {len(names)} parameters; reply sizes {sizes}")
     yaml_names = {n for n in rh.load_params_yaml(vehicle.params)}
     assert yaml_names <= set(names), f"names missing from the small listings: {sorted(yaml_names - set(names))}"
+    limit = rh.largest_unfragmented_reply(rh.link_mtu())
     if rh.tier() == "loopback":
         for call, r in results.items():
             assert r["answered"] and r["matches"], f"{call} of all parameters ({r['size']} bytes) " \
                                                    f"failed on loopback: {r}"
     else:
-        expect(results, rh.largest_unfragmented_reply(rh.link_mtu()), f"two-host {vehicle.params.name}")
+        expect(results, limit, f"two-host {vehicle.params.name}")
+    check_lost_reply_warning(vehicle, results, limit)
+
+
+WARNING = "reply exceeds"
+SERVICE = {"list": "list_parameters", "describe": "describe_parameters", "get": "get_parameters",
+           "get_types": "get_parameter_types"}
+
+
+def warnings_in_log(proc) -> list:
+    return [line for line in proc.log_path.read_text(errors="replace").splitlines()
+            if "[WARN]" in line and WARNING in line]
+
+
+def check_lost_reply_warning(proc, results: dict, limit: int):
+    """The node warns exactly once (per process) when a reply will be fragmented, naming the
+    service, the size, the limit and the README; never when every reply fits (loopback)."""
+    too_big = {SERVICE[c]: r["size"] for c, r in results.items() if r["size"] > limit}
+    if not too_big:
+        time.sleep(0.5)
+        found = warnings_in_log(proc)
+        assert not found, f"the node warned of a lost reply although every reply fits {limit} bytes: {found}"
+        return
+    deadline = time.monotonic() + 5.0
+    while not warnings_in_log(proc) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    found = warnings_in_log(proc)
+    assert len(found) == 1, f"expected one lost-reply warning ({too_big} exceed {limit} bytes), got " \
+                            f"{len(found)}:\n{proc.describe()}"
+    line = found[0]
+    named = [(c, sz) for c, sz in too_big.items() if f"{c}: this {sz}-byte reply" in line]
+    assert named, f"the warning names none of {too_big} with its size: {line}"
+    service, size = named[0]
+    assert f"exceeds {limit} bytes" in line and "Drive it from ROS 2" in line, line
+    print(f"warned once, for {service} ({size} bytes): {line}")
 
 
 needs_twohost = pytest.mark.skipif(rh.tier() != "twohost",

@@ -1,0 +1,151 @@
+"""The node "by the ROS book", from rclpy: simulated time (/clock, use_sim_time), parameter
+descriptors with ranges, /parameter_events QoS, parameters that apply, type hashes."""
+
+import time
+
+import pytest
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+import ros_harness as rh
+from test_params import Params
+
+SIM_SEC = 4242
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+
+
+def bool_value(b):
+    return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=b)
+
+
+class ClockPublisher:
+    """/clock as a simulator publishes it (ros_gz_bridge: reliable, keep last 10), at 20 Hz,
+    seconds fixed at SIM_SEC."""
+
+    def __init__(self, h):
+        from rosgraph_msgs.msg import Clock
+
+        self.h, self.n = h, 0
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                         durability=DurabilityPolicy.VOLATILE)
+        self.pub = h.node.create_publisher(Clock, "/clock", qos)
+        self.msg = Clock()
+
+        def tick():
+            self.n += 1
+            self.msg.clock.sec, self.msg.clock.nanosec = SIM_SEC, 1000 * self.n
+            self.pub.publish(self.msg)
+
+        self.timer = h.node.create_timer(0.05, tick)
+
+    def close(self):
+        self.h.node.destroy_timer(self.timer)
+        self.h.node.destroy_publisher(self.pub)
+
+
+@pytest.fixture
+def clock(h):
+    c = ClockPublisher(h)
+    yield c
+    c.close()
+
+
+def clock_subscriptions(h, proc):
+    infos = h.node.get_subscriptions_info_by_topic("/clock")
+    return [(i.node_name, i.node_namespace, i.topic_type) for i in infos]
+
+
+def ours(subs, proc):
+    return [s for s in subs if s[0] == proc.name]
+
+
+def diagnostics_of(rec, proc):
+    from_node = []
+    for _, m in rec.msgs:
+        if any(s.name.startswith(f"{proc.name}:") for s in m.status):
+            from_node.append(m)
+    return from_node
+
+
+def wait_stamps(h, rec, proc, pred, what, timeout=8.0):
+    def cond():
+        return next((m for m in reversed(diagnostics_of(rec, proc)) if pred(m.header.stamp)), None)
+
+    return h.spin_until(cond, timeout, lambda: f"{what} (diagnostics stamps seen: "
+                        f"{[rh.stamp_key(m.header) for m in diagnostics_of(rec, proc)][-5:]})", proc)
+
+
+def sim(stamp):
+    return stamp.sec == SIM_SEC
+
+
+def wall(stamp):
+    return abs(stamp.sec - time.time()) < 60
+
+
+def test_no_mistyped_clock_subscription_without_sim_time(h, launcher):
+    proc = launcher(name="wallclock")
+    h.current_node = proc
+    try:
+        h.spin_for(1.5)
+        subs = clock_subscriptions(h, proc)
+        assert not any(t == "builtin_interfaces/msg/Time" for _, _, t in subs), \
+            f"a /clock subscription typed builtin_interfaces/msg/Time exists: {subs}"
+        assert not ours(subs, proc), f"use_sim_time is false, yet the node subscribes /clock: {subs}"
+    finally:
+        h.current_node = None
+        launcher.stop(proc)
+
+
+def test_use_sim_time_from_the_command_line_stamps_with_clock(h, launcher, clock):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rov_thrust_allocator_msgs.msg import ThrustCommand
+
+    proc = launcher(name="simtime", extra_ros_args=["-p", "use_sim_time:=true"])
+    h.current_node = proc
+    try:
+        h.spin_until(lambda: ours(clock_subscriptions(h, proc), proc), 10.0,
+                     lambda: f"the node never subscribed /clock: {clock_subscriptions(h, proc)}")
+        subs = ours(clock_subscriptions(h, proc), proc)
+        assert all(t == CLOCK_TYPE for _, _, t in subs), subs
+        diag = h.record(DiagnosticArray, "/diagnostics")
+        tc = h.record(ThrustCommand, proc.topic("thrust_command"))
+        wait_stamps(h, diag, proc, sim, f"no diagnostics stamped with /clock ({SIM_SEC} s)")
+        # The watchdog's zero command after a wrench stream stops carries /clock time too.
+        ws = h.streamer(proc.topic("wrench"), rate_hz=20.0, fx=10.0)
+        ws.start()
+        h.spin_until(lambda: any(rh.stamp_key(m.header) in set(ws.sent) for _, m in tc.msgs), 10.0,
+                     "no thrust_command answered the wrenches")
+        ws.stop()
+        t0 = time.monotonic()
+        h.spin_until(lambda: [m for m in tc.since(t0) if sim(m.header.stamp)], 5.0,
+                     lambda: f"no watchdog command stamped with /clock after the wrenches stopped "
+                             f"(last: {[rh.stamp_key(m.header) for m in tc.since(t0)][-3:]})")
+    finally:
+        h.current_node = None
+        launcher.stop(proc)
+
+
+def test_use_sim_time_set_at_run_time(h, launcher, clock):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    proc = launcher(name="switchtime")
+    h.current_node = proc
+    try:
+        p = Params(h, proc)
+        diag = h.record(DiagnosticArray, "/diagnostics")
+        wait_stamps(h, diag, proc, wall, "no diagnostics stamped with wall-clock time")
+        r = p.set(use_sim_time=bool_value(True))[0]
+        assert r.successful, f"setting use_sim_time true was refused: {r.reason}"
+        h.spin_until(lambda: ours(clock_subscriptions(h, proc), proc), 10.0,
+                     lambda: f"use_sim_time true, yet no /clock subscription: {clock_subscriptions(h, proc)}")
+        assert all(t == CLOCK_TYPE for _, _, t in ours(clock_subscriptions(h, proc), proc))
+        wait_stamps(h, diag, proc, sim, f"after use_sim_time true, no diagnostics stamped {SIM_SEC} s")
+        r = p.set(use_sim_time=bool_value(False))[0]
+        assert r.successful, f"setting use_sim_time false was refused: {r.reason}"
+        diag.clear()
+        wait_stamps(h, diag, proc, wall, "after use_sim_time false, no diagnostics stamped with wall-clock time")
+        assert p.get1("use_sim_time") is False
+    finally:
+        h.current_node = None
+        launcher.stop(proc)
