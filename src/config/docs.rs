@@ -48,6 +48,30 @@ impl fmt::Display for ParamDefault {
     }
 }
 
+/// Largest accepted DOF priority. Priorities multiply the slack penalty; beyond this ratio the
+/// weighted least-squares problem loses more precision than it gains in priority.
+pub const MAX_DOF_PRIORITY: f64 = 1e4;
+/// Plausibility bound of |min_thrust| and max_thrust, N: beyond it a value is a typo (or a unit
+/// mix-up) that would overflow the matrix arithmetic (`config::MAX_THRUST`).
+pub const THRUST_LIMIT: f64 = 1e7;
+/// Accepted thruster weights: relative, and beyond this range the solvers lose precision.
+pub const WEIGHT_RANGE: (f64, f64) = (1e-6, 1e6);
+
+/// The closed interval a numeric parameter's descriptor publishes (`floating_point_range`,
+/// step 0), so that rqt_reconfigure shows a slider and `ros2 param describe` the bounds. ROS
+/// ranges are closed: an open end (`> 0`) is published as its closed bound and the validator,
+/// whose rule the description states, refuses the end itself; a side without a bound is
+/// `f64::MAX` (or `-f64::MAX`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamRange {
+    pub from: f64,
+    pub to: f64,
+}
+
+const fn range(from: f64, to: f64) -> Option<ParamRange> {
+    Some(ParamRange { from, to })
+}
+
 /// Documentation of one parameter.
 #[derive(Clone, Copy, Debug)]
 pub struct ParamDoc {
@@ -64,6 +88,8 @@ pub struct ParamDoc {
     pub description: &'static str,
     /// Whether a running node refuses to change it (the geometry: the allocator layout).
     pub read_only: bool,
+    /// The bounds of a numeric parameter, from the constants the validators use.
+    pub range: Option<ParamRange>,
 }
 
 const fn doc(
@@ -81,6 +107,13 @@ const fn doc(
         default,
         description,
         read_only,
+        range: None,
+    }
+}
+
+impl ParamDoc {
+    const fn bounded(self, range: Option<ParamRange>) -> ParamDoc {
+        ParamDoc { range, ..self }
     }
 }
 
@@ -118,8 +151,8 @@ pub const SATURATION: ParamDoc = doc(
     "how pseudoinverse, svd and walsh respect limits: clip | scale | redistribute",
     false,
 );
-pub const DOF_PRIORITY: ParamDoc = doc("dof_priority.<dof>", "double", "", Double(1.0), "weight of this DOF's unallocated wrench in qp and wls (slack penalty 1e12 x priority x max weight); a larger value makes that axis give way last when saturated; (0, 1e4]", false);
-pub const SVD_FLOOR: ParamDoc = doc("svd_floor", "double", "", Double(1e-9), "svd: singular values below svd_floor x the largest are treated as zero (near-singular T); [0, 1)", false);
+pub const DOF_PRIORITY: ParamDoc = doc("dof_priority.<dof>", "double", "", Double(1.0), "weight of this DOF's unallocated wrench in qp and wls (slack penalty 1e12 x priority x max weight); a larger value makes that axis give way last when saturated; (0, 1e4]", false).bounded(range(0.0, MAX_DOF_PRIORITY));
+pub const SVD_FLOOR: ParamDoc = doc("svd_floor", "double", "", Double(1e-9), "svd: singular values below svd_floor x the largest are treated as zero (near-singular T); [0, 1)", false).bounded(range(0.0, 1.0));
 pub const BODY_FRAME: ParamDoc = doc(
     "body_frame",
     "string",
@@ -135,7 +168,7 @@ pub const WRENCH_TIMEOUT: ParamDoc = doc(
     Double(0.5),
     "node: watchdog; with no valid wrench for this long the node commands zero thrust; > 0",
     false,
-);
+).bounded(range(0.0, f64::MAX));
 pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
 pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: stamp the node's own messages (diagnostics, idle and watchdog commands) with /clock (rosgraph_msgs/Clock) instead of the system clock, 0 until the first /clock; the watchdog and rate limits keep wall-clock time", false);
 
@@ -202,7 +235,7 @@ pub const MIN_THRUST: ParamDoc = doc(
     NoDefault("required"),
     "most negative thrust (reverse); <= 0",
     false,
-);
+).bounded(range(-THRUST_LIMIT, 0.0));
 pub const MAX_THRUST: ParamDoc = doc(
     "max_thrust",
     "double",
@@ -210,7 +243,7 @@ pub const MAX_THRUST: ParamDoc = doc(
     NoDefault("required"),
     "largest positive thrust; >= 0 and > min_thrust",
     false,
-);
+).bounded(range(0.0, THRUST_LIMIT));
 pub const WEIGHT: ParamDoc = doc(
     "weight",
     "double",
@@ -218,7 +251,7 @@ pub const WEIGHT: ParamDoc = doc(
     Double(1.0),
     "diagonal entry of H in f'Hf: a larger weight makes this thruster work less; > 0",
     false,
-);
+).bounded(range(WEIGHT_RANGE.0, WEIGHT_RANGE.1));
 pub const ENABLED: ParamDoc = doc(
     "enabled",
     "bool",
@@ -227,7 +260,7 @@ pub const ENABLED: ParamDoc = doc(
     "false = faulted: the allocator is rebuilt without it and it gets 0 N",
     false,
 );
-pub const MAX_RATE: ParamDoc = doc("max_rate", "double", "N/s", Double(0.0), "largest change of thrust per second (qp, wls and the saturation policies, when dt is known); 0 = no rate limit", false);
+pub const MAX_RATE: ParamDoc = doc("max_rate", "double", "N/s", Double(0.0), "largest change of thrust per second (qp, wls and the saturation policies, when dt is known); 0 = no rate limit", false).bounded(range(0.0, f64::MAX));
 pub const CURVE: ParamDoc = doc("curve", "string", "", Str(""), "name of a curves.<curve> block mapping thrust to a command; \"\" = none (command = thrust in N)", false);
 
 /// Per-thruster parameters, `thrusters.<name>.<key>`.
@@ -262,7 +295,7 @@ pub const K_FORWARD: ParamDoc = doc(
     NoDefault("required for quadratic"),
     "K for positive thrust; > 0",
     false,
-);
+).bounded(range(0.0, f64::MAX));
 pub const K_REVERSE: ParamDoc = doc(
     "k_reverse",
     "double",
@@ -270,7 +303,7 @@ pub const K_REVERSE: ParamDoc = doc(
     NoDefault("required for quadratic"),
     "K for negative thrust; > 0",
     false,
-);
+).bounded(range(0.0, f64::MAX));
 pub const TABLE_THRUST: ParamDoc = doc(
     "thrust",
     "double array",
@@ -303,7 +336,7 @@ pub const DEADBAND: ParamDoc = doc(
     Double(0.0),
     "|thrust| below this gives the command at 0 N (neutral); >= 0",
     false,
-);
+).bounded(range(0.0, f64::MAX));
 
 /// Thrust-curve parameters, `curves.<curve>.<key>`.
 pub const CURVE_PARAMETERS: &[ParamDoc] = &[

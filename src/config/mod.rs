@@ -44,10 +44,6 @@ pub use error::ConfigError;
 /// from the configuration; the cap only bounds what a typo in a file can ask for.
 pub const MAX_THRUSTERS: usize = 64;
 
-/// Largest accepted DOF priority. Priorities multiply the slack penalty; beyond this ratio the
-/// weighted least-squares problem loses more precision than it gains in priority.
-pub const MAX_DOF_PRIORITY: f64 = 1e4;
-
 /// Directions shorter than this (before normalisation) are rejected as zero-length.
 pub const MIN_DIRECTION_NORM: f64 = 1e-9;
 
@@ -56,8 +52,8 @@ pub const MIN_DIRECTION_NORM: f64 = 1e-9;
 pub const MAX_POSITION: f64 = 1e3; // m, per component
 pub const MAX_DIRECTION_COMPONENT: f64 = 1e6;
 pub const MAX_EFFECTIVENESS: f64 = 1e3; // N or N·m per N, per component
-pub const MAX_THRUST: f64 = 1e7; // N, |min_thrust| and max_thrust
-pub const WEIGHT_RANGE: (f64, f64) = (1e-6, 1e6);
+// MAX_DOF_PRIORITY, MAX_THRUST and WEIGHT_RANGE live in docs.rs: the descriptors publish them.
+pub use docs::{THRUST_LIMIT as MAX_THRUST, MAX_DOF_PRIORITY, WEIGHT_RANGE};
 
 /// One validated thruster.
 #[derive(Clone, Debug, PartialEq)]

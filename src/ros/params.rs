@@ -8,9 +8,14 @@
 //! read-only flag. An invalid set is refused with the core's reason and leaves the
 //! running configuration untouched.
 //!
+//! Descriptors carry the core's bounds (`floating_point_range`, from `config::docs`) and
+//! the default in the description; `additional_constraints` stays empty.
+//!
 //! Differences from rclcpp, on purpose:
 //! * an integer given for a double parameter (`ros2 param set /n thrusters.a.max_thrust 60`)
-//!   is converted to a double rather than refused, and an empty array takes the
+//!   is converted to a double rather than refused (rclcpp refuses it): `ros2 param set`
+//!   parses `60` as an integer, and refusing a whole number of newtons helps nobody; the
+//!   value is validated, range included, as the double. An empty array takes the
 //!   declared array type; every other type change is refused by the core's check;
 //! * deleting (setting to NOT_SET) or declaring parameters is refused.
 
@@ -180,7 +185,7 @@ impl ParamStore {
         names
             .iter()
             .map(|name| {
-                let (r#type, description, constraints, read_only) = match (self.values.get(name), describe(name)) {
+                let (r#type, description, range, read_only) = match (self.values.get(name), describe(name)) {
                     (Some(value), Some(doc)) => {
                         let unit = if doc.unit.is_empty() {
                             String::new()
@@ -192,18 +197,20 @@ impl ParamStore {
                         } else {
                             ""
                         };
+                        // A range is published for a double only (every ranged parameter is one).
+                        let range = doc.range.filter(|_| matches!(value, ParamValue::Double(_)));
                         (
                             ros_type_code(value),
-                            format!("{}{unit}.{ro}", doc.description),
-                            format!("default: {}", doc.default),
+                            format!("{}{unit}. Default: {}.{ro}", doc.description, doc.default),
+                            range,
                             doc.read_only,
                         )
                     }
-                    (Some(value), None) => (ros_type_code(value), String::new(), String::new(), false),
+                    (Some(value), None) => (ros_type_code(value), String::new(), None, false),
                     (None, _) => (
                         raw::ParameterType::NOT_SET,
                         "unknown parameter".to_string(),
-                        String::new(),
+                        None,
                         true,
                     ),
                 };
@@ -211,10 +218,17 @@ impl ParamStore {
                     name: name.clone(),
                     r#type,
                     description,
-                    additional_constraints: constraints,
+                    additional_constraints: String::new(),
                     read_only,
                     dynamic_typing: false,
-                    floating_point_range: Vec::new(),
+                    floating_point_range: range
+                        .map(|r| raw::FloatingPointRange {
+                            from_value: r.from,
+                            to_value: r.to,
+                            step: 0.0,
+                        })
+                        .into_iter()
+                        .collect(),
                     integer_range: Vec::new(),
                 }
             })
@@ -418,6 +432,16 @@ mod tests {
         );
         assert_eq!(d[1].r#type, raw::ParameterType::DOUBLE_ARRAY);
         assert_eq!(d[2].r#type, raw::ParameterType::NOT_SET);
+        // The default is in the description; the bound in the range, from docs.rs.
+        assert!(d[0].description.contains("Default: 0.5."), "{}", d[0].description);
+        assert!(d[0].additional_constraints.is_empty());
+        assert_eq!(d[0].floating_point_range.len(), 1);
+        assert_eq!(d[0].floating_point_range[0].from_value, 0.0);
+        assert!(d[1].floating_point_range.is_empty());
+        let p = s.describe(&names(&["dof_priority.surge", "thrusters.a.max_thrust"]));
+        let r = |i: usize| (p[i].floating_point_range[0].from_value, p[i].floating_point_range[0].to_value);
+        assert_eq!(r(0), (0.0, crate::config::MAX_DOF_PRIORITY));
+        assert_eq!(r(1), (0.0, crate::config::MAX_THRUST));
     }
 
     #[test]

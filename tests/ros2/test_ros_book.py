@@ -149,3 +149,30 @@ def test_use_sim_time_set_at_run_time(h, launcher, clock):
     finally:
         h.current_node = None
         launcher.stop(proc)
+
+
+RANGES = {  # from src/config/docs.rs (the constants the validators use)
+    "wrench_timeout": (0.0, 1.7976931348623157e308),
+    "dof_priority.surge": (0.0, 1e4),
+    "svd_floor": (0.0, 1.0),
+    "thrusters.hfl.weight": (1e-6, 1e6),
+    "thrusters.hfl.max_rate": (0.0, 1.7976931348623157e308),
+    "thrusters.hfl.max_thrust": (0.0, 1e7),
+    "thrusters.hfl.min_thrust": (-1e7, 0.0),
+}
+
+
+def test_descriptors_carry_ranges_and_the_default_in_the_description(h, allocator):
+    p = Params(h, allocator)
+    names = list(RANGES) + ["method", "thrusters.hfl.enabled"]
+    d = {x.name: x for x in p.describe(*names)}
+    for name, (lo, hi) in RANGES.items():
+        r = d[name].floating_point_range
+        assert len(r) == 1 and (r[0].from_value, r[0].to_value, r[0].step) == (lo, hi, 0.0), \
+            f"{name}: floating_point_range {list(r)}, expected [{lo}, {hi}]"
+        assert not d[name].integer_range
+    for name in names:
+        assert d[name].additional_constraints == "", f"{name}: {d[name].additional_constraints!r}"
+        assert "Default: " in d[name].description, f"{name}: {d[name].description!r}"
+    assert "Default: wls." in d["method"].description
+    assert not d["method"].floating_point_range and not d["thrusters.hfl.enabled"].floating_point_range
