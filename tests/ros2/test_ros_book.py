@@ -176,3 +176,22 @@ def test_descriptors_carry_ranges_and_the_default_in_the_description(h, allocato
         assert "Default: " in d[name].description, f"{name}: {d[name].description!r}"
     assert "Default: wls." in d["method"].description
     assert not d["method"].floating_point_range and not d["thrusters.hfl.enabled"].floating_point_range
+
+
+def test_todays_parameter_events_qos_and_type_hashes(h, allocator):
+    """Known limitations (README): ros2-client fixes /parameter_events at TRANSIENT_LOCAL and
+    RustDDS announces no type hash. This asserts today's behaviour; it fails, saying so, when
+    either changes."""
+    def infos():
+        return [i for i in h.node.get_publishers_info_by_topic("/parameter_events")
+                if i.node_name == allocator.name]
+
+    found = h.spin_until(infos, 10.0, "no /parameter_events publisher of the node in the graph")
+    assert found[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL, \
+        f"/parameter_events is now {found[0].qos_profile.durability}: update the README's Known limitations"
+    pubs = h.node.get_publishers_info_by_topic(allocator.topic("thrust_command"))
+    assert pubs, "no thrust_command publisher in the graph"
+    hashes = [str(getattr(i, "topic_type_hash", None)) for i in pubs]
+    print(f"type hashes announced: {hashes}")
+    assert all("RIHS01_" not in x for x in hashes), \
+        f"a RIHS01 type hash is announced now ({hashes}): update the README's Known limitations"
