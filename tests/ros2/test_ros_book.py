@@ -165,7 +165,9 @@ RANGES = {  # from src/config/docs.rs (the constants the validators use)
 def test_descriptors_carry_ranges_and_the_default_in_the_description(h, allocator):
     p = Params(h, allocator)
     names = list(RANGES) + ["method", "thrusters.hfl.enabled"]
-    d = {x.name: x for x in p.describe(*names)}
+    # One name per call, as `ros2 param describe` of one parameter: a describe of many does not
+    # cross the two-host link (README, Known limitations).
+    d = {n: p.describe(n)[0] for n in names}
     for name, (lo, hi) in RANGES.items():
         r = d[name].floating_point_range
         assert len(r) == 1 and (r[0].from_value, r[0].to_value, r[0].step) == (lo, hi, 0.0), \
