@@ -11,6 +11,9 @@
 //! * [`supervisor`]: screening, watchdog, status and diagnostics with time passed in (pure);
 //! * [`description`]: `use_robot_description`, the geometry from the `robot_description`
 //!   topic (the waiting state, accepting and refusing a description);
+//! * [`reply_limit`]: when a parameter-service reply will be fragmented, and so lost
+//!   (RustDDS 0.15.1);
+//! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
 //!
@@ -31,6 +34,7 @@
 //! node's name, so `ros2 param list/get/set/describe/dump` work.
 
 pub mod args;
+pub mod clock;
 pub mod description;
 pub mod error;
 pub mod log;
@@ -38,6 +42,7 @@ pub mod msgs;
 pub mod names;
 pub mod node;
 pub mod params;
+pub mod reply_limit;
 pub mod supervisor;
 pub mod vehicle;
 

@@ -5,7 +5,7 @@ use std::net::{IpAddr, Ipv4Addr};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use futures::{pin_mut, FutureExt, StreamExt};
+use futures::{pin_mut, StreamExt};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{History, QosProfile};
 use ros2_client::rcl_interfaces::{
@@ -16,24 +16,29 @@ use ros2_client::rcl_interfaces::{
 };
 use ros2_client::{
     Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, Publisher,
-    Server, ServiceMapping, ServiceTypeName, Subscription,
+    RmwRequestId, Server, ServiceMapping, ServiceTypeName, Subscription,
 };
 use serde::{Serialize, Serializer};
 
 use super::args::{self, RosArgs};
 use super::description::{self, StringMsg, Waiting};
+use super::clock::RosClock;
 use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
-    AllocationStatus, DiagnosticArray, Float64, ThrustCommand, Time, WrenchStamped, MSGS_PACKAGE,
+    AllocationStatus, DiagnosticArray, Float64, ThrustCommand, WrenchStamped, MSGS_PACKAGE,
 };
 use super::names::NodeIdentity;
 use super::params::{self, ParamStore, SetOutcome};
+use super::reply_limit::Replies;
 use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::Network;
 use crate::config::{Config, ConfigError};
 use crate::params::ParamMap;
+
+/// The parameter that switches the node's time to `/clock`.
+const USE_SIM_TIME: &str = crate::config::docs::USE_SIM_TIME.name;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
 pub const TICK_PERIOD: Duration = Duration::from_millis(20);
@@ -292,10 +297,6 @@ fn report<T, E: std::fmt::Display>(result: Result<T, E>, topic: &'static str, lo
     }
 }
 
-fn now_stamp(node: &Node) -> Time {
-    Time::from_nanos(node.time_now().to_nanos())
-}
-
 /// Everything [`run`] needs before it serves: the plan, the DDS context and node, the
 /// logger and the declared parameters.
 type Started = (Plan, Context, Node, Logger, ParamMap);
@@ -340,7 +341,7 @@ pub fn run(
     ready: impl FnOnce(Result<(), NodeError>),
 ) -> Result<(), NodeError> {
     let setup = start(plan, network);
-    let (plan, _context, mut node, mut log, declared) = match setup {
+    let (plan, context, mut node, mut log, declared) = match setup {
         Ok(s) => s,
         Err(e) => {
             ready(Err(e.clone()));
@@ -348,8 +349,10 @@ pub fn run(
         }
     };
     let mut ready = Some(ready);
+    let replies = Replies::new(context.domain_participant(), &plan.id.fully_qualified_name());
     let result = smol::block_on(serve(
         plan,
+        replies,
         &mut node,
         &mut log,
         ParamStore::new(declared),
@@ -364,6 +367,7 @@ pub fn run(
 
 async fn serve(
     plan: Plan,
+    mut replies: Replies,
     node: &mut Node,
     log: &mut Logger,
     mut store: ParamStore,
@@ -378,9 +382,19 @@ async fn serve(
         topics,
     } = plan;
     let fqn = id.fully_qualified_name();
-    let spinner = node
-        .spinner()
-        .map_err(|e| NodeError::dds("the node's spinner", e))?;
+    // ros2-client's Spinner is not run: it would subscribe `/clock` as
+    // `builtin_interfaces/msg/Time` (see `super::clock`); the node needs none of its
+    // discovery bookkeeping, and answers its parameter services itself.
+    // While waiting for a robot description there is no vehicle yet: the start-up
+    // parameters say whether to follow `/clock`.
+    let use_sim_time = match &vehicle {
+        Some(v) => v.settings().use_sim_time,
+        None => matches!(
+            startup.get(USE_SIM_TIME),
+            Some(crate::params::ParamValue::Bool(true))
+        ),
+    };
+    let mut clock = RosClock::new(node, use_sim_time)?;
 
     let wrench_topic = node
         .create_topic(
@@ -439,7 +453,7 @@ async fn serve(
     let mut waiting = Waiting::new(&id.name, &startup);
     let mut sup = match vehicle {
         Some(vehicle) => {
-            let (sup, first) = Supervisor::new(vehicle, &id.name, started, now_stamp(node));
+            let (sup, first) = Supervisor::new(vehicle, &id.name, started, clock.now());
             pubs.publish(first, log);
             log.log(
                 LogLevel::Info,
@@ -454,7 +468,7 @@ async fn serve(
             Some(sup)
         }
         None => {
-            pubs.publish(waiting.on_tick(started, now_stamp(node)), log);
+            pubs.publish(waiting.on_tick(started, clock.now()), log);
             log.log(
                 LogLevel::Info,
                 &format!(
@@ -474,14 +488,6 @@ async fn serve(
         ready(Ok(()));
     }
 
-    let spin = async {
-        if let Err(e) = spinner.spin().await {
-            // Discovery bookkeeping stops; publishing and services keep working.
-            log_detached(&format!("ros2-client spinner stopped: {e}"));
-        }
-        futures::future::pending::<()>().await
-    }
-    .fuse();
     let wrenches = wrench_sub.async_stream();
     let descriptions = match &description_sub {
         Some(s) => s.async_stream().left_stream(),
@@ -496,7 +502,6 @@ async fn serve(
     let describe_reqs = describe_srv.receive_request_stream();
     let stop_stream = stop.clone();
     pin_mut!(
-        spin,
         wrenches,
         descriptions,
         ticks,
@@ -513,7 +518,6 @@ async fn serve(
 
     loop {
         futures::select! {
-            _ = spin => {}
             _ = stop_stream.next() => break,
             sample = wrenches.select_next_some() => {
                 let now = Instant::now();
@@ -539,7 +543,7 @@ async fn serve(
                     let superseded = if i == skip { skip as u64 } else { 0 };
                     let out = match sample {
                         Ok(msg) => sup.on_wrench(&msg, superseded, now),
-                        Err(e) => sup.on_undecodable(&e, now_stamp(node)),
+                        Err(e) => sup.on_undecodable(&e, clock.now()),
                     };
                     pubs.publish(out, log);
                 }
@@ -558,7 +562,7 @@ async fn serve(
                             pubs.thrusters = thruster_publishers(node, &thruster_topics(&id, &args, &vehicle)?)?;
                         }
                         store = ParamStore::new(vehicle.params());
-                        let out = waiting.accept(vehicle, &mut sup, Instant::now(), now_stamp(node));
+                        let out = waiting.accept(vehicle, &mut sup, Instant::now(), clock.now());
                         pubs.publish(out, log);
                     }
                     Err(reason) => pubs.publish(waiting.refuse(&reason), log),
@@ -566,54 +570,71 @@ async fn serve(
             }
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
-                let out = waiting.on_tick_of(sup.as_mut(), now, now_stamp(node));
+                let out = waiting.on_tick_of(sup.as_mut(), now, clock.now());
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
                     next_diagnostics = now + DIAGNOSTICS_PERIOD;
-                    let diag = waiting.diagnostics_of(sup.as_mut(), now, now_stamp(node));
+                    let diag = waiting.diagnostics_of(sup.as_mut(), now, clock.now());
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);
                 }
             }
             req = get_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let values = store.get(&req.names);
-                report(get_srv.send_response(id, GetParametersResponse { values }), "get_parameters response", log);
+                respond(&get_srv, id, GetParametersResponse { values }, "get_parameters", &mut replies, log);
             },
             req = types_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let values = store.types(&req.names);
-                report(types_srv.send_response(id, GetParameterTypesResponse { values }), "get_parameter_types response", log);
+                respond(&types_srv, id, GetParameterTypesResponse { values }, "get_parameter_types", &mut replies, log);
             },
             req = list_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let result = store.list(&req.prefixes, req.depth);
-                report(list_srv.send_response(id, ListParametersResponse { result }), "list_parameters response", log);
+                respond(&list_srv, id, ListParametersResponse { result }, "list_parameters", &mut replies, log);
             },
             req = describe_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let values = store.describe(&req.names);
-                report(describe_srv.send_response(id, DescribeParametersResponse { values }), "describe_parameters response", log);
+                respond(&describe_srv, id, DescribeParametersResponse { values }, "describe_parameters", &mut replies, log);
             },
             req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let outcome = store.set_each(requested(req), |m| description::rebuild(m, sup.as_ref()));
-                let results = apply(outcome, sup.as_mut(), node, &pubs, log);
-                report(set_srv.send_response(id, SetParametersResponse { results }), "set_parameters response", log);
+                let results = apply(outcome, sup.as_mut(), node, &mut clock, &pubs, log);
+                respond(&set_srv, id, SetParametersResponse { results }, "set_parameters", &mut replies, log);
             },
             req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
                 let outcome = store.set_atomically(requested(req), |m| description::rebuild(m, sup.as_ref()));
-                let mut results = apply(outcome, sup.as_mut(), node, &pubs, log);
+                let mut results = apply(outcome, sup.as_mut(), node, &mut clock, &pubs, log);
                 let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
                     successful: false,
                     reason: "empty request".into(),
                 });
-                report(atomic_srv.send_response(id, SetParametersAtomicallyResponse { result }), "set_parameters_atomically response", log);
+                respond(&atomic_srv, id, SetParametersAtomicallyResponse { result }, "set_parameters_atomically", &mut replies, log);
             },
         }
     }
 
     if let Some(sup) = sup.as_mut() {
-        let out = sup.shutdown(Instant::now(), now_stamp(node));
+        let out = sup.shutdown(Instant::now(), clock.now());
         pubs.publish(out, log);
     }
     log.log(LogLevel::Info, "shutting down: zero thrust commanded");
     smol::Timer::after(SHUTDOWN_FLUSH).await;
     Ok(())
+}
+
+/// Sends a parameter-service reply, first warning (once per process) when it is larger than
+/// RustDDS sends unfragmented to the client, which then never receives it
+/// ([`super::reply_limit`]).
+fn respond<Req: Message + 'static, Resp: Message + 'static>(
+    srv: &Server<Req, Resp>,
+    id: RmwRequestId,
+    reply: Resp,
+    service: &'static str,
+    replies: &mut Replies,
+    log: &mut Logger,
+) {
+    if let Some(warning) = replies.check(service, &id, &reply) {
+        log.log(LogLevel::Warn, &warning);
+    }
+    report(srv.send_response(id, reply), service, log);
 }
 
 fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterValue)> {
@@ -631,7 +652,8 @@ fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterVa
 fn apply(
     outcome: SetOutcome<Vehicle>,
     sup: Option<&mut Supervisor>,
-    node: &Node,
+    node: &mut Node,
+    clock: &mut RosClock,
     pubs: &Publishers,
     log: &mut Logger,
 ) -> Vec<ros2_client::parameters::raw::SetParametersResult> {
@@ -648,6 +670,11 @@ fn apply(
             );
         }
         log.log(LogLevel::Info, &format!("parameter {name} set to {value}"));
+        if let (USE_SIM_TIME, crate::params::ParamValue::Bool(on)) = (name.as_str(), value) {
+            if let Err(e) = clock.set_use_sim_time(node, *on) {
+                log.log(LogLevel::Error, &format!("use_sim_time {on}: {e}"));
+            }
+        }
     }
     for reason in results.iter().filter_map(|r| r.as_ref().err()) {
         log.log(
@@ -656,13 +683,9 @@ fn apply(
         );
     }
     if let (Some(vehicle), Some(sup)) = (accepted, sup) {
-        let out = sup.reconfigure(vehicle, Instant::now(), now_stamp(node));
+        let out = sup.reconfigure(vehicle, Instant::now(), clock.now());
         pubs.publish(out, log);
     }
     results.into_iter().map(Into::into).collect()
 }
 
-/// For the rare message that has no logger at hand.
-fn log_detached(message: &str) {
-    eprintln!("[WARN] [thrust_allocator]: {message}");
-}
