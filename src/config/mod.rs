@@ -230,7 +230,8 @@ impl Config {
             "saturation".into(),
             P::String(self.saturation.as_str().into()),
         );
-        for d in Dof::ALL {
+        // Only the DOFs the vehicle controls: the others' priorities do not apply.
+        for d in &self.dofs {
             m.insert(
                 format!("dof_priority.{d}"),
                 P::Double(self.dof_priority[d.index()]),
@@ -458,5 +459,28 @@ mod tests {
             }
         );
         assert_eq!(docs::Z.default, ParamDefault::Double(0.0));
+    }
+
+    #[test]
+    fn only_the_priorities_of_controlled_dofs_are_parameters() {
+        let mut map = minimal();
+        map.insert(
+            "dofs".into(),
+            ParamValue::StringArray(["surge", "sway", "heave", "yaw"].map(String::from).to_vec()),
+        );
+        map.insert("dof_priority.roll".into(), ParamValue::Double(3.0));
+        let config = Config::from_params(&map).expect("valid");
+        let params = config.to_params();
+        let listed: Vec<&str> = params
+            .keys()
+            .filter_map(|k| k.strip_prefix("dof_priority."))
+            .collect();
+        assert_eq!(listed, ["heave", "surge", "sway", "yaw"]);
+        // The roll priority does not apply: the configuration round-trips without it.
+        assert_eq!(Config::from_params(&params).expect("valid"), config);
+        // It is still checked.
+        map.insert("dof_priority.roll".into(), ParamValue::Double(-1.0));
+        let e = Config::from_params(&map).unwrap_err().to_string();
+        assert_eq!(e, "dof_priority.roll (-1) must be in (0, 1e4]");
     }
 }

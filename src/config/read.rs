@@ -27,7 +27,7 @@ pub(super) fn read_config(
     let method = read_method(&mut r)?;
     let saturation = read_saturation(&mut r)?;
     let dofs = read_dofs(&mut r)?;
-    let dof_priority = read_dof_priority(&mut r)?;
+    let dof_priority = read_dof_priority(&mut r, &dofs)?;
     let svd_floor = r.f64_or("svd_floor", &docs::SVD_FLOOR)?;
     if !(0.0..1.0).contains(&svd_floor) {
         return Err(ConfigError::invalid(
@@ -170,8 +170,10 @@ fn read_dofs(r: &mut Reader<'_>) -> Result<Vec<Dof>, ConfigError> {
     Ok(dofs)
 }
 
-/// `dof_priority.<dof>` for every DOF (configured or not), indexed by [`Dof::index`].
-fn read_dof_priority(r: &mut Reader<'_>) -> Result<[f64; 6], ConfigError> {
+/// `dof_priority.<dof>`, indexed by [`Dof::index`]. A priority given for a DOF the vehicle
+/// does not control is checked like the others but does not apply: it keeps the documented
+/// default, and [`Config::to_params`] lists only the DOFs in `dofs`.
+fn read_dof_priority(r: &mut Reader<'_>, dofs: &[Dof]) -> Result<[f64; 6], ConfigError> {
     let mut priority = [0.0; 6];
     for d in Dof::ALL {
         let key = format!("dof_priority.{d}");
@@ -183,7 +185,11 @@ fn read_dof_priority(r: &mut Reader<'_>) -> Result<[f64; 6], ConfigError> {
                 format!("must be in (0, {MAX_DOF_PRIORITY:e}]"),
             ));
         }
-        priority[d.index()] = p;
+        priority[d.index()] = if dofs.contains(&d) {
+            p
+        } else {
+            Reader::f64_default(&key, &docs::DOF_PRIORITY)?
+        };
     }
     Ok(priority)
 }

@@ -96,6 +96,15 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// The documented default of `key` as a number, whatever the map holds.
+    pub(super) fn f64_default(key: &str, doc: &ParamDoc) -> Result<f64, ConfigError> {
+        let v = doc.default.value().ok_or_else(|| ConfigError::Missing {
+            key: key.into(),
+            hint: doc.description.into(),
+        })?;
+        to_f64(key, &v)
+    }
+
     pub(super) fn f64_opt(&mut self, key: &str) -> Result<Option<f64>, ConfigError> {
         self.get(key).map(|v| to_f64(key, v)).transpose()
     }

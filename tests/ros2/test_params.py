@@ -101,6 +101,10 @@ def test_list_parameters(p, params):
     ours = [n for n in params if n in TOP_LEVEL or n.startswith(("thrusters.", "dof_priority.", "curves."))]
     missing_from_file = set(ours) - names
     assert not missing_from_file, f"parameters of the params file not listed: {sorted(missing_from_file)}"
+    # Only the parameters that apply: ukwial controls surge, sway, heave and yaw.
+    priorities = sorted(n for n in names if n.startswith("dof_priority."))
+    assert priorities == ["dof_priority.heave", "dof_priority.surge", "dof_priority.sway",
+                          "dof_priority.yaw"], priorities
 
 
 def test_list_parameters_with_prefix(p):
