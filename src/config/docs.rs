@@ -168,7 +168,8 @@ pub const WRENCH_TIMEOUT: ParamDoc = doc(
     Double(0.5),
     "node: watchdog; with no valid wrench for this long the node commands zero thrust; > 0",
     false,
-).bounded(range(0.0, f64::MAX));
+)
+.bounded(range(0.0, f64::MAX));
 pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
 pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: stamp the node's own messages (diagnostics, idle and watchdog commands) with /clock (rosgraph_msgs/Clock) instead of the system clock, 0 until the first /clock; the watchdog and rate limits keep wall-clock time", false);
 
@@ -246,7 +247,8 @@ pub const MIN_THRUST: ParamDoc = doc(
     NoDefault("required"),
     "most negative thrust (reverse); <= 0",
     false,
-).bounded(range(-THRUST_LIMIT, 0.0));
+)
+.bounded(range(-THRUST_LIMIT, 0.0));
 pub const MAX_THRUST: ParamDoc = doc(
     "max_thrust",
     "double",
@@ -254,7 +256,8 @@ pub const MAX_THRUST: ParamDoc = doc(
     NoDefault("required"),
     "largest positive thrust; >= 0 and > min_thrust",
     false,
-).bounded(range(0.0, THRUST_LIMIT));
+)
+.bounded(range(0.0, THRUST_LIMIT));
 pub const WEIGHT: ParamDoc = doc(
     "weight",
     "double",
@@ -262,7 +265,8 @@ pub const WEIGHT: ParamDoc = doc(
     Double(1.0),
     "diagonal entry of H in f'Hf: a larger weight makes this thruster work less; > 0",
     false,
-).bounded(range(WEIGHT_RANGE.0, WEIGHT_RANGE.1));
+)
+.bounded(range(WEIGHT_RANGE.0, WEIGHT_RANGE.1));
 pub const ENABLED: ParamDoc = doc(
     "enabled",
     "bool",
@@ -325,7 +329,8 @@ pub const K_FORWARD: ParamDoc = doc(
     NoDefault("required for quadratic"),
     "K for positive thrust; > 0",
     false,
-).bounded(range(0.0, f64::MAX));
+)
+.bounded(range(0.0, f64::MAX));
 pub const K_REVERSE: ParamDoc = doc(
     "k_reverse",
     "double",
@@ -333,7 +338,8 @@ pub const K_REVERSE: ParamDoc = doc(
     NoDefault("required for quadratic"),
     "K for negative thrust; > 0",
     false,
-).bounded(range(0.0, f64::MAX));
+)
+.bounded(range(0.0, f64::MAX));
 pub const TABLE_THRUST: ParamDoc = doc(
     "thrust",
     "double array",
@@ -366,7 +372,8 @@ pub const DEADBAND: ParamDoc = doc(
     Double(0.0),
     "|thrust| below this gives the command at 0 N (neutral); >= 0",
     false,
-).bounded(range(0.0, f64::MAX));
+)
+.bounded(range(0.0, f64::MAX));
 
 /// Thrust-curve parameters, `curves.<curve>.<key>`.
 pub const CURVE_PARAMETERS: &[ParamDoc] = &[

@@ -56,8 +56,8 @@ pub const MIN_DIRECTION_NORM: f64 = 1e-9;
 pub const MAX_POSITION: f64 = 1e3; // m, per component
 pub const MAX_DIRECTION_COMPONENT: f64 = 1e6;
 pub const MAX_EFFECTIVENESS: f64 = 1e3; // N or N·m per N, per component
-// MAX_DOF_PRIORITY, MAX_THRUST and WEIGHT_RANGE live in docs.rs: the descriptors publish them.
-pub use docs::{THRUST_LIMIT as MAX_THRUST, MAX_DOF_PRIORITY, WEIGHT_RANGE};
+                                        // MAX_DOF_PRIORITY, MAX_THRUST and WEIGHT_RANGE live in docs.rs: the descriptors publish them.
+pub use docs::{MAX_DOF_PRIORITY, THRUST_LIMIT as MAX_THRUST, WEIGHT_RANGE};
 
 /// One validated thruster.
 #[derive(Clone, Debug, PartialEq)]

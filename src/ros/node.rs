@@ -21,8 +21,8 @@ use ros2_client::{
 use serde::{Serialize, Serializer};
 
 use super::args::{self, RosArgs};
-use super::description::{self, StringMsg, Waiting};
 use super::clock::RosClock;
+use super::description::{self, StringMsg, Waiting};
 use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
@@ -349,7 +349,10 @@ pub fn run(
         }
     };
     let mut ready = Some(ready);
-    let replies = Replies::new(context.domain_participant(), &plan.id.fully_qualified_name());
+    let replies = Replies::new(
+        context.domain_participant(),
+        &plan.id.fully_qualified_name(),
+    );
     let result = smol::block_on(serve(
         plan,
         replies,
@@ -688,4 +691,3 @@ fn apply(
     }
     results.into_iter().map(Into::into).collect()
 }
-

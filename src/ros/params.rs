@@ -433,13 +433,22 @@ mod tests {
         assert_eq!(d[1].r#type, raw::ParameterType::DOUBLE_ARRAY);
         assert_eq!(d[2].r#type, raw::ParameterType::NOT_SET);
         // The default is in the description; the bound in the range, from docs.rs.
-        assert!(d[0].description.contains("Default: 0.5."), "{}", d[0].description);
+        assert!(
+            d[0].description.contains("Default: 0.5."),
+            "{}",
+            d[0].description
+        );
         assert!(d[0].additional_constraints.is_empty());
         assert_eq!(d[0].floating_point_range.len(), 1);
         assert_eq!(d[0].floating_point_range[0].from_value, 0.0);
         assert!(d[1].floating_point_range.is_empty());
         let p = s.describe(&names(&["dof_priority.surge", "thrusters.a.max_thrust"]));
-        let r = |i: usize| (p[i].floating_point_range[0].from_value, p[i].floating_point_range[0].to_value);
+        let r = |i: usize| {
+            (
+                p[i].floating_point_range[0].from_value,
+                p[i].floating_point_range[0].to_value,
+            )
+        };
         assert_eq!(r(0), (0.0, crate::config::MAX_DOF_PRIORITY));
         assert_eq!(r(1), (0.0, crate::config::MAX_THRUST));
     }

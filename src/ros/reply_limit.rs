@@ -219,7 +219,13 @@ impl ReplyWatch {
 
     /// The warning for a reply of `size` bytes on `service` when it exceeds `limit` (found:
     /// the limit is the client's reader's, else RustDDS's default), the first time only.
-    pub fn check(&mut self, service: &str, size: usize, limit: usize, found: bool) -> Option<String> {
+    pub fn check(
+        &mut self,
+        service: &str,
+        size: usize,
+        limit: usize,
+        found: bool,
+    ) -> Option<String> {
         if size <= limit || self.warned {
             return None;
         }
@@ -270,7 +276,10 @@ mod tests {
         assert_eq!(budget_for_peer(&i, "10.213.0.2".parse().unwrap()), 1452);
         assert_eq!(budget_for_peer(&i, "127.0.0.1".parse().unwrap()), 65488);
         // Behind a router, or no locators: the default.
-        assert_eq!(budget_for_peer(&i, "192.168.1.5".parse().unwrap()), FALLBACK_BUDGET);
+        assert_eq!(
+            budget_for_peer(&i, "192.168.1.5".parse().unwrap()),
+            FALLBACK_BUDGET
+        );
         assert_eq!(budget_for_reader(&i, &[]), FALLBACK_BUDGET);
         // The smallest over the locators.
         assert_eq!(
@@ -285,7 +294,9 @@ mod tests {
     fn warns_once_above_the_limit_only() {
         let mut w = ReplyWatch::new();
         assert_eq!(w.check("list_parameters", 1372, 1372, true), None);
-        let text = w.check("list_parameters", 1707, 1372, true).expect("warned");
+        let text = w
+            .check("list_parameters", 1707, 1372, true)
+            .expect("warned");
         assert!(text.contains("list_parameters") && text.contains("1707") && text.contains("1372"));
         assert!(text.contains("Drive it from ROS 2"), "{text}");
         assert_eq!(w.check("describe_parameters", 9488, 1372, false), None);
@@ -297,6 +308,9 @@ mod tests {
         // terminator and padding.
         let v = vec!["ab".to_string(), "c".to_string()];
         assert_eq!(serialized_size(&v), 4 + 4 + (4 + 3) + 1 + (4 + 2));
-        assert_eq!(reply_topic("/ns/n", "list_parameters"), "rr/ns/n/list_parametersReply");
+        assert_eq!(
+            reply_topic("/ns/n", "list_parameters"),
+            "rr/ns/n/list_parametersReply"
+        );
     }
 }
