@@ -24,7 +24,8 @@
 //! bound is active where its dual exceeds its slack), the free thrusters are solved once with
 //! the active ones at their bounds ([`WlsEngine::polish`]) and the optimality conditions are
 //! checked; a point that passes is the optimum (J is strictly convex) and is the answer, else
-//! Clarabel's is. In the slack stage the polish is used only when the free thrusters span the
+//! Clarabel's is, with the thrusters of its active set placed exactly on their bounds (it
+//! stops a few µN inside them, which would leave a thruster at its limit unflagged). In the slack stage the polish is used only when the free thrusters span the
 //! DOFs: otherwise its QR step is less precise in the null space than Clarabel (`wls` module
 //! doc).
 //!
@@ -82,6 +83,20 @@ fn active_set_of(solution: &DefaultSolution<f64>, m: usize, k: usize, active: &m
             -1
         } else {
             0
+        };
+    }
+}
+
+/// Clarabel's thrust when the polish does not apply, with each thruster its active set puts on
+/// a bound placed exactly on that bound: an interior-point answer only approaches an active
+/// bound to within its tolerance (a few µN), which would leave a thruster that is at its limit
+/// unflagged as saturated. The free thrusters keep Clarabel's values.
+fn on_active_bounds(x: &[f64], active: &[i8], lb: &[f64], ub: &[f64], out: &mut [f64]) {
+    for (j, f) in out.iter_mut().enumerate().take(lb.len()) {
+        *f = match active[j] {
+            1 => ub[j],
+            -1 => lb[j],
+            _ => x[j],
         };
     }
 }
@@ -195,7 +210,7 @@ impl Engine for QpEngine {
             if usable(self.exact.solution.status) {
                 active_set_of(&self.exact.solution, m, k, &mut self.active);
                 if !self.wls.polish(tau, lb, ub, &self.active, true, out) {
-                    out[..k].copy_from_slice(&self.exact.solution.x[..k]);
+                    on_active_bounds(&self.exact.solution.x, &self.active, lb, ub, out);
                 }
                 return Ok(iterations);
             }
@@ -205,7 +220,7 @@ impl Engine for QpEngine {
         if usable(self.slack.solution.status) {
             active_set_of(&self.slack.solution, m, k, &mut self.active);
             if !self.wls.polish(tau, lb, ub, &self.active, false, out) {
-                out[..k].copy_from_slice(&self.slack.solution.x[..k]);
+                on_active_bounds(&self.slack.solution.x, &self.active, lb, ub, out);
             }
             return Ok(iterations);
         }
@@ -265,6 +280,16 @@ mod tests {
         let mut e = two_thrusters(&[1.0, 1.0]);
         let f = solve(&mut e, &[3.0], &[-10.0, -10.0], &[1.0, 10.0]);
         assert_close(&f, &[1.0, 2.0]);
+    }
+
+    #[test]
+    fn thrusters_on_active_bounds_are_placed_exactly_on_them() {
+        // Clarabel stops a few µN inside an active bound; the active set says which bound.
+        let x = [4.999_996_1, 1.0, -2.999_999_8];
+        let (lb, ub) = ([-5.0, -5.0, -3.0], [5.0, 5.0, 5.0]);
+        let mut out = [0.0; 3];
+        on_active_bounds(&x, &[1, 0, -1], &lb, &ub, &mut out);
+        assert_eq!(out, [5.0, 1.0, -3.0]);
     }
 
     #[test]
