@@ -460,8 +460,8 @@ fn thruster_plugin_joints(gazebo: &roxmltree::Node) -> Vec<String> {
 
 /// The thruster name of a joint: the joint name with every character other than an ASCII
 /// letter, digit or underscore replaced by `_` (`rexrov/thruster_0_joint` →
-/// `rexrov_thruster_0_joint`), so that it is a ROS name token for `thrusters.<name>.*` and
-/// `thrusters/<name>/cmd_thrust`.
+/// `rexrov_thruster_0_joint`). A result that is still no ROS name token (it starts with a
+/// digit, or has `__`, e.g. from `model::thruster`) is refused where the vehicle is read.
 pub fn thruster_name(joint: &str) -> String {
     joint
         .chars()

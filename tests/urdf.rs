@@ -672,6 +672,15 @@ fn thruster_names_that_are_not_joints_are_named() {
 }
 
 #[test]
+fn a_joint_whose_thruster_name_is_no_ros_token_is_refused() {
+    let extra = joint("t::g", "base_link", "g", "0 0 0", "0 0 0", "1 0 0");
+    let mut m = topic_map();
+    set(&mut m, "urdf.thruster_prefix", s("t"));
+    assert_eq!(error_of(&m, &six(&extra)),
+        "robot_description (topic) has thruster joint `t::g`, whose thruster name `t__g` is not a ROS name token (it must not start with a digit or contain `__`, as `thrusters/<name>/cmd_thrust` and `thrusters.<name>.*` need); rename the joint");
+}
+
+#[test]
 fn joints_that_map_to_one_thruster_name_are_refused() {
     let extra = [
         joint("t/g", "base_link", "g", "0 0 0", "0 0 0", "1 0 0"),

@@ -114,6 +114,11 @@ pub(super) fn read_urdf_vehicle(
     let mut by_name: BTreeMap<String, &str> = BTreeMap::new();
     for (joint, _) in &joints {
         let name = urdf::thruster_name(joint);
+        if name.starts_with(|c: char| c.is_ascii_digit()) || name.contains("__") {
+            return Err(source.error(UrdfError(format!(
+                "has thruster joint `{joint}`, whose thruster name `{name}` is not a ROS name token (it must not start with a digit or contain `__`, as `thrusters/<name>/cmd_thrust` and `thrusters.<name>.*` need); rename the joint"
+            ))));
+        }
         if let Some(other) = by_name.insert(name.clone(), joint) {
             return Err(source.error(UrdfError(format!(
                 "has thruster joints `{other}` and `{joint}`, which both map to the thruster name `{name}`; rename one"

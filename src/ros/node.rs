@@ -316,7 +316,10 @@ fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
         .enable_rosout(plan.args.rosout_logs)
         // Our own services answer (see `params`); ros2-client's store only mirrors the
         // values so that /parameter_events are published.
-        .start_parameter_services(false);
+        .start_parameter_services(false)
+        // A new robot_description declares new thruster parameters: the mirror takes them too,
+        // so that their /parameter_events are published (our store decides what is declared).
+        .allow_undeclared_parameters(true);
     for (name, value) in &declared {
         options = options.declare_parameter(name, params::to_ros(value));
     }
@@ -562,7 +565,17 @@ async fn serve(
                 match description::validate(&text, sup.as_ref(), store.values()) {
                     Ok(vehicle) => {
                         if sup.as_ref().is_none_or(|s| s.vehicle().names() != vehicle.names()) {
-                            pubs.thrusters = thruster_publishers(node, &thruster_topics(&id, &args, &vehicle)?)?;
+                            // Never leave the loop here: that would skip the zero command of
+                            // the shutdown. A description whose topics cannot be made is refused.
+                            match thruster_topics(&id, &args, &vehicle)
+                                .and_then(|topics| thruster_publishers(node, &topics))
+                            {
+                                Ok(publishers) => pubs.thrusters = publishers,
+                                Err(e) => {
+                                    log.log(LogLevel::Error, &format!("robot_description refused, the geometry stays: its thruster topics cannot be made: {e}"));
+                                    continue;
+                                }
+                            }
                         }
                         store = ParamStore::new(vehicle.params());
                         let out = waiting.accept(vehicle, &mut sup, Instant::now(), clock.now());
