@@ -5,7 +5,7 @@
 uint8 STATUS_OK=0                 # desired wrench achieved within tolerance
 uint8 STATUS_SATURATED=1          # some DOF could not be achieved; see unallocated
 uint8 STATUS_FALLBACK=2           # primary method failed, a fallback method produced the output
-uint8 STATUS_REJECTED_INPUT=3     # last wrench rejected (non-finite or wrong frame); previous command stands
+uint8 STATUS_REJECTED_INPUT=3     # last wrench rejected (non-finite, wrong frame, or stale: see stale_count); previous command stands
 uint8 STATUS_WATCHDOG=4           # no valid wrench within wrench_timeout: zero thrust commanded
 uint8 STATUS_IDLE=5               # started, no wrench received yet: zero thrust commanded
 uint8 STATUS_FAILED=6             # allocation failed (allocator error or output refused by the node's check): zero thrust commanded
@@ -25,4 +25,6 @@ float64 solve_time_us             # µs, wall time of the allocation call
 uint32 iterations                 # count: active-set / interior-point iterations (0 for closed-form methods)
 uint64 rejected_count             # count: wrenches rejected since start
 uint64 skipped_count              # count: wrenches superseded by a newer one before being processed
+uint64 stale_count                # count: wrenches stamped before the last allocated one (reordered or late), not allocated
 string[] uncontrollable_dofs      # DOFs the enabled thrusters cannot produce (names as in parameter dofs, e.g. "roll")
+uint64 config_generation          # identity of the configuration that produced this output: 0 at start, +1 per accepted parameter change or robot_description

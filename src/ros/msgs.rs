@@ -175,7 +175,9 @@ pub struct AllocationStatus {
     pub iterations: u32,
     pub rejected_count: u64,
     pub skipped_count: u64,
+    pub stale_count: u64,
     pub uncontrollable_dofs: Vec<String>,
+    pub config_generation: u64,
 }
 
 impl AllocationStatus {
@@ -219,7 +221,9 @@ impl AllocationStatus {
         ("iterations", "uint32"),
         ("rejected_count", "uint64"),
         ("skipped_count", "uint64"),
+        ("stale_count", "uint64"),
         ("uncontrollable_dofs", "string[]"),
+        ("config_generation", "uint64"),
     ];
 }
 
@@ -436,7 +440,9 @@ mod tests {
             iterations: 7,
             rejected_count: 3,
             skipped_count: u64::MAX,
+            stale_count: 5,
             uncontrollable_dofs: vec!["roll".into()],
+            config_generation: 11,
             ..Default::default()
         };
         assert_eq!(cdr_round_trip(&status).1, status);

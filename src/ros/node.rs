@@ -590,6 +590,9 @@ async fn serve(
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
                     next_diagnostics = now + DIAGNOSTICS_PERIOD;
+                    if let Some(s) = sup.as_mut() {
+                        s.set_publishers(node.publisher_count(&topics.wrench));
+                    }
                     let diag = waiting.diagnostics_of(sup.as_mut(), now, clock.now());
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);
                 }

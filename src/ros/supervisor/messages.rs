@@ -85,6 +85,20 @@ pub enum Text<'a> {
     DescriptionRefused(&'a str),
     /// The same, appended to the diagnostic summary (`<summary>; <this>`).
     DescriptionRefusedSummary(&'a str),
+    /// A wrench stamped before the last allocated one (reordered or stale): not allocated.
+    Stale {
+        stamp: Time,
+        last: Time,
+    },
+    /// Stale wrenches during a diagnostic period.
+    StaleSummary {
+        count: u64,
+        elapsed_s: f64,
+    },
+    /// More than one publisher on the wrench topic (diagnostic summary).
+    Publishers {
+        count: usize,
+    },
     /// Wrenches rejected during a diagnostic period.
     RejectedSummary {
         count: u64,
@@ -153,6 +167,19 @@ impl fmt::Display for Text<'_> {
             Text::DescriptionRefusedSummary(reason) => {
                 write!(f, "robot_description refused: {reason}")
             }
+            Text::Stale { stamp, last } => write!(
+                f,
+                "stale wrench: stamp {}.{:09} s is older than the last allocated {}.{:09} s; not allocated, previous command stands",
+                stamp.sec, stamp.nanosec, last.sec, last.nanosec
+            ),
+            Text::StaleSummary { count, elapsed_s } => write!(
+                f,
+                "{count} stale wrench(es) (stamped before the last allocated one: reordered or late) in the last {elapsed_s:.1} s, not allocated"
+            ),
+            Text::Publishers { count } => write!(
+                f,
+                "{count} publishers on the wrench topic (expected 1): wrenches of all are allocated, any stamped before the last allocated one is dropped as stale"
+            ),
             Text::RejectedSummary {
                 count,
                 elapsed_s,
@@ -270,6 +297,9 @@ impl Outputs {
 pub struct Counts {
     pub rejected: u64,
     pub skipped: u64,
+    pub stale: u64,
+    /// Identity of the configuration in use: 0 at start, +1 per accepted change.
+    pub generation: u64,
 }
 
 /// The reused outgoing messages.
@@ -381,6 +411,8 @@ impl Messages {
         status.iterations = s.iterations;
         status.rejected_count = counts.rejected;
         status.skipped_count = counts.skipped;
+        status.stale_count = counts.stale;
+        status.config_generation = counts.generation;
         Outputs {
             status: Some(Arc::clone(&self.status)),
             ..Outputs::default()
@@ -407,6 +439,8 @@ pub struct Diagnostic<'a> {
     pub input_rate_hz: f64,
     pub solve_time_us: f64,
     pub counts: Counts,
+    /// Publishers discovered on the wrench topic.
+    pub publishers: usize,
     /// `idle`, `ok` or `tripped`.
     pub watchdog: &'static str,
 }
@@ -425,6 +459,9 @@ impl Diagnostic<'_> {
             kv("solve_time_us", format!("{:.3}", self.solve_time_us)),
             kv("rejected_count", self.counts.rejected.to_string()),
             kv("skipped_count", self.counts.skipped.to_string()),
+            kv("stale_count", self.counts.stale.to_string()),
+            kv("wrench_publishers", self.publishers.to_string()),
+            kv("config_generation", self.counts.generation.to_string()),
             kv("watchdog", self.watchdog.to_string()),
         ];
         DiagnosticArray {

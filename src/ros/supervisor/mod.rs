@@ -8,6 +8,10 @@
 //! `wrench_timeout` so late subscribers see it; `Active` allocates every valid wrench.
 //! A rejected wrench (non-finite, or a frame other than `body_frame`) changes nothing
 //! but the counters and the status: the previous command stands until the watchdog acts.
+//! So does a stale one: stamped before the last allocated wrench (reordered or late on the
+//! link, or a second publisher behind the first), counted in `stale_count`, so the
+//! thrusters are never driven backwards in time. A zero stamp (`ros2 topic pub` without
+//! `--stamp`) is not ordered and never stale; the order restarts when the watchdog trips.
 //!
 //! This file holds the state and the decisions; [`messages`] builds what is published (in
 //! place: a valid wrench allocates no memory) and holds the texts.
@@ -53,9 +57,17 @@ pub struct Supervisor {
     zero_sent_at: Option<Instant>,
     rejected: u64,
     skipped: u64,
+    stale: u64,
+    /// The configuration's identity: +1 per [`Supervisor::reconfigure`].
+    generation: u64,
+    /// Stamp of the last allocated wrench, if non-zero (the stale check's reference).
+    last_stamp: Option<Time>,
+    /// Publishers on the wrench topic, as the node last counted them.
+    publishers: usize,
     period_start: Instant,
     period_valid: u64,
     period_rejected: u64,
+    period_stale: u64,
     last_reject_reason: String,
 }
 
@@ -83,9 +95,14 @@ impl Supervisor {
             zero_sent_at: None,
             rejected: 0,
             skipped: 0,
+            stale: 0,
+            generation: 0,
+            last_stamp: None,
+            publishers: 0,
             period_start: now,
             period_valid: 0,
             period_rejected: 0,
+            period_stale: 0,
             last_reject_reason: String::new(),
         };
         let out = s.publish_zero(now, stamp, Text::Static(messages::IDLE));
@@ -108,10 +125,21 @@ impl Supervisor {
         self.skipped
     }
 
+    pub fn stale_count(&self) -> u64 {
+        self.stale
+    }
+
+    /// The node's count of publishers on the wrench topic, for the diagnostics.
+    pub fn set_publishers(&mut self, count: usize) {
+        self.publishers = count;
+    }
+
     fn counts(&self) -> Counts {
         Counts {
             rejected: self.rejected,
             skipped: self.skipped,
+            stale: self.stale,
+            generation: self.generation,
         }
     }
 
@@ -145,6 +173,13 @@ impl Supervisor {
             Ok(w) => w,
             Err(reason) => return self.reject(msg.header.stamp, reason),
         };
+        let stamp = msg.header.stamp;
+        if let Some(last) = self.last_stamp.filter(|last| is_stale(stamp, *last)) {
+            return self.stale(stamp, last);
+        }
+        if stamp != Time::default() {
+            self.last_stamp = Some(stamp);
+        }
         let resumed = self.mode == Mode::Watchdog;
         let dt = match self.mode {
             Mode::Active => self
@@ -180,6 +215,28 @@ impl Supervisor {
     /// An undecodable sample counts as a rejected wrench.
     pub fn on_undecodable(&mut self, reason: &str, stamp: Time) -> Outputs {
         self.reject(stamp, format!("undecodable message ({reason})"))
+    }
+
+    /// A stale wrench: counted, reported, not allocated.
+    fn stale(&mut self, stamp: Time, last: Time) -> Outputs {
+        self.stale += 1;
+        self.period_stale += 1;
+        let counts = self.counts();
+        let mut out = self.messages.status(
+            &self.vehicle,
+            &self.last_desired,
+            counts,
+            stamp,
+            AllocationStatus::STATUS_REJECTED_INPUT,
+            Text::Stale { stamp, last },
+        );
+        out.logs.push(LogEvent {
+            level: LogLevel::Warn,
+            key: "stale",
+            throttle: Some(LOG_THROTTLE),
+            message: LogText::StatusText,
+        });
+        out
     }
 
     fn reject(&mut self, stamp: Time, reason: String) -> Outputs {
@@ -309,6 +366,8 @@ impl Supervisor {
                     return Outputs::default();
                 }
                 self.mode = Mode::Watchdog;
+                // A new stream may start from any stamp (an autopilot restarted on sim time).
+                self.last_stamp = None;
                 self.vehicle.reset();
                 let text = self.watchdog_text(now, input.arrived);
                 let mut out = self.publish_zero(now, stamp, text);
@@ -342,6 +401,7 @@ impl Supervisor {
         // The thrusters are where the old allocator left them: rate limits continue from there.
         vehicle.continue_from(&self.vehicle);
         self.vehicle = vehicle;
+        self.generation += 1;
         self.messages.configure(&self.vehicle);
         match (self.mode, self.last_input) {
             (Mode::Active, Some(input)) => {
@@ -397,12 +457,14 @@ impl Supervisor {
             input_rate_hz: rate,
             solve_time_us: s.solve_time_us,
             counts: self.counts(),
+            publishers: self.publishers,
             watchdog,
         }
         .to_msg(stamp);
         self.period_start = now;
         self.period_valid = 0;
         self.period_rejected = 0;
+        self.period_stale = 0;
         msg
     }
 
@@ -415,6 +477,14 @@ impl Supervisor {
         let outcome = &self.vehicle.solution().outcome;
         if let Outcome::Failed(reason) = outcome {
             return (DiagnosticStatus::ERROR, Text::Failed(reason));
+        }
+        if self.publishers > 1 {
+            return (
+                DiagnosticStatus::WARN,
+                Text::Publishers {
+                    count: self.publishers,
+                },
+            );
         }
         if self.mode == Mode::Watchdog {
             let silent_s = self.last_input.as_ref().map_or(0.0, |i| {
@@ -432,6 +502,15 @@ impl Supervisor {
                 },
             );
         }
+        if self.period_stale > 0 {
+            return (
+                DiagnosticStatus::WARN,
+                Text::StaleSummary {
+                    count: self.period_stale,
+                    elapsed_s: elapsed,
+                },
+            );
+        }
         match (&self.mode, outcome) {
             (Mode::Idle, _) => (DiagnosticStatus::OK, Text::Static(messages::IDLE)),
             (_, Outcome::Fallback(reason)) => (DiagnosticStatus::WARN, Text::Fallback(*reason)),
@@ -441,5 +520,12 @@ impl Supervisor {
     }
 }
 
+/// `stamp` is older than `last` (both ROS times; a zero stamp is never stale).
+fn is_stale(stamp: Time, last: Time) -> bool {
+    stamp != Time::default() && (stamp.sec, stamp.nanosec) < (last.sec, last.nanosec)
+}
+
+#[cfg(test)]
+mod order_tests;
 #[cfg(test)]
 mod tests;

@@ -24,7 +24,7 @@ const UKWIAL: &str = r#"
 
 const TOL_N: f64 = 1e-3;
 
-fn vehicle(extra: &[(&str, crate::params::ParamValue)]) -> Vehicle {
+pub(super) fn vehicle(extra: &[(&str, crate::params::ParamValue)]) -> Vehicle {
     let mut map = parse_params_yaml(UKWIAL, "thrust_allocator", "/").unwrap();
     for (k, v) in extra {
         map.insert(k.to_string(), v.clone());
@@ -35,7 +35,7 @@ fn vehicle(extra: &[(&str, crate::params::ParamValue)]) -> Vehicle {
     }
 }
 
-fn wrench(stamp_sec: i32, fx: f64, fy: f64, tz: f64, frame: &str) -> WrenchStamped {
+pub(super) fn wrench(stamp_sec: i32, fx: f64, fy: f64, tz: f64, frame: &str) -> WrenchStamped {
     WrenchStamped {
         header: Header {
             stamp: Time {
@@ -59,13 +59,13 @@ fn wrench(stamp_sec: i32, fx: f64, fy: f64, tz: f64, frame: &str) -> WrenchStamp
     }
 }
 
-fn start() -> (Supervisor, Outputs, Instant) {
+pub(super) fn start() -> (Supervisor, Outputs, Instant) {
     let t0 = Instant::now();
     let (s, out) = Supervisor::new(vehicle(&[]), "alloc", t0, Time { sec: 1, nanosec: 0 });
     (s, out, t0)
 }
 
-fn ms(t0: Instant, ms: u64) -> Instant {
+pub(super) fn ms(t0: Instant, ms: u64) -> Instant {
     t0 + Duration::from_millis(ms)
 }
 
@@ -339,6 +339,9 @@ fn diagnostics_carry_the_documented_keys() {
             "solve_time_us",
             "rejected_count",
             "skipped_count",
+            "stale_count",
+            "wrench_publishers",
+            "config_generation",
             "watchdog"
         ]
     );
