@@ -26,6 +26,17 @@
 # ROV_NETEM="delay 20ms loss 1%" (optional) puts a netem qdisc with these arguments on
 # both ends of the link; the kernel must have sch_netem (this one is checked first).
 #
+# ROV_LINK_IMPAIR=1 (optional) makes the link faulty on demand, standing in for netem on
+# kernels without sch_netem (the test machine's): a third namespace, "link", sits between
+# the two, joined to each by a veth pair (MTU 1500), and tests/ros2/impair_link.py there
+# forwards every Ethernet frame both ways with the loss, delay and jitter, duplication,
+# reordering or partition written to the control file:
+#
+#   topside rovtop <-veth-> lnktop [link: impair_link.py] lnkveh <-veth-> rovveh vehicle
+#
+# CMD then also gets ROV_LINK_CTL (the control file: `loss=5 delay_ms=50 ...`, see
+# impair_link.py; empty = a clean link) and ROV_LINK_STATS (the forwarder's counters, JSON).
+#
 # Needs the same as tests/ros2/netns.sh: `unshare`, `nsenter` and `ip` (util-linux,
 # iproute2), and root or unprivileged user namespaces. Without them it exits 3 and says
 # so; there is no host-network fallback for this tier. On exit (CMD's end, a signal, or
@@ -54,20 +65,40 @@ for _ in $(seq 100); do
 done
 [ -n "$veh_ns" ] && [ "$veh_ns" != "$own_ns" ] || { echo "twohost.sh: ERROR: the vehicle namespace did not appear" >&2; exit 3; }
 VEH="nsenter --net=/proc/$holder/ns/net --"
+namespaces=("$veh_ns")
+if [ "${ROV_LINK_IMPAIR:-}" = 1 ]; then
+  # The link: a third namespace, held open the same way.
+  unshare --net -- bash -c "while kill -0 $me 2>/dev/null; do sleep 0.5; done" &
+  link_holder=$!
+  for _ in $(seq 100); do
+    link_ns=$(readlink /proc/$link_holder/ns/net 2>/dev/null || true)
+    [ -n "$link_ns" ] && [ "$link_ns" != "$own_ns" ] && break
+    sleep 0.02
+  done
+  [ -n "$link_ns" ] && [ "$link_ns" != "$own_ns" ] || { echo "twohost.sh: ERROR: the link namespace did not appear" >&2; exit 3; }
+  LNK="nsenter --net=/proc/$link_holder/ns/net --"
+  namespaces+=("$link_ns")
+fi
 
 cleanup() {
-  # Stop what the tests left running on the vehicle (only processes in that namespace,
-  # which this script made), then the holder; the namespaces go with their last process.
-  local pids=() p
+  # Stop what the tests left running on the vehicle and the link (only processes in those
+  # namespaces, which this script made), then the holders; the namespaces go with their
+  # last process.
+  local pids=() p ns
+  in_ours() {
+    local n; n=$(readlink "$1/ns/net" 2>/dev/null) || return 1
+    for ns in "${namespaces[@]}"; do [ "$n" = "$ns" ] && return 0; done
+    return 1
+  }
   for p in /proc/[0-9]*; do
-    [ "$(readlink "$p/ns/net" 2>/dev/null)" = "$veh_ns" ] && pids+=("${p#/proc/}")
+    in_ours "$p" && pids+=("${p#/proc/}")
   done
   ((${#pids[@]})) || return 0
   kill -TERM "${pids[@]}" 2>/dev/null || true
   for _ in $(seq 20); do  # a zombie has left the namespace: readlink fails for it
     local alive=()
     for p in "${pids[@]}"; do
-      [ "$(readlink "/proc/$p/ns/net" 2>/dev/null)" = "$veh_ns" ] && alive+=("$p")
+      in_ours "/proc/$p" && alive+=("$p")
     done
     ((${#alive[@]})) || return 0
     sleep 0.1
@@ -79,7 +110,24 @@ trap cleanup EXIT
 trap "exit 130" INT
 trap "exit 143" TERM
 
-ip link add "$TOP_IF" mtu "$MTU" type veth peer name "$VEH_IF" mtu "$MTU" netns "/proc/$holder/ns/net"
+if [ -n "${link_holder:-}" ]; then
+  ip link add "$TOP_IF" mtu "$MTU" type veth peer name lnktop mtu "$MTU" netns "/proc/$link_holder/ns/net"
+  $LNK ip link add lnkveh mtu "$MTU" type veth peer name "$VEH_IF" mtu "$MTU" netns "/proc/$holder/ns/net"
+  $LNK ip link set lo up
+  for i in lnktop lnkveh; do $LNK ip link set "$i" promisc on up; done
+  ROV_LINK_CTL=$(mktemp -t rov-link-ctl.XXXXXX) ROV_LINK_STATS=$(mktemp -t rov-link-stats.XXXXXX)
+  trap "cleanup; rm -f $ROV_LINK_CTL $ROV_LINK_STATS $ROV_LINK_STATS.tmp" EXIT
+  : >"$ROV_LINK_STATS"
+  $LNK python3 "$ROV_TWOHOST_DIR/impair_link.py" lnktop lnkveh --control "$ROV_LINK_CTL" --stats "$ROV_LINK_STATS" &
+  for _ in $(seq 100); do  # up once it has written its first counters
+    [ -s "$ROV_LINK_STATS" ] && break
+    sleep 0.05
+  done
+  [ -s "$ROV_LINK_STATS" ] || { echo "twohost.sh: ERROR: the link forwarder (impair_link.py) did not start" >&2; exit 3; }
+  export ROV_LINK_CTL ROV_LINK_STATS
+else
+  ip link add "$TOP_IF" mtu "$MTU" type veth peer name "$VEH_IF" mtu "$MTU" netns "/proc/$holder/ns/net"
+fi
 ip addr add "$TOP_ADDR/$PREFIX" dev "$TOP_IF"
 ip link set "$TOP_IF" up
 ip route add 224.0.0.0/4 dev "$TOP_IF"
@@ -106,12 +154,14 @@ export ROV_NODE_LAUNCHER="$VEH"
 export ROV_VEHICLE_ADDR="$VEH_ADDR" ROV_TOPSIDE_ADDR="$TOP_ADDR" ROV_LINK_MTU="$MTU" ROV_LINK_IF="$TOP_IF"
 # The tests pick the network per tier; a caller s loopback-only settings must not leak in.
 unset ROS_AUTOMATIC_DISCOVERY_RANGE ROS_LOCALHOST_ONLY ROS_STATIC_PEERS
-echo "twohost.sh: vehicle $VEH_ADDR <-> topside $TOP_ADDR, MTU $MTU${ROV_NETEM:+, netem $ROV_NETEM}; running: $*" >&2
+echo "twohost.sh: vehicle $VEH_ADDR <-> topside $TOP_ADDR, MTU $MTU${ROV_NETEM:+, netem $ROV_NETEM}${link_holder:+, through the impairing link (impair_link.py, control $ROV_LINK_CTL)}; running: $*" >&2
 set +e
 "$@"
 rc=$?
 exit $rc'
 
+export ROV_TWOHOST_DIR
+ROV_TWOHOST_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 missing=()
 for tool in unshare nsenter ip; do command -v "$tool" >/dev/null || missing+=("$tool"); done
 if ((${#missing[@]} == 0)); then
