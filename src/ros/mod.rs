@@ -14,6 +14,8 @@
 //! * [`reply_limit`]: when a parameter-service reply will be fragmented, and so lost
 //!   (RustDDS 0.15.1);
 //! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
+//! * [`pacer`]: the allocation budget that bounds the node's memory under a wrench flood;
+//! * [`entities`]: the node's publishers and parameter servers (reliable, keep last 10);
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
 //!
@@ -36,11 +38,13 @@
 pub mod args;
 pub mod clock;
 pub mod description;
+pub mod entities;
 pub mod error;
 pub mod log;
 pub mod msgs;
 pub mod names;
 pub mod node;
+pub mod pacer;
 pub mod params;
 pub mod reply_limit;
 pub mod supervisor;

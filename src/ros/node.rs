@@ -2,7 +2,6 @@
 //! that feeds [`Supervisor`] and publishes what it decides.
 
 use std::net::{IpAddr, Ipv4Addr};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::{pin_mut, StreamExt};
@@ -15,20 +14,22 @@ use ros2_client::rcl_interfaces::{
     SetParametersResponse,
 };
 use ros2_client::{
-    Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, Publisher,
-    RmwRequestId, Server, ServiceMapping, ServiceTypeName, Subscription,
+    Context, Message, MessageTypeName, Node, NodeName, NodeOptions, Parameter, Publisher,
+    RmwRequestId, Server, Subscription,
 };
-use serde::{Serialize, Serializer};
 
 use super::args::{self, RosArgs};
 use super::clock::RosClock;
 use super::description::{self, StringMsg, Waiting};
+pub use super::entities::QOS_DEPTH;
+use super::entities::{publisher, ros_name, server, thruster_publishers, Shared};
 use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
     AllocationStatus, DiagnosticArray, Float64, ThrustCommand, WrenchStamped, MSGS_PACKAGE,
 };
 use super::names::NodeIdentity;
+use super::pacer::Pacer;
 use super::params::{self, ParamStore, SetOutcome};
 use super::reply_limit::Replies;
 use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
@@ -49,18 +50,10 @@ pub const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
 /// Time given to DDS to deliver the final zero command before the node exits.
 pub const SHUTDOWN_FLUSH: Duration = Duration::from_millis(300);
 
-/// History depth of the node's topics (the ROS default profile's).
-pub const QOS_DEPTH: usize = 10;
-
 /// Wrenches found waiting at once, up to this many, are each allocated in order (a short
 /// scheduling stall must not drop one); beyond it the node acts on the newest only and counts
 /// the rest in `skipped_count`, which keeps latency bounded under a flood.
 pub const IN_ORDER_BACKLOG: usize = 3;
-
-/// Reliable, volatile, keep last 10: the ROS default for publishers.
-fn reliable_qos() -> QosProfile {
-    QosProfile::publisher_default().history(History::KeepLast { depth: QOS_DEPTH })
-}
 
 /// Best effort, volatile, keep last 10: matches both reliable (`ros2 topic pub`,
 /// rclcpp default) and best-effort (sensor-data) writers.
@@ -175,71 +168,6 @@ fn create_context(network: Network) -> Result<Context, NodeError> {
     }
     let participant = builder.build().map_err(|e| NodeError::dds(what(), e))?;
     Context::from_domain_participant(participant).map_err(|e| NodeError::dds(what(), e))
-}
-
-fn ros_name(full: &str) -> Result<Name, NodeError> {
-    Name::parse(full).map_err(|e| NodeError::Name(format!("topic name '{full}': {e}")))
-}
-
-/// A message the supervisor keeps and reuses, published without copying it: serialized
-/// exactly as `T` (DDS serializes at once and drops the sample, so the supervisor's `Arc`
-/// is unique again afterwards).
-struct Shared<T>(Arc<T>);
-
-impl<T: Serialize> Serialize for Shared<T> {
-    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        self.0.as_ref().serialize(serializer)
-    }
-}
-
-fn publisher<M: Serialize>(
-    node: &mut Node,
-    full_name: &str,
-    package: &str,
-    type_name: &str,
-) -> Result<Publisher<M>, NodeError> {
-    let topic = node
-        .create_topic(
-            &ros_name(full_name)?,
-            MessageTypeName::new(package, type_name),
-            &reliable_qos(),
-        )
-        .map_err(|e| NodeError::dds(format!("topic {full_name}"), e))?;
-    node.create_publisher(&topic, Some(reliable_qos()))
-        .map_err(|e| NodeError::dds(format!("publisher {full_name}"), e))
-}
-
-fn server<Req, Resp>(
-    node: &mut Node,
-    fqn: &str,
-    service: &str,
-    type_name: &str,
-) -> Result<Server<Req, Resp>, NodeError>
-where
-    Req: Message + Clone + 'static,
-    Resp: Message + 'static,
-{
-    let name = Name::new(fqn, service)
-        .map_err(|e| NodeError::Name(format!("service name {fqn}/{service}: {e}")))?;
-    node.create_server(
-        ServiceMapping::Enhanced,
-        &name,
-        &ServiceTypeName::new("rcl_interfaces", type_name),
-        reliable_qos(),
-        reliable_qos(),
-    )
-    .map_err(|e| NodeError::dds(format!("service {fqn}/{service}"), e))
-}
-
-/// One `std_msgs/Float64` publisher per thruster topic.
-fn thruster_publishers(
-    node: &mut Node,
-    topics: &[String],
-) -> Result<Vec<Publisher<Float64>>, NodeError> {
-    topics
-        .iter()
-        .map(|t| publisher(node, t, "std_msgs", "Float64"))
-        .collect()
 }
 
 struct Publishers {
@@ -521,6 +449,9 @@ async fn serve(
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
     let mut backlog: Vec<Result<WrenchStamped, String>> = Vec::with_capacity(QOS_DEPTH + 1);
+    // Bounds the allocation rate, and with it the memory RustDDS holds (see `super::pacer`).
+    let mut pacer = Pacer::for_node(started);
+    let mut held = StreamExt::fuse(smol::Timer::never());
 
     loop {
         futures::select! {
@@ -547,11 +478,21 @@ async fn serve(
                 };
                 for (i, sample) in backlog.drain(..).enumerate().skip(skip) {
                     let superseded = if i == skip { skip as u64 } else { 0 };
-                    let out = match sample {
-                        Ok(msg) => sup.on_wrench(&msg, superseded, now),
-                        Err(e) => sup.on_undecodable(&e, clock.now()),
-                    };
-                    pubs.publish(out, log);
+                    if let Some((sample, superseded)) = pacer.offer(now, sample, superseded) {
+                        pubs.publish(sup.on_sample(sample, superseded, now, || clock.now()), log);
+                    }
+                }
+                if let Some(at) = pacer.due(now) {
+                    held.get_mut().set_at(at);
+                }
+            }
+            _ = held.select_next_some() => {
+                let now = Instant::now();
+                if let (Some((sample, superseded)), Some(sup)) = (pacer.release(now), sup.as_mut()) {
+                    pubs.publish(sup.on_sample(sample, superseded, now, || clock.now()), log);
+                }
+                if let Some(at) = pacer.due(now) {
+                    held.get_mut().set_at(at);
                 }
             }
             sample = descriptions.select_next_some() => {

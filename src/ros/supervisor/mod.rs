@@ -177,6 +177,24 @@ impl Supervisor {
         self.allocate(msg.header.stamp, w, dt, now, logs)
     }
 
+    /// A sample from the `wrench` reader: [`Supervisor::on_wrench`], or
+    /// [`Supervisor::on_undecodable`] stamped `stamp()`; `superseded` are counted either way.
+    pub fn on_sample(
+        &mut self,
+        sample: Result<WrenchStamped, String>,
+        superseded: u64,
+        now: Instant,
+        stamp: impl FnOnce() -> Time,
+    ) -> Outputs {
+        match sample {
+            Ok(msg) => self.on_wrench(&msg, superseded, now),
+            Err(e) => {
+                self.skipped += superseded;
+                self.on_undecodable(&e, stamp())
+            }
+        }
+    }
+
     /// An undecodable sample counts as a rejected wrench.
     pub fn on_undecodable(&mut self, reason: &str, stamp: Time) -> Outputs {
         self.reject(stamp, format!("undecodable message ({reason})"))

@@ -4,6 +4,7 @@ use super::*;
 use crate::config::Config;
 use crate::params::parse_params_yaml;
 use crate::ros::msgs::{Header, Vector3, Wrench};
+use crate::ros::pacer::Pacer;
 
 /// Ukwial's horizontal subsystem (Garus, example 1) as effectiveness columns plus one
 /// vertical thruster; limits ±200 N so the paper's wrench is feasible.
@@ -241,6 +242,15 @@ fn skipped_wrenches_are_counted() {
     let out = s.on_wrench(&wrench(1, 1.0, 0.0, 0.0, "base_link"), 3, ms(t0, 1));
     assert_eq!(out.status.unwrap().skipped_count, 3);
     assert_eq!(s.skipped_count(), 3);
+}
+
+#[test]
+fn an_undecodable_sample_still_counts_the_wrenches_it_superseded() {
+    let (mut s, _, t0) = start();
+    let out = s.on_sample(Err("truncated".into()), 4, ms(t0, 1), Time::default);
+    let status = out.status.unwrap();
+    assert_eq!(status.skipped_count, 4);
+    assert_eq!(status.rejected_count, 1);
 }
 
 #[test]
@@ -547,19 +557,32 @@ mod counting {
 }
 
 /// Allocations per wrench once the node is running: `wrenches` sent one after the other
-/// (10 ms apart) after a few of warm-up, each output dropped as the node drops it after
-/// publishing.
+/// (10 ms apart) after a few of warm-up, through the node's [`Pacer`] as its loop does,
+/// each output dropped as the node drops it after publishing. (The samples are made
+/// beforehand: decoding one is RustDDS's allocation, not the node's.)
 fn allocations_per_wrench(method: &str, w: &WrenchStamped) -> u64 {
     let t0 = Instant::now();
     let vehicle = vehicle(&[("method", crate::params::ParamValue::String(method.into()))]);
     let (mut s, _) = Supervisor::new(vehicle, "alloc", t0, Time::default());
-    for i in 0..5 {
-        drop(s.on_wrench(w, 0, ms(t0, 10 * i)));
-    }
+    let mut pacer = Pacer::for_node(t0);
     let n = 100;
+    let mut samples: Vec<Result<WrenchStamped, String>> =
+        (0..5 + n).map(|_| Ok(w.clone())).collect();
+    let mut feed = |s: &mut Supervisor, i: u64, sample| {
+        let now = ms(t0, 10 * i);
+        let (sample, superseded) = pacer
+            .offer(now, sample, 0)
+            .expect("100 Hz is within the budget");
+        drop(s.on_sample(sample, superseded, now, Time::default));
+    };
+    let mut warm_up = samples.drain(..5);
+    for i in 0..5 {
+        feed(&mut s, i, warm_up.next().unwrap());
+    }
+    drop(warm_up);
     let total = counting::allocations_in(|| {
-        for i in 5..5 + n {
-            drop(s.on_wrench(w, 0, ms(t0, 10 * i)));
+        for (i, sample) in (5..).zip(samples.drain(..)) {
+            feed(&mut s, i, sample);
         }
     });
     total / n

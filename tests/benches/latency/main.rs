@@ -14,18 +14,26 @@
 //! and matches the `thrust_command` replies by stamp: latency = receipt of the command minus
 //! the instant just before `publish`. A wrench with no command within [`DROP_AFTER`] is a drop.
 //!
-//! Phases, in order (about 1.5 min in all):
+//! Phases, in order (about 4 min in all):
 //! 1. the node (the built binary, `--ros-args --params-file params/ukwial.yaml`, a domain of
 //!    its own): 400 Hz and 1 kHz, each 5 s after a 1 s warm-up;
 //! 2. a 10 kHz flood for 2 s: latency of the commands that came back, and the node's
 //!    `skipped_count` (from `allocation_status`): the node acts on the newest wrench only;
-//! 3. VmRSS of the node at start, after 10⁵ and after 10⁶ wrenches (sent in bursts, each burst
-//!    waiting for the command answering its last wrench, so the node is never flooded);
+//! 3. VmRSS of the node at start and under the 10 kHz flood, every 10⁵ wrenches until 10⁶
+//!    (cumulative, all phases; ~110 s), then 400 Hz for 5 s again (nothing may be lost);
 //! 4. the rclpy peer (venv of `tests/ros2/setup_env.sh`, namespace `/bench`), after the node
 //!    is stopped: 400 Hz and 1 kHz as in 1. Skipped, with a note, if the venv is missing.
 //!
 //! The probe's readers are reliable unless `LATENCY_READER_QOS=best_effort`. Then one table. `cargo test --all-targets` runs this binary without `--bench`: it then
 //! only says so and exits.
+//!
+//! With `-- --memory` it runs phases 1 to 3 only (the node's memory; about 2.5 min). With
+//! `-- --soak` it runs the soak instead (`soak`: 400 Hz for 30 min with a parameter change
+//! every 10 s, one row per minute; `LATENCY_SOAK_MINUTES` shortens it):
+//!
+//! ```text
+//! tests/ros2/netns.sh cargo bench --bench latency -- --soak
+//! ```
 //!
 //! Modules: `msgs` (the probe's own message mirrors, an independent check of the node's wire
 //! format), `probe` (the DDS participants and their receiver threads), `procs` (the
@@ -38,6 +46,7 @@ mod phases;
 mod probe;
 mod procs;
 mod report;
+mod soak;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -55,12 +64,10 @@ const FLOOD_RATE: f64 = 10_000.0;
 const FLOOD_FOR: Duration = Duration::from_secs(2);
 /// Cumulative wrenches sent to the node at which its RSS is read (besides at start).
 const RSS_AT: [u64; 2] = [100_000, 1_000_000];
-/// RSS phase: wrenches per burst; then wait (at most `BURST_WAIT`) for the command
-/// answering the burst's last wrench.
-const BURST: u64 = 10;
-const BURST_WAIT: Duration = Duration::from_millis(50);
-/// Bound of the RSS phase (10⁶ wrenches take ~30 s on 2 cores).
-const RSS_PHASE_LIMIT: Duration = Duration::from_secs(150);
+/// RSS phase (a flood at `FLOOD_RATE`): VmRSS is read every this many wrenches.
+const RSS_CHUNK: u64 = 100_000;
+/// Bound of the RSS phase (10⁶ wrenches take ~110 s at the ~9 kHz the probe reaches).
+const RSS_PHASE_LIMIT: Duration = Duration::from_secs(400);
 const NODE_UP_TIMEOUT: Duration = Duration::from_secs(20);
 const PEER_UP_TIMEOUT: Duration = Duration::from_secs(40);
 const STOP_TIMEOUT: Duration = Duration::from_secs(5);
@@ -84,13 +91,52 @@ fn main() {
         );
         return;
     }
-    match run() {
+    let result = if std::env::args().any(|a| a == "--soak") {
+        soak::run()
+    } else if std::env::args().any(|a| a == "--memory") {
+        run_memory()
+    } else {
+        run()
+    };
+    match result {
         Ok(()) => {}
         Err(e) => {
             eprintln!("latency: ERROR: {e}");
             std::process::exit(1);
         }
     }
+}
+
+/// `--memory`: the node's phases that concern memory only (start, 400 Hz and 1 kHz, the
+/// flood, the RSS phase, 400 Hz after it), then the report without the peer.
+fn run_memory() -> Result<(), String> {
+    phases::check_network()?;
+    let t_all = Instant::now();
+    let setup = phases::Setup::new()?;
+    let mut probe = Probe::new(setup.domain, setup.reader_qos)?;
+    let mut tags = Tags(1000);
+    let mut rows = Vec::new();
+    let mut notes =
+        vec!["--memory: the one-hop floor and the rclpy peer were not measured".to_string()];
+    let (mut node, rss_start) = phases::start_node(&setup, &mut probe, &mut tags)?;
+    let rss_after_rates = phases::node_rates(&mut probe, &mut node, &mut tags, &mut rows)?;
+    let flood = phases::flood(&mut probe, &mut node, &mut tags, &mut rows)?;
+    let rss = phases::rss(&mut probe, &mut node, &mut tags, rss_start)?;
+    phases::after_flood(&mut probe, &mut node, &mut tags, &mut rows)?;
+    let node_status = probe.col.status;
+    phases::stop_node(node, &mut notes);
+    let results = report::Results {
+        rows,
+        notes,
+        rss_after_rates,
+        flood,
+        rss,
+        node_status,
+        peer_ran: false,
+        publish_errors: probe.publish_errors,
+    };
+    print!("{}", report::render(&results, setup.reader_qos, t_all));
+    Ok(())
 }
 
 /// The phases in order, then the report.
@@ -108,6 +154,7 @@ fn run() -> Result<(), String> {
     let rss_after_rates = phases::node_rates(&mut probe, &mut node, &mut tags, &mut rows)?;
     let flood = phases::flood(&mut probe, &mut node, &mut tags, &mut rows)?;
     let rss = phases::rss(&mut probe, &mut node, &mut tags, rss_start)?;
+    phases::after_flood(&mut probe, &mut node, &mut tags, &mut rows)?;
     let node_status = probe.col.status;
     phases::stop_node(node, &mut notes);
     let peer_ran = phases::peer(&setup, &mut probe, &mut tags, &mut rows, &mut notes)?;

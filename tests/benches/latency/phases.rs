@@ -5,13 +5,12 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use crate::measure::{evaluate, handshake, p_settle, rate_scenarios, run_rate, Row, Tags};
-use crate::msgs::Time;
 use crate::probe::{Probe, ReaderQos, Subject};
 use crate::procs::{rss_kb, spawn, Proc};
 use crate::report::mb;
 use crate::{
-    repo, BURST, BURST_WAIT, FLOOD_FOR, FLOOD_RATE, NODE_UP_TIMEOUT, PEER_UP_TIMEOUT, RSS_AT,
-    RSS_PHASE_LIMIT,
+    repo, DROP_AFTER, FLOOD_FOR, FLOOD_RATE, MEASURE, NODE_UP_TIMEOUT, PEER_UP_TIMEOUT, RSS_AT,
+    RSS_CHUNK, RSS_PHASE_LIMIT, WARM_UP,
 };
 
 /// Refuses to measure outside a loopback-only network namespace, unless told to.
@@ -176,87 +175,129 @@ pub fn flood(
     })
 }
 
+/// One chunk of the RSS phase: wrenches sent to the node so far (all phases), its VmRSS (kB)
+/// after the chunk, and the chunk's wrenches that got a command and that the node skipped.
+pub struct RssChunk {
+    pub sent_total: u64,
+    pub rss_kb: u64,
+    pub sent: u64,
+    pub answered: u64,
+    pub skipped: Option<u64>,
+}
+
 /// What the RSS phase measured.
 pub struct RssPhase {
-    /// (Wrenches sent to the node so far, its VmRSS in kB): at start, then at each of `RSS_AT`.
-    pub lines: Vec<(u64, u64)>,
-    /// VmRSS (kB) every 10⁵ wrenches.
-    pub curve: Vec<u64>,
-    /// Bursts whose last wrench got no command within `BURST_WAIT`.
-    pub stalls: u64,
+    /// VmRSS (kB) at start, before the phase.
+    pub start: u64,
+    /// One entry per [`RSS_CHUNK`] wrenches, ending at each of `RSS_AT`.
+    pub chunks: Vec<RssChunk>,
     pub duration: Duration,
+    /// The rate the probe achieved over the phase (Hz).
+    pub achieved_rate: f64,
     /// VmHWM (kB) of the node at the end.
     pub hwm: u64,
 }
 
-/// VmRSS of the node after 10⁵ and 10⁶ wrenches (cumulative, all phases), sent in bursts
-/// that each wait for the command answering their last wrench.
+impl RssPhase {
+    /// VmRSS (kB) once `n` wrenches (all phases) had been sent.
+    pub fn at(&self, n: u64) -> Option<u64> {
+        self.chunks
+            .iter()
+            .find(|c| c.sent_total == n)
+            .map(|c| c.rss_kb)
+    }
+}
+
+/// VmRSS of the node under the flood ([`FLOOD_RATE`], as the flood phase) until 10^6 wrenches
+/// in all (cumulative, all phases), read every [`RSS_CHUNK`] wrenches and at each of `RSS_AT`.
 pub fn rss(
     p: &mut Probe,
     node: &mut Proc,
     tags: &mut Tags,
     rss_start: u64,
 ) -> Result<RssPhase, String> {
-    let mut lines = vec![(0u64, rss_start)];
-    let mut stalls = 0u64;
-    let mut curve: Vec<u64> = Vec::new();
-    let mut next_sample = 100_000u64;
     let t_rss = Instant::now();
-    let mut tag = tags.next();
-    let mut seq: u32 = 0;
-    for target in RSS_AT {
-        while p.sent[0] < target {
-            if t_rss.elapsed() > RSS_PHASE_LIMIT {
-                return Err(format!(
-                    "RSS phase: only {} of {} wrenches sent within {RSS_PHASE_LIMIT:?} ({stalls} bursts got no command within {BURST_WAIT:?})",
-                    p.sent[0], RSS_AT[1]
-                ));
-            }
-            if seq as u64 + BURST > 999_999_999 {
-                tag = tags.next();
-                seq = 0;
-                p.col.replies[0].clear();
-            }
-            let n = BURST.min(target - p.sent[0]) as u32;
-            for _ in 0..n {
-                p.publish(Subject::Node, tag, seq);
-                seq += 1;
-            }
-            let last = Time {
-                sec: tag,
-                nanosec: seq - 1,
-            };
-            if p.col
-                .until(Instant::now() + BURST_WAIT, |c| {
-                    c.replies[0].contains_key(&last)
-                })
-                .is_err()
-            {
-                stalls += 1;
-                node.check_alive()?;
-            }
-            if p.col.replies[0].len() > 200_000 {
-                p.col.replies[0].clear();
-            }
-            if p.sent[0] >= next_sample {
-                next_sample += 100_000;
-                curve.push(rss_kb(node.pid())?.0);
-            }
+    let sent_before = p.sent[0];
+    let mut chunks = Vec::new();
+    while p.sent[0] < RSS_AT[1] {
+        if t_rss.elapsed() > RSS_PHASE_LIMIT {
+            return Err(format!(
+                "RSS phase: only {} of {} wrenches sent within {RSS_PHASE_LIMIT:?}",
+                p.sent[0], RSS_AT[1]
+            ));
         }
-        p_settle(p, Duration::from_millis(300));
+        // Chunks end on multiples of RSS_CHUNK (so on each of RSS_AT).
+        let n = RSS_CHUNK - p.sent[0] % RSS_CHUNK;
+        let tag = tags.next();
+        let before = p.col.status;
+        let sends = run_rate(
+            p,
+            Subject::Node,
+            tag,
+            FLOOD_RATE,
+            Duration::from_secs_f64(n as f64 / FLOOD_RATE),
+            0.0,
+        );
+        p.col
+            .settle(*sends.last().unwrap() + Duration::from_millis(300));
+        node.check_alive()?;
+        let answered = p.col.replies[0].keys().filter(|t| t.sec == tag).count() as u64;
+        p.col.replies[0].clear();
+        let skipped = match (before, p.col.status) {
+            (Some(b), Some(a)) => Some(a.0 - b.0),
+            _ => None,
+        };
         let (kb, _) = rss_kb(node.pid())?;
-        println!("node VmRSS after {} wrenches: {}", p.sent[0], mb(kb));
-        lines.push((p.sent[0], kb));
+        chunks.push(RssChunk {
+            sent_total: p.sent[0],
+            rss_kb: kb,
+            sent: sends.len() as u64,
+            answered,
+            skipped,
+        });
+        if RSS_AT.contains(&p.sent[0]) {
+            println!("node VmRSS after {} wrenches: {}", p.sent[0], mb(kb));
+        }
     }
     let duration = t_rss.elapsed();
     let (_, hwm) = rss_kb(node.pid())?;
     Ok(RssPhase {
-        lines,
-        curve,
-        stalls,
+        start: rss_start,
+        chunks,
         duration,
+        achieved_rate: (p.sent[0] - sent_before) as f64 / duration.as_secs_f64(),
         hwm,
     })
+}
+
+/// 400 Hz after the RSS phase: nothing may be lost with the memory bound in place.
+pub fn after_flood(
+    p: &mut Probe,
+    node: &mut Proc,
+    tags: &mut Tags,
+    rows: &mut Vec<Row>,
+) -> Result<(), String> {
+    let warm = tags.next();
+    let sends = run_rate(p, Subject::Node, warm, 400.0, WARM_UP, 0.5);
+    p.col.settle(*sends.last().unwrap() + DROP_AFTER);
+    let before = p.col.status;
+    let tag = tags.next();
+    let sends = run_rate(p, Subject::Node, tag, 400.0, MEASURE, 0.5);
+    p.col
+        .settle(*sends.last().unwrap() + DROP_AFTER + Duration::from_millis(100));
+    let mut row = evaluate(
+        &p.col,
+        Subject::Node,
+        tag,
+        &sends,
+        &format!("400 Hz x {} s after 10^6 flood", MEASURE.as_secs()),
+    );
+    if let (Some(b), Some(a)) = (before, p.col.status) {
+        row.skipped = Some(a.0 - b.0);
+        row.rejected = Some(a.1 - b.1);
+    }
+    rows.push(row);
+    node.check_alive()
 }
 
 /// Stops the node with SIGINT; a note unless it exits cleanly.

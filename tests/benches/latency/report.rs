@@ -6,9 +6,7 @@ use std::time::{Duration, Instant};
 use crate::measure::Row;
 use crate::phases::{Flood, RssPhase};
 use crate::probe::{ReaderQos, Subject};
-use crate::{
-    BURST, BURST_WAIT, DROP_AFTER, FLAT_KB, TARGET_P50, TARGET_P99, TARGET_RATIO, TARGET_RSS_KB,
-};
+use crate::{DROP_AFTER, FLAT_KB, RSS_AT, TARGET_P50, TARGET_P99, TARGET_RATIO, TARGET_RSS_KB};
 
 /// Everything the phases measured.
 pub struct Results {
@@ -157,36 +155,36 @@ fn flood(out: &mut String, r: &Results) {
 
 /// The node's memory over the run, then the probe's failures and the notes.
 fn memory(out: &mut String, r: &Results) {
-    for (i, (n, kb)) in r.rss.lines.iter().enumerate() {
-        let _ = writeln!(out, "node VmRSS after {n:>7} wrenches: {}", mb(*kb));
-        if i == 0 {
-            let _ = writeln!(
-                out,
-                "  (after 400 Hz + 1 kHz, {:>6} wrenches: {}; after the flood, {:>6}: {})",
-                r.rss_after_rates.0,
-                mb(r.rss_after_rates.1),
-                r.flood.rss_after.0,
-                mb(r.flood.rss_after.1)
-            );
-        }
-    }
     let _ = writeln!(
         out,
-        "node VmRSS every 10^5 wrenches of the RSS phase (MB): {}",
-        r.rss
-            .curve
-            .iter()
-            .map(|kb| format!("{:.1}", *kb as f64 / 1024.0))
-            .collect::<Vec<_>>()
-            .join(" ")
+        "node VmRSS at start {}; after 400 Hz + 1 kHz ({} wrenches) {}; after the 2 s flood ({}) {}",
+        mb(r.rss.start),
+        r.rss_after_rates.0,
+        mb(r.rss_after_rates.1),
+        r.flood.rss_after.0,
+        mb(r.flood.rss_after.1)
     );
     let _ = writeln!(
         out,
-        "node VmHWM (peak RSS) {}; RSS phase {:.1} s, {} bursts of {BURST} without a command within {} ms; node skipped_count total {}",
+        "RSS phase: flood at {:.0} Hz for {:.1} s; per 10^5 wrenches (all phases): wrenches so far, VmRSS, answered / sent, skipped",
+        r.rss.achieved_rate,
+        r.rss.duration.as_secs_f64()
+    );
+    for c in &r.rss.chunks {
+        let _ = writeln!(
+            out,
+            "  {:>8} {:>9}  {:>6} / {:<6} {}",
+            c.sent_total,
+            mb(c.rss_kb),
+            c.answered,
+            c.sent,
+            c.skipped.map_or("-".to_string(), |s| s.to_string())
+        );
+    }
+    let _ = writeln!(
+        out,
+        "node VmHWM (peak RSS) {}; node skipped_count total {}",
         mb(r.rss.hwm),
-        r.rss.duration.as_secs_f64(),
-        r.rss.stalls,
-        BURST_WAIT.as_millis(),
         r.node_status.map_or("-".to_string(), |s| s.0.to_string())
     );
     if r.publish_errors > 0 {
@@ -221,10 +219,12 @@ fn targets(out: &mut String, r: &Results, ratios: &[Option<f64>]) {
         ),
     ));
     verdicts.push((
-        "node: no drop at 400 Hz".into(),
+        "node: no drop at 400 Hz (before and after the 10^6 flood)".into(),
         Some(
-            r.find("400 Hz", Subject::Node)
-                .is_some_and(|r| r.drops == 0),
+            r.rows
+                .iter()
+                .filter(|row| row.subject == Subject::Node && row.scenario.starts_with("400 Hz"))
+                .all(|row| row.drops == 0),
         ),
     ));
     verdicts.push((
@@ -249,14 +249,18 @@ fn targets(out: &mut String, r: &Results, ratios: &[Option<f64>]) {
                 && skipped > 0,
         ),
     ));
-    let rss_lines = &r.rss.lines;
-    let rss_max = rss_lines
+    let rss_max = r
+        .rss
+        .chunks
         .iter()
-        .map(|(_, kb)| *kb)
+        .map(|c| c.rss_kb)
         .max()
         .unwrap_or(0)
         .max(r.rss.hwm);
-    let flat = rss_lines[2].1 <= rss_lines[1].1 + FLAT_KB;
+    let flat = match (r.rss.at(RSS_AT[0]), r.rss.at(RSS_AT[1])) {
+        (Some(a), Some(b)) => b <= a + FLAT_KB,
+        _ => false,
+    };
     verdicts.push((
         format!(
             "node RSS <= {} (peak) and flat (10^6 <= 10^5 + {})",
