@@ -80,9 +80,9 @@ pub fn run() -> Result<(), String> {
     let mut table = String::new();
     let _ = writeln!(
         table,
-        "| minute | sent | answered | p50 (µs) | p99 (µs) | max (µs) | drops | skipped | VmRSS | parameter changes accepted / sent |"
+        "| minute | sent | answered | p50 (µs) | p99 (µs) | max (µs) | drops | skipped | VmRSS | parameter changes accepted / sent | machine load (1 min) |"
     );
-    let _ = writeln!(table, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(table, "|---|---|---|---|---|---|---|---|---|---|---|");
     print!("{table}");
     let mut total_drops = 0usize;
     let mut rss_rows = Vec::new();
@@ -107,7 +107,7 @@ pub fn run() -> Result<(), String> {
         rss_rows.push(rss);
         total_drops += row.drops;
         let line = format!(
-            "| {minute} | {} | {} | {} | {} | {} | {} | {skipped} | {} | {} / {} |",
+            "| {minute} | {} | {} | {} | {} | {} | {} | {skipped} | {} | {} / {} | {} |",
             row.sent,
             row.answered,
             fmt_us(row.p50),
@@ -117,6 +117,7 @@ pub fn run() -> Result<(), String> {
             mb(rss),
             counts.accepted.load(Ordering::Relaxed) - accepted_before,
             counts.sent.load(Ordering::Relaxed) - sent_before,
+            load_average(),
         );
         println!("{line}");
         let _ = writeln!(table, "{line}");
@@ -140,6 +141,14 @@ pub fn run() -> Result<(), String> {
     );
     println!("\nthe whole table again:\n{table}");
     Ok(())
+}
+
+/// The machine's 1-minute load average (`/proc/loadavg`), shared by everyone building on it.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "-".into())
 }
 
 fn qos() -> QosProfile {
