@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 use serde_json::{json, Map, Value};
 
-use crate::alloc::walsh::walsh_inverse;
+use crate::alloc::walsh::{walsh_matrix, walsh_structure, WalshStructure};
 use crate::alloc::{Allocator, Status};
 use crate::config::{self, Config};
 use crate::dof::Dof;
@@ -309,6 +309,55 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
 /// callers of `cli::attainable_range`, e.g. the allocator benchmark).
 pub use crate::alloc::attainable::attainable_range;
 
+/// The Walsh groups for `inspect --json`: per group its order n, its thrusters in Walsh-column
+/// order, and per DOF the row of Wₙ used and the signed qᵢ.
+fn walsh_json(w: &WalshStructure, config: &Config, names: &[&str]) -> Value {
+    json!(w
+        .groups
+        .iter()
+        .map(|g| json!({
+            "order": g.order,
+            "thrusters": g.thrusters.iter().map(|&j| names[j]).collect::<Vec<_>>(),
+            "dofs": g.dofs.iter().zip(&g.walsh_rows).zip(&g.q).map(|((&i, &r), &q)| json!({
+                "dof": config.dofs[i].name(),
+                "walsh_row": r,
+                "q": q,
+            })).collect::<Vec<_>>(),
+        }))
+        .collect::<Vec<_>>())
+}
+
+/// The Walsh groups for `inspect`: per group the thrusters in Walsh-column order, then each
+/// DOF as `q × w_r` with the row's signs.
+fn walsh_text(s: &mut String, w: &WalshStructure, config: &Config, names: &[&str]) {
+    for g in &w.groups {
+        let thrusters: Vec<&str> = g.thrusters.iter().map(|&j| names[j]).collect();
+        let _ = writeln!(s, "  W{} on {{{}}}:", g.order, thrusters.join(", "));
+        let wn = walsh_matrix(g.order);
+        for ((&i, &r), &q) in g.dofs.iter().zip(&g.walsh_rows).zip(&g.q) {
+            let signs: Vec<&str> = wn[r]
+                .iter()
+                .map(|&x| if x > 0 { "+" } else { "-" })
+                .collect();
+            let _ = writeln!(
+                s,
+                "    {:<6} = {:>9.4} x row {} [{}]",
+                config.dofs[i].name(),
+                shown(q),
+                r,
+                signs.join(" ")
+            );
+        }
+        let unused: Vec<String> = (0..g.order)
+            .filter(|r| !g.walsh_rows.contains(r))
+            .map(|r| r.to_string())
+            .collect();
+        if !unused.is_empty() {
+            let _ = writeln!(s, "    null space: row {}", unused.join(", "));
+        }
+    }
+}
+
 /// `inspect`: the report as text (tables or JSON).
 pub fn inspect(args: &InspectArgs) -> Result<String, String> {
     let config = load(&args.files, &[])?;
@@ -320,7 +369,11 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         .iter()
         .map(|&i| config.thrusters[i].name.as_str())
         .collect();
-    let walsh = walsh_inverse(&t, &config.dofs, &names);
+    let weights: Vec<f64> = enabled
+        .iter()
+        .map(|&i| config.thrusters[i].weight)
+        .collect();
+    let walsh = walsh_structure(&t, &config.dofs, &names, &weights);
     let ranges = attainable_range(&config)?;
 
     if args.files.json {
@@ -349,6 +402,7 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
             "uncontrollable": analysis.uncontrollable.iter().map(|d| d.name()).collect::<Vec<_>>(),
             "walsh_applies": walsh.is_ok(),
             "walsh_reason": walsh.as_ref().err().map(|e| e.to_string()),
+            "walsh_groups": walsh.as_ref().map_or(Value::Null, |w| walsh_json(w, &config, &names)),
             "attainable": range,
             "urdf": urdf_json(&config),
         });
@@ -396,8 +450,9 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         let _ = writeln!(s, "uncontrollable: {}", u.join(", "));
     }
     match &walsh {
-        Ok(_) => {
+        Ok(w) => {
             let _ = writeln!(s, "walsh: applies");
+            walsh_text(&mut s, w, &config, &names);
         }
         Err(reason) => {
             let _ = writeln!(s, "walsh: does not apply: {reason}");

@@ -183,6 +183,14 @@ fn inspect_prints_matrix_rank_walsh_and_ranges() {
     let out = stdout(&o);
     assert!(out.contains("rank: 4 of 4"), "{out}");
     assert!(out.contains("walsh: applies"), "{out}");
+    assert!(
+        out.contains("  W4 on {hfl, hfr, hrl, hrr}:\n    surge  =    0.8750 x row 1 [+ + - -]\n"),
+        "{out}"
+    );
+    assert!(
+        out.contains("    null space: row 0\n  W1 on {vert}:\n"),
+        "{out}"
+    );
     assert!(out.contains("surge       0.8750"), "{out}");
     let o = run(&[
         "inspect",
@@ -192,8 +200,26 @@ fn inspect_prints_matrix_rank_walsh_and_ranges() {
     ]);
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["rank"], 6);
-    assert_eq!(v["walsh_applies"], false);
-    assert!(v["walsh_reason"].as_str().unwrap().contains("Walsh"), "{v}");
+    // Horizontal {surge, sway, yaw} and vertical {heave, roll, pitch}, each a W4 group.
+    assert_eq!(v["walsh_applies"], true, "{v}");
+    assert_eq!(v["walsh_groups"][1]["order"], 4);
+    assert_eq!(v["walsh_groups"][1]["dofs"][0]["dof"], "heave");
+    assert_eq!(v["walsh_groups"][1]["dofs"][0]["walsh_row"], 0);
+    let o = run(&[
+        "inspect",
+        "--params-file",
+        "tests/data/sixteen_thrusters.yaml",
+        "--json",
+    ]);
+    let u: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(u["walsh_applies"], false);
+    assert!(
+        u["walsh_reason"]
+            .as_str()
+            .unwrap()
+            .contains("has 16 enabled thrusters"),
+        "{u}"
+    );
     // Four verticals of 51.5 N push up 206 N at most, 4 × 40 N down.
     assert!(
         (v["attainable"]["heave"]["max"].as_f64().unwrap() - 206.0).abs() < 1e-4,
@@ -297,7 +323,7 @@ fn walsh_on_a_vehicle_without_structure_is_an_error() {
         &[
             "allocate",
             "--params-file",
-            "params/bluerov2_heavy.yaml",
+            "tests/data/sixteen_thrusters.yaml",
             "--method",
             "walsh",
             "--wrench",

@@ -327,11 +327,22 @@ fn config_rejects_thrusters_whose_lines_all_meet_in_one_point() {
 
 // ----------------------------------------------------------------------------------- walsh
 
+/// The BlueROV2 Heavy with its rear-port vertical mounted upside down: every row keeps equal
+/// magnitudes, but heave reads [+ + + −], no row of W₄ in any order.
+fn flip_rear_port_vertical(p: &mut ParamMap) {
+    set(
+        p,
+        "thrusters.vertical_rear_port.direction",
+        doubles(&[0.0, 0.0, -1.0]),
+    );
+}
+
 #[test]
 fn walsh_refuses_a_vehicle_without_the_walsh_structure_and_says_what_is_missing() {
-    let msg = walsh_refusal("params/bluerov2_heavy.yaml", |_| {});
+    let msg = walsh_refusal("params/bluerov2_heavy.yaml", flip_rear_port_vertical);
     check!(msg, starts_with "method (\"walsh\") cannot be used on this vehicle:");
-    check!(msg, contains_one_of "not row-orthogonal", "exactly 4");
+    check!(msg, contains "the rows of the group {heave, roll, pitch} driven by {vertical_front_starboard, vertical_front_port, vertical_rear_starboard, vertical_rear_port} have sign patterns heave [+, +, +, -]; roll [-, +, -, -]; pitch [-, -, +, -]",
+                "which are not plus or minus distinct rows of the Walsh matrix W4 in any order of its thrusters, so T is not row-orthogonal");
 }
 
 rejects!(walsh_refuses_unequal_magnitudes:
@@ -341,9 +352,20 @@ rejects!(walsh_refuses_unequal_magnitudes:
     => contains "row surge of the group {surge, sway, yaw} driven by {hfl, hfr, hrl, hrr} is [0.9000, 0.8750, -0.8750, -0.8750]",
                 "equal magnitude");
 
+rejects!(walsh_refuses_unequal_weights_within_a_group:
+    walsh_refusal("params/bluerov2_heavy.yaml", |p| {
+        set(p, "thrusters.vertical_front_port.weight", d(2.0));
+    })
+    => is "method (\"walsh\") cannot be used on this vehicle: the group {heave, roll, pitch} driven by {vertical_front_starboard, vertical_front_port, vertical_rear_starboard, vertical_rear_port} has unequal weights [1, 2, 1, 1]: the Walsh method is the equal-weight (H = I) solution and would ignore them; use pseudoinverse for weighted allocation");
+
+rejects!(walsh_refuses_a_group_of_a_size_without_a_walsh_matrix:
+    walsh_refusal("tests/data/sixteen_thrusters.yaml", |_| {})
+    => contains "has 16 enabled thrusters; the Walsh method needs groups of 1, 2, 4 or 8 thrusters");
+
 rejects!(walsh_refuses_an_unstructured_vehicle_even_with_a_thruster_disabled_in_the_file:
     walsh_refusal("params/bluerov2_heavy.yaml", |p| {
-        set(p, "thrusters.vertical_rear_port.enabled", ParamValue::Bool(false));
+        flip_rear_port_vertical(p);
+        set(p, "thrusters.vertical_rear_starboard.enabled", ParamValue::Bool(false));
     })
     => starts_with "method (\"walsh\") cannot be used on this vehicle:");
 

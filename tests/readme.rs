@@ -63,6 +63,15 @@ fn readme_allocate_examples_are_what_the_binary_prints() {
             "--wrench",
             "surge=150,heave=50,yaw=5",
         ][..],
+        &[
+            "allocate",
+            "--params-file",
+            "params/bluerov2_heavy.yaml",
+            "--method",
+            "walsh",
+            "--wrench",
+            "surge=60,sway=-20,heave=30,roll=2,pitch=-3,yaw=5",
+        ][..],
     ] {
         let command = format!("$ cargo run --release -- {}", args.join(" "));
         assert!(
@@ -80,4 +89,29 @@ fn readme_allocate_examples_are_what_the_binary_prints() {
             "README.md shows other output for `{command}`; now it prints:\n{text}"
         );
     }
+}
+
+#[test]
+fn readme_inspect_walsh_excerpt_is_what_the_binary_prints() {
+    let readme = std::fs::read_to_string(common::repo("README.md")).expect("README.md");
+    let command = "$ cargo run --release -- inspect --params-file params/bluerov2_heavy.yaml\n";
+    assert!(
+        readme.contains(command),
+        "README.md no longer shows `{command}`"
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_thrust_allocator"))
+        .args(["inspect", "--params-file", "params/bluerov2_heavy.yaml"])
+        .current_dir(common::repo(""))
+        .output()
+        .expect("the binary runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    // The walsh block: from "walsh: applies" to the blank line after it.
+    let start = text
+        .find("walsh: applies")
+        .expect("walsh applies to the Heavy");
+    let block = &text[start..start + text[start..].find("\n\n").unwrap()];
+    assert!(
+        readme.contains(&format!("{command}{block}\n```")),
+        "README.md shows another walsh excerpt for `{command}`; now it prints:\n{block}"
+    );
 }

@@ -119,8 +119,14 @@ impl Allocator {
                 vec![1.0; k],
                 config.saturation,
             )),
-            Method::Walsh => match walsh::walsh_inverse(&t, &config.dofs, &names) {
-                Ok(p) => Box::new(LinearEngine::new(&p, &t, vec![1.0; k], config.saturation)),
+            Method::Walsh => match walsh::walsh_inverse(&t, &config.dofs, &names, &weights) {
+                // Weights are equal within each group; redistribution keeps them.
+                Ok(p) => Box::new(LinearEngine::new(
+                    &p,
+                    &t,
+                    weights.clone(),
+                    config.saturation,
+                )),
                 Err(reason) => {
                     // Refuse a vehicle that lacks the structure; only a vehicle that has it with
                     // every thruster running and lost it to a fault degrades to pseudoinverse.
@@ -128,11 +134,13 @@ impl Allocator {
                     whole.thrusters.iter_mut().for_each(|t| t.enabled = true);
                     let all_names: Vec<&str> =
                         whole.thrusters.iter().map(|t| t.name.as_str()).collect();
+                    let all_weights: Vec<f64> = whole.thrusters.iter().map(|t| t.weight).collect();
                     let structured = enabled.len() < config.thrusters.len()
                         && walsh::walsh_inverse(
                             &whole.allocation_matrix(),
                             &whole.dofs,
                             &all_names,
+                            &all_weights,
                         )
                         .is_ok();
                     if !structured {
