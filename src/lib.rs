@@ -24,7 +24,8 @@
 //!    (thrust → command curves);
 //! 4. [`config`]: parameters → validated [`config::Config`];
 //! 5. [`alloc`]: the allocators, built once per configuration, called per tick;
-//! 6. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
+//! 6. [`plot`]: pictures (SVG / PNG): the attainable set, the thruster layout, time series;
+//! 7. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
 
 pub mod alloc;
 pub mod cli;
@@ -32,6 +33,7 @@ pub mod config;
 pub mod dof;
 pub mod geometry;
 pub mod params;
+pub mod plot;
 pub mod thruster;
 pub mod urdf;
 
