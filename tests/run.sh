@@ -12,9 +12,12 @@
 # 5. tests/colcon/run.sh                    (colcon workspace with msgs/ and this package, built
 #                                           with colcon-ros-cargo as the README says; the install
 #                                           tree, and the installed node and launch file over DDS)
-# 6. the two-host tier: cargo test --test node_e2e and tests/ros2/run.sh again, with the
-#    node on a "vehicle" namespace and the tests on "topside", joined by a veth pair with
-#    a 1500-byte MTU (tests/ros2/twohost.sh), as a tethered ROV and a pilot's laptop
+# 6. the two-host tier: cargo test --test node_e2e --test storm and tests/ros2/run.sh
+#    again, with the node on a "vehicle" namespace and the tests on "topside", joined by a
+#    veth pair with a 1500-byte MTU (tests/ros2/twohost.sh), as a tethered ROV and a pilot's
+#    laptop; and cargo test --test faults with a faulty link between them
+#    (ROV_LINK_IMPAIR=1: tests/ros2/impair_link.py, standing in for netem, which this
+#    kernel lacks)
 #
 # Steps 3 to 5 run in a loopback-only network namespace (tests/ros2/netns.sh), step 6 in
 # the two namespaces of tests/ros2/twohost.sh, so no DDS traffic leaves the machine and
@@ -46,10 +49,15 @@ THRUST_ALLOCATOR_BIN="$PWD/target/release/thrust_allocator" tests/ros2/run.sh 2>
 step "tests/colcon/run.sh (colcon build of the ROS 2 package; the installed node over DDS)"
 tests/colcon/run.sh 2>&1 | tee -a "$LOG"
 
-step "two-host tier: cargo test --release --test node_e2e (node on vehicle, probe on topside, MTU 1500)"
+step "two-host tier: cargo test --release --test node_e2e --test storm (node on vehicle, probe on topside, MTU 1500)"
 set +e
-tests/ros2/twohost.sh cargo test --release --offline --test node_e2e 2>&1 | tee -a "$LOG"
+tests/ros2/twohost.sh cargo test --release --offline --test node_e2e --test storm 2>&1 | tee -a "$LOG"
 rc=$?
+if [[ $rc -eq 0 ]]; then
+  step "two-host tier through the impairing link: cargo test --release --test faults (loss, delay, duplication, reordering, partition; stands in for netem)"
+  ROV_LINK_IMPAIR=1 tests/ros2/twohost.sh cargo test --release --offline --test faults 2>&1 | tee -a "$LOG"
+  rc=$?
+fi
 set -e
 if [[ $rc -eq 3 && "${ROV_ALLOW_HOST_NETWORK:-}" == 1 ]]; then
   echo "run.sh: WARNING: the two-host tier was SKIPPED (no network namespaces; see above)" >&2

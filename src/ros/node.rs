@@ -62,10 +62,16 @@ fn reliable_qos() -> QosProfile {
     QosProfile::publisher_default().history(History::KeepLast { depth: QOS_DEPTH })
 }
 
-/// Best effort, volatile, keep last 10: matches both reliable (`ros2 topic pub`,
-/// rclcpp default) and best-effort (sensor-data) writers.
+/// Wrenches the reader holds: 0.1 s at 1 kHz, so a stall of the loop (a parameter set's
+/// rebuild on a busy computer) loses none uncounted: the drain counts them in `skipped_count`.
+pub const WRENCH_QUEUE: usize = 100;
+
+/// Best effort, volatile, keep last [`WRENCH_QUEUE`]: matches both reliable (`ros2 topic
+/// pub`, rclcpp default) and best-effort (sensor-data) writers.
 fn wrench_qos() -> QosProfile {
-    QosProfile::subscription_default().history(History::KeepLast { depth: QOS_DEPTH })
+    QosProfile::subscription_default().history(History::KeepLast {
+        depth: WRENCH_QUEUE,
+    })
 }
 
 /// Everything about the node that is known before DDS is touched.
@@ -520,7 +526,7 @@ async fn serve(
         stop_stream
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
-    let mut backlog: Vec<Result<WrenchStamped, String>> = Vec::with_capacity(QOS_DEPTH + 1);
+    let mut backlog: Vec<Result<WrenchStamped, String>> = Vec::with_capacity(WRENCH_QUEUE + 1);
 
     loop {
         futures::select! {

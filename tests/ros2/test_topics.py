@@ -15,7 +15,8 @@ from ros_harness import PAPER_THRUST, PAPER_TOL, PAPER_WRENCH, UKWIAL_NAMES
 
 DESIRED = [PAPER_WRENCH[k] for k in ("fx", "fy", "fz", "tx", "ty", "tz")]
 REQUIRED_DIAG_KEYS = {"method", "saturated", "worst_residual", "input_rate_hz", "solve_time_us",
-                      "rejected_count", "watchdog"}
+                      "rejected_count", "skipped_count", "stale_count", "wrench_publishers",
+                      "config_generation", "watchdog"}
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +135,12 @@ def test_paper_example_outputs(h, allocator, expect, params, frame):
     assert math.isfinite(s.solve_time_us) and s.solve_time_us >= 0.0
     assert all(isinstance(d, str) and d for d in s.uncontrollable_dofs)
     assert s.header.frame_id == expect["body_frame"]
+    # The counters after rejected_count, and the configuration's identity, in .msg order.
+    fields = list(AllocationStatus.get_fields_and_field_types())
+    assert fields[fields.index("rejected_count"):] == [
+        "rejected_count", "skipped_count", "stale_count", "uncontrollable_dofs", "config_generation"], fields
+    assert s.stale_count == 0, f"{s.stale_count} stale wrenches counted for one stream of increasing stamps"
+    assert s.config_generation >= 0
 
 
 def test_diagnostics(h, allocator, expect):
@@ -173,6 +180,9 @@ def test_diagnostics(h, allocator, expect):
     if expect["method"] is not None:
         assert kv["method"] == expect["method"]
     assert int(kv["rejected_count"]) >= 0
+    assert int(kv["stale_count"]) == 0, f"stale wrenches counted on a clean link: {kv['stale_count']}"
+    assert int(kv["wrench_publishers"]) >= 1, f"publishers on wrench: {kv['wrench_publishers']}, and we publish"
+    assert int(kv["config_generation"]) >= 0
     assert float(kv["solve_time_us"]) >= 0.0
     assert math.isfinite(float(kv["worst_residual"]))
     assert float(kv["worst_residual"]) <= 1e-2, f"worst_residual {kv['worst_residual']} for a feasible wrench"

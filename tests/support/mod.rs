@@ -314,11 +314,23 @@ impl Stamped for WrenchStamped {
 pub struct Recorder<M: 'static> {
     sub: Subscription<M>,
     pub got: Vec<(Instant, M)>,
+    /// Samples that never reached this reader: gaps in each writer's sequence numbers
+    /// (lost on the way, or overwritten in a writer's history before they were acknowledged).
+    pub missed: u64,
+    last_seq: Vec<(ros2_client::Gid, i64)>,
 }
 
 impl<M: DeserializeOwned + 'static> Recorder<M> {
     pub fn pump(&mut self) {
-        while let Ok(Some((m, _))) = self.sub.take() {
+        while let Ok(Some((m, info))) = self.sub.take() {
+            let (gid, seq) = (info.publisher_gid(), info.sequence_number());
+            match self.last_seq.iter_mut().find(|(g, _)| *g == gid) {
+                Some((_, last)) => {
+                    self.missed += (seq - *last - 1).max(0) as u64;
+                    *last = seq;
+                }
+                None => self.last_seq.push((gid, seq)),
+            }
             self.got.push((Instant::now(), m));
         }
     }
@@ -374,6 +386,8 @@ pub fn recorder<M: DeserializeOwned + 'static>(
             .create_subscription(&t, Some(qos()))
             .expect("subscription"),
         got: Vec::new(),
+        missed: 0,
+        last_seq: Vec::new(),
     }
 }
 
@@ -529,7 +543,7 @@ impl Probe {
 
     // ------------------------------------------------------------------------- services
 
-    fn client<Req: Message + Clone + 'static, Resp: Message + 'static>(
+    pub fn client<Req: Message + Clone + 'static, Resp: Message + 'static>(
         &mut self,
         service: &str,
         type_name: &str,
