@@ -51,6 +51,17 @@ struct Link {
 impl Link {
     /// The link of `ROV_LINK_IMPAIR=1 tests/ros2/twohost.sh`, or `None` (and a SKIPPED line).
     fn for_test(test: &str) -> Option<Link> {
+        let link = Link::if_any();
+        if link.is_none() {
+            eprintln!(
+                "faults::{test}: SKIPPED: needs the impairing link (ROV_LINK_IMPAIR=1 tests/ros2/twohost.sh)"
+            );
+        }
+        link
+    }
+
+    /// The impairing link, made clean, if this tier has one.
+    fn if_any() -> Option<Link> {
         match (
             std::env::var_os("ROV_LINK_CTL"),
             std::env::var_os("ROV_LINK_STATS"),
@@ -63,12 +74,7 @@ impl Link {
                 link.set("");
                 Some(link)
             }
-            _ => {
-                eprintln!(
-                    "faults::{test}: SKIPPED: needs the impairing link (ROV_LINK_IMPAIR=1 tests/ros2/twohost.sh)"
-                );
-                None
-            }
+            _ => None,
         }
     }
 
@@ -480,9 +486,8 @@ fn a_two_second_partition_zeroes_thrust_within_the_timeout_and_heals_within_a_se
 #[test]
 fn the_autopilot_restarting_with_an_earlier_clock_is_allocated_again_after_the_watchdog() {
     let _turn = take_turn();
-    if let Some(link) = Link::for_test("autopilot_restart") {
-        link.set("");
-    }
+    // A clean link where there is one: this test needs no impairment.
+    let _link = Link::if_any();
     let ns = unique_ns("autopilot");
     let node = start(&ns, &["-p", "wrench_timeout:=0.3"]);
     let mut first = Probe::new(&ns, qos());
@@ -535,9 +540,8 @@ fn the_autopilot_restarting_with_an_earlier_clock_is_allocated_again_after_the_w
 #[test]
 fn a_restarted_node_is_seen_again_and_its_first_command_is_zero() {
     let _turn = take_turn();
-    if let Some(link) = Link::for_test("node_restart") {
-        link.set("");
-    }
+    // A clean link where there is one: this test needs no impairment.
+    let _link = Link::if_any();
     let ns = unique_ns("noderestart");
     let node = start(&ns, &["-p", "wrench_timeout:=0.3"]);
     let mut p = Probe::new(&ns, qos());
@@ -599,9 +603,8 @@ fn a_restarted_node_is_seen_again_and_its_first_command_is_zero() {
 #[test]
 fn a_second_publisher_on_wrench_makes_the_diagnostics_warn_with_the_count() {
     let _turn = take_turn();
-    if let Some(link) = Link::for_test("two_publishers") {
-        link.set("");
-    }
+    // A clean link where there is one: this test needs no impairment.
+    let _link = Link::if_any();
     let ns = unique_ns("twopub");
     let node = start(&ns, &[]);
     let mut p = Probe::new(&ns, qos());

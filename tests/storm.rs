@@ -79,7 +79,7 @@ fn request(i: usize, valid_sent: usize) -> (Parameter, Option<f64>) {
         name: name.into(),
         value,
     };
-    if i % 2 == 0 {
+    if i.is_multiple_of(2) {
         let w = WEIGHTS[(valid_sent + 1) % 2];
         return (p(TOGGLED, ParameterValue::Double(w)), Some(w));
     }
@@ -91,6 +91,9 @@ fn request(i: usize, valid_sent: usize) -> (Parameter, Option<f64>) {
     };
     (bad, None)
 }
+
+/// A request of the storm: the weight it sets when valid, and its answer (success, reason).
+type Sent = (Option<f64>, Option<(bool, String)>);
 
 fn set_request(param: Parameter) -> SetParametersRequest {
     SetParametersRequest {
@@ -160,20 +163,18 @@ fn a_parameter_storm_under_1_khz_wrenches_yields_only_whole_configurations() {
     let (mut next_set, mut next_wrench) = (from, from);
     let mut sent: Vec<Time> = Vec::new();
     // Request number -> (valid weight, answer).
-    let mut requests: Vec<(Option<f64>, Option<(bool, String)>)> = Vec::new();
+    let mut requests: Vec<Sent> = Vec::new();
     let mut in_flight: BTreeMap<ros2_client::RmwRequestId, usize> = BTreeMap::new();
     let mut valid_sent = 0;
     let mut window_full = 0u64;
-    let pump_answers =
-        |in_flight: &mut BTreeMap<_, usize>,
-         requests: &mut Vec<(Option<f64>, Option<(bool, String)>)>| {
-            while let Ok(Some((rid, resp))) = client.receive_response() {
-                if let Some(i) = in_flight.remove(&rid) {
-                    let r = &resp.results[0];
-                    requests[i].1 = Some((r.successful, r.reason.clone()));
-                }
+    let pump_answers = |in_flight: &mut BTreeMap<_, usize>, requests: &mut Vec<Sent>| {
+        while let Ok(Some((rid, resp))) = client.receive_response() {
+            if let Some(i) = in_flight.remove(&rid) {
+                let r = &resp.results[0];
+                requests[i].1 = Some((r.successful, r.reason.clone()));
             }
-        };
+        }
+    };
     while from.elapsed().as_secs_f64() < secs {
         let now = Instant::now();
         if now >= next_wrench {

@@ -357,16 +357,25 @@ def all_finite(xs) -> bool:
 
 class WrenchStreamer:
     """Publishes a wrench at `rate_hz` from a timer on the harness node with a fresh,
-    unique stamp each time (like `ros2 topic pub -r RATE`), remembering the stamps."""
+    unique stamp each time (like `ros2 topic pub -r RATE`), remembering the stamps.
+
+    Each streamer's stamps start after those of the streamers made before it in this process
+    (one autopilot clock that only goes forward): the node does not allocate a wrench
+    stamped before the last one it allocated (README, Policies)."""
+
+    _next_base = 1_000_000  # seconds; 10^5 s of stamps per streamer
 
     def __init__(self, h: Harness, topic: str, rate_hz: float = 10.0, qos: QoSProfile = ROS2_TOPIC_PUB_QOS,
-                 stamp_base: int = 1_000_000, **wrench):
+                 stamp_base: int = None, **wrench):
         from geometry_msgs.msg import WrenchStamped
 
         self.h = h
         self.pub = h.node.create_publisher(WrenchStamped, topic, qos)
         self.wrench = dict(wrench)
         self.frame_id = self.wrench.pop("frame_id", "")
+        if stamp_base is None:
+            stamp_base = WrenchStreamer._next_base
+            WrenchStreamer._next_base += 100_000
         self.stamp_base = stamp_base
         self.sent: list = []  # stamp keys
         self.last_publish = None  # time.monotonic() of the last publish
