@@ -382,6 +382,9 @@ fn reordered_wrenches_are_counted_stale_and_never_drive_the_thrusters_back_in_ti
     );
     let held = link.counter("a_to_b", "held_back") - held_before;
     let (allocated, stale) = check_run(&run, "25% reordered by 30 ms");
+    eprintln!(
+        "faults: 25% reordered by 30 ms: the link held back {held} frames towards the vehicle"
+    );
     assert!(held > 0, "the link held nothing back");
     assert!(
         stale > 0,
