@@ -55,10 +55,16 @@ pub const SHUTDOWN_FLUSH: Duration = Duration::from_millis(300);
 /// the rest in `skipped_count`, which keeps latency bounded under a flood.
 pub const IN_ORDER_BACKLOG: usize = 3;
 
-/// Best effort, volatile, keep last 10: matches both reliable (`ros2 topic pub`,
-/// rclcpp default) and best-effort (sensor-data) writers.
+/// Wrenches the reader holds: 0.1 s at 1 kHz, so a stall of the loop (a parameter set's
+/// rebuild on a busy computer) loses none uncounted: the drain counts them in `skipped_count`.
+pub const WRENCH_QUEUE: usize = 100;
+
+/// Best effort, volatile, keep last [`WRENCH_QUEUE`]: matches both reliable (`ros2 topic
+/// pub`, rclcpp default) and best-effort (sensor-data) writers.
 fn wrench_qos() -> QosProfile {
-    QosProfile::subscription_default().history(History::KeepLast { depth: QOS_DEPTH })
+    QosProfile::subscription_default().history(History::KeepLast {
+        depth: WRENCH_QUEUE,
+    })
 }
 
 /// Everything about the node that is known before DDS is touched.
@@ -448,7 +454,7 @@ async fn serve(
         stop_stream
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
-    let mut backlog: Vec<Result<WrenchStamped, String>> = Vec::with_capacity(QOS_DEPTH + 1);
+    let mut backlog: Vec<Result<WrenchStamped, String>> = Vec::with_capacity(WRENCH_QUEUE + 1);
     // Bounds the allocation rate, and with it the memory RustDDS holds (see `super::pacer`).
     let mut pacer = Pacer::for_node(started);
     let mut held = StreamExt::fuse(smol::Timer::never());

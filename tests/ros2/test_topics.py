@@ -15,7 +15,8 @@ from ros_harness import PAPER_THRUST, PAPER_TOL, PAPER_WRENCH, UKWIAL_NAMES
 
 DESIRED = [PAPER_WRENCH[k] for k in ("fx", "fy", "fz", "tx", "ty", "tz")]
 REQUIRED_DIAG_KEYS = {"method", "saturated", "worst_residual", "input_rate_hz", "solve_time_us",
-                      "rejected_count", "watchdog"}
+                      "rejected_count", "skipped_count", "stale_count", "wrench_publishers",
+                      "config_generation", "watchdog"}
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +135,13 @@ def test_paper_example_outputs(h, allocator, expect, params, frame):
     assert math.isfinite(s.solve_time_us) and s.solve_time_us >= 0.0
     assert all(isinstance(d, str) and d for d in s.uncontrollable_dofs)
     assert s.header.frame_id == expect["body_frame"]
+    # The counters after rejected_count, and the configuration's identity, in .msg order.
+    fields = list(AllocationStatus.get_fields_and_field_types())
+    assert fields[fields.index("rejected_count"):] == [
+        "rejected_count", "skipped_count", "stale_count", "uncontrollable_dofs", "config_generation"], fields
+    # The module's node has served earlier streams whose stamps start over (a restarted
+    # autopilot): those are counted stale until the watchdog trips, never allocated.
+    assert isinstance(s.stale_count, int) and isinstance(s.config_generation, int)
 
 
 def test_diagnostics(h, allocator, expect):
@@ -173,6 +181,8 @@ def test_diagnostics(h, allocator, expect):
     if expect["method"] is not None:
         assert kv["method"] == expect["method"]
     assert int(kv["rejected_count"]) >= 0
+    assert kv["stale_count"].isdigit() and kv["config_generation"].isdigit(), kv
+    assert int(kv["wrench_publishers"]) >= 1, f"publishers on wrench: {kv['wrench_publishers']}, and we publish"
     assert float(kv["solve_time_us"]) >= 0.0
     assert math.isfinite(float(kv["worst_residual"]))
     assert float(kv["worst_residual"]) <= 1e-2, f"worst_residual {kv['worst_residual']} for a feasible wrench"
