@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use rov_thrust_allocator::cli::{self, Cli};
+use rov_thrust_allocator::params;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -24,12 +25,13 @@ fn main() -> ExitCode {
     }
 }
 
-/// Prints the error once, as `error: …`, and turns it into exit code 2.
+/// Prints the error once, as one `error: …` line, and turns it into exit code 2.
 fn exit(result: Result<(), impl Display>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            // One line, whatever the message echoes from the input.
+            eprintln!("error: {}", params::one_line(&e.to_string()));
             ExitCode::from(2)
         }
     }

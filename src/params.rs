@@ -5,8 +5,10 @@
 //! flattened to dotted names. Nothing here knows what a parameter means: that is
 //! [`crate::config`]'s job.
 
+use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::fmt;
+use std::io::Read;
 use std::path::PathBuf;
 
 use thiserror::Error;
@@ -64,8 +66,7 @@ impl ParamValue {
 
     /// Parses a `-p name:=value` value the way rcl does: as a YAML scalar or flow sequence.
     pub fn parse_cli(text: &str) -> Result<ParamValue, String> {
-        let yaml: serde_yaml::Value = serde_yaml::from_str(text)
-            .map_err(|e| format!("`{text}` is not a valid value: {e}"))?;
+        let yaml = parse_yaml(text).map_err(|e| format!("`{text}` is not a valid value: {e}"))?;
         from_yaml_value(&yaml).map_err(|reason| format!("`{text}` {reason}"))
     }
 }
@@ -102,6 +103,114 @@ impl fmt::Display for ParamValue {
 
 /// Flat parameter names (`thrusters.hfl.max_thrust`) to values.
 pub type ParamMap = BTreeMap<String, ParamValue>;
+
+/// Largest params file read, in bytes (a shipped vehicle file is about 3 KB). A longer file,
+/// or a device such as `/dev/zero`, is refused instead of being read without end.
+pub const MAX_PARAMS_FILE_BYTES: usize = 4 * 1024 * 1024;
+
+/// Most YAML values (scalars, lists and maps; keys included) one params file or `-p` value
+/// may expand to, counting every expansion of an alias again. serde_yaml 0.9 bounds alias
+/// jumps only by 100 x the document's events, which still lets a 60 KB file of aliases to a
+/// large anchor expand to ~10⁸ values (gigabytes); this caps it before anything is built.
+pub const MAX_YAML_VALUES: usize = 100_000;
+
+/// Parses YAML text into a value, refusing documents that expand to more than
+/// [`MAX_YAML_VALUES`] values (a "billion laughs" of anchors and aliases). The text is read
+/// twice: once to count, once to build.
+fn parse_yaml(text: &str) -> Result<serde_yaml::Value, serde_yaml::Error> {
+    use serde::de::DeserializeSeed;
+    let count = Cell::new(0usize);
+    Budget(&count).deserialize(serde_yaml::Deserializer::from_str(text))?;
+    serde_yaml::from_str(text)
+}
+
+/// Counts the values of a YAML document, failing past [`MAX_YAML_VALUES`]; builds nothing.
+#[derive(Clone, Copy)]
+struct Budget<'a>(&'a Cell<usize>);
+
+impl Budget<'_> {
+    fn take<E: serde::de::Error>(self) -> Result<(), E> {
+        let n = self.0.get() + 1;
+        self.0.set(n);
+        if n > MAX_YAML_VALUES {
+            return Err(E::custom(format!(
+                "the document expands to more than {MAX_YAML_VALUES} values (MAX_YAML_VALUES; aliases of large anchors?)"
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl<'de> serde::de::DeserializeSeed<'de> for Budget<'_> {
+    type Value = ();
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_any(self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for Budget<'_> {
+    type Value = ();
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("any YAML value")
+    }
+    fn visit_bool<E: serde::de::Error>(self, _: bool) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_i64<E: serde::de::Error>(self, _: i64) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_i128<E: serde::de::Error>(self, _: i128) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_u64<E: serde::de::Error>(self, _: u64) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_u128<E: serde::de::Error>(self, _: u128) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_f64<E: serde::de::Error>(self, _: f64) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_str<E: serde::de::Error>(self, _: &str) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_bytes<E: serde::de::Error>(self, _: &[u8]) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_unit<E: serde::de::Error>(self) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_none<E: serde::de::Error>(self) -> Result<(), E> {
+        self.take()
+    }
+    fn visit_some<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        self.take()?;
+        serde::de::DeserializeSeed::deserialize(self, d)
+    }
+    fn visit_newtype_struct<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        serde::de::DeserializeSeed::deserialize(self, d)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+        self.take()?;
+        while seq.next_element_seed(self)?.is_some() {}
+        Ok(())
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
+        self.take()?;
+        while map.next_key_seed(self)?.is_some() {
+            map.next_value_seed(self)?;
+        }
+        Ok(())
+    }
+    /// A tagged value (`!tag value`).
+    fn visit_enum<A: serde::de::EnumAccess<'de>>(self, data: A) -> Result<(), A::Error> {
+        use serde::de::VariantAccess;
+        self.take()?;
+        let (serde::de::IgnoredAny, variant) = data.variant()?;
+        variant.newtype_variant_seed(self)
+    }
+}
 
 fn from_yaml_value(v: &serde_yaml::Value) -> Result<ParamValue, String> {
     use serde_yaml::Value as Y;
@@ -232,18 +341,60 @@ fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut ParamMap) -> Result<()
     }
 }
 
+/// Longest value an error message shows, in characters; a longer one ends in `…`.
+pub const MAX_SHOWN_VALUE: usize = 80;
+
+/// A YAML value on one line for a message, shortened to [`MAX_SHOWN_VALUE`] characters
+/// (a list of 10⁵ items is not printed, nor formatted).
 fn yaml_inline(v: &serde_yaml::Value) -> String {
+    let mut out = String::new();
+    if inline_into(v, &mut out).is_err() {
+        out = out.chars().take(MAX_SHOWN_VALUE).collect();
+        out.push('…');
+    }
+    out
+}
+
+/// Appends `v` to `out`; `Err` once `out` is longer than [`MAX_SHOWN_VALUE`].
+fn inline_into(v: &serde_yaml::Value, out: &mut String) -> Result<(), ()> {
     match v {
         serde_yaml::Value::Sequence(items) => {
-            format!(
-                "[{}]",
-                items.iter().map(yaml_inline).collect::<Vec<_>>().join(", ")
-            )
+            out.push('[');
+            for (i, item) in items.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                inline_into(item, out)?;
+            }
+            out.push(']');
         }
-        other => serde_yaml::to_string(other)
-            .map(|s| s.trim().replace('\n', " "))
-            .unwrap_or_else(|_| "?".into()),
+        serde_yaml::Value::Mapping(map) => {
+            out.push('{');
+            for (i, (k, x)) in map.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                inline_into(k, out)?;
+                out.push_str(": ");
+                inline_into(x, out)?;
+            }
+            out.push('}');
+        }
+        serde_yaml::Value::Tagged(t) => {
+            out.push_str(&format!("{} ", t.tag));
+            inline_into(&t.value, out)?;
+        }
+        other => {
+            let text = serde_yaml::to_string(other)
+                .map(|s| s.trim().replace('\n', " "))
+                .unwrap_or_else(|_| "?".into());
+            out.push_str(&text);
+        }
     }
+    if out.chars().count() > MAX_SHOWN_VALUE {
+        return Err(());
+    }
+    Ok(())
 }
 
 /// Normalises a node namespace to rcl's form: a leading `/`, no trailing one (`/` for root).
@@ -277,18 +428,41 @@ pub fn load_param_files(
 ) -> Result<ParamMap, ParamsError> {
     let mut map = ParamMap::new();
     for path in paths {
-        let text = std::fs::read_to_string(path).map_err(|e| ParamsError::Io {
+        let io = |reason: String| ParamsError::Io {
             file: path.clone(),
-            reason: e.to_string().to_lowercase(),
-        })?;
+            reason,
+        };
+        let file = std::fs::File::open(path).map_err(|e| io(e.to_string().to_lowercase()))?;
+        let mut bytes = Vec::new();
+        file.take(MAX_PARAMS_FILE_BYTES as u64 + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| io(e.to_string().to_lowercase()))?;
+        if bytes.len() > MAX_PARAMS_FILE_BYTES {
+            return Err(io(format!(
+                "larger than the {} MiB cap for a params file (MAX_PARAMS_FILE_BYTES)",
+                MAX_PARAMS_FILE_BYTES / (1024 * 1024)
+            )));
+        }
         let file_map =
-            parse_params_yaml(&text, node_name, namespace).map_err(|e| ParamsError::InFile {
+            parse_params_bytes(&bytes, node_name, namespace).map_err(|e| ParamsError::InFile {
                 file: path.to_path_buf(),
                 inner: Box::new(e),
             })?;
         map.extend(resolve_paths(file_map, path));
     }
     Ok(map)
+}
+
+/// [`parse_params_yaml`] for a file's bytes, which must be UTF-8.
+pub fn parse_params_bytes(
+    bytes: &[u8],
+    node_name: &str,
+    namespace: &str,
+) -> Result<ParamMap, ParamsError> {
+    let text = std::str::from_utf8(bytes).map_err(|e| ParamsError::Yaml {
+        reason: format!("not UTF-8 text ({e})"),
+    })?;
+    parse_params_yaml(text, node_name, namespace)
 }
 
 /// The parameters whose value is a file path. A relative path in a params file is resolved
@@ -314,7 +488,7 @@ pub fn parse_params_yaml(
     node_name: &str,
     namespace: &str,
 ) -> Result<ParamMap, ParamsError> {
-    let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| ParamsError::Yaml {
+    let doc = parse_yaml(text).map_err(|e| ParamsError::Yaml {
         reason: e.to_string(),
     })?;
     let top = match &doc {
@@ -360,6 +534,23 @@ pub fn parse_params_yaml(
         });
     }
     Ok(map)
+}
+
+/// An error message on one line: the control characters a message echoes from its input
+/// (a newline inside a `-p` value or a YAML string) written as escapes (`\n`, `\u{1b}`).
+pub fn one_line(text: &str) -> String {
+    if !text.chars().any(char::is_control) {
+        return text.to_string();
+    }
+    text.chars()
+        .map(|c| match c {
+            '\n' => "\\n".to_string(),
+            '\r' => "\\r".to_string(),
+            '\t' => "\\t".to_string(),
+            c if c.is_control() => c.escape_unicode().to_string(),
+            c => c.to_string(),
+        })
+        .collect()
 }
 
 /// A number for a message: plain for everyday magnitudes, scientific beyond them.

@@ -25,6 +25,11 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 /// Largest robot description read, in bytes (a file or a `robot_description` message).
 pub const MAX_URDF_BYTES: usize = 4 * 1024 * 1024;
 
+/// Most joints between a link and its root (real vehicles have a handful). A deeper chain
+/// is refused: each thruster walks its chain, and tens of thousands of joints fit in
+/// [`MAX_URDF_BYTES`], which would stall the node's loop for seconds per description.
+pub const MAX_CHAIN_DEPTH: usize = 1000;
+
 /// Joint axes shorter than this are refused as zero.
 pub const MIN_AXIS_NORM: f64 = 1e-9;
 
@@ -318,6 +323,9 @@ impl Urdf {
     /// The joints from `link` up to its root, nearest first, and the root link.
     fn chain_to_root(&self, link: &str, what: &str) -> Result<(Vec<usize>, String), UrdfError> {
         let mut chain = Vec::new();
+        // A joint seen twice is a loop; a set, not a search of `chain`, keeps a deep chain
+        // (tens of thousands of joints fit in MAX_URDF_BYTES) linear.
+        let mut seen = vec![false; self.joints.len()];
         let mut at = link.to_string();
         loop {
             if !self.links.contains(&at) {
@@ -328,10 +336,15 @@ impl Urdf {
             let Some(&j) = self.parent_joint.get(&at) else {
                 return Ok((chain, at));
             };
-            if chain.contains(&j) {
+            if std::mem::replace(&mut seen[j], true) {
                 return err(format!(
                     "has joint `{}` in a loop: a URDF is a tree",
                     self.joints[j].name
+                ));
+            }
+            if chain.len() == MAX_CHAIN_DEPTH {
+                return err(format!(
+                    "has more than {MAX_CHAIN_DEPTH} joints between {what} and the root link (MAX_CHAIN_DEPTH)"
                 ));
             }
             chain.push(j);
@@ -363,6 +376,12 @@ impl Urdf {
             ));
         };
         let a = Vector3::from(j.axis);
+        if !a.norm().is_finite() {
+            return err(format!(
+                "has joint `{joint}` with an axis too long to normalise (<axis xyz=\"{} {} {}\">)",
+                j.axis[0], j.axis[1], j.axis[2]
+            ));
+        }
         if a.norm() < MIN_AXIS_NORM {
             return err(format!(
                 "has joint `{joint}` with a zero axis (<axis xyz=\"{} {} {}\">): a thruster needs a thrust axis",
