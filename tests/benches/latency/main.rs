@@ -14,18 +14,20 @@
 //! and matches the `thrust_command` replies by stamp: latency = receipt of the command minus
 //! the instant just before `publish`. A wrench with no command within [`DROP_AFTER`] is a drop.
 //!
-//! Phases, in order (about 4 min in all):
+//! Phases, in order (about 3 min in all):
 //! 1. the node (the built binary, `--ros-args --params-file params/ukwial.yaml`, a domain of
 //!    its own): 400 Hz and 1 kHz, each 5 s after a 1 s warm-up;
 //! 2. a 10 kHz flood for 2 s: latency of the commands that came back, and the node's
-//!    `skipped_count` (from `allocation_status`): the node acts on the newest wrench only;
+//!    `skipped_count` (from `allocation_status`): the node acts on the newest wrench, at most
+//!    1250 a second (its allocation budget, `src/ros/pacer.rs`);
 //! 3. VmRSS of the node at start and under the 10 kHz flood, every 10⁵ wrenches until 10⁶
 //!    (cumulative, all phases; ~110 s), then 400 Hz for 5 s again (nothing may be lost);
 //! 4. the rclpy peer (venv of `tests/ros2/setup_env.sh`, namespace `/bench`), after the node
 //!    is stopped: 400 Hz and 1 kHz as in 1. Skipped, with a note, if the venv is missing.
 //!
-//! The probe's readers are reliable unless `LATENCY_READER_QOS=best_effort`. Then one table. `cargo test --all-targets` runs this binary without `--bench`: it then
-//! only says so and exits.
+//! The probe's readers are reliable unless `LATENCY_READER_QOS=best_effort`. Then one table.
+//! `cargo test --all-targets` runs this binary without `--bench`: it then only says so and
+//! exits.
 //!
 //! With `-- --memory` it runs phases 1 to 3 only (the node's memory; about 2.5 min). With
 //! `-- --soak` it runs the soak instead (`soak`: 400 Hz for 30 min with a parameter change
@@ -37,7 +39,7 @@
 //!
 //! Modules: `msgs` (the probe's own message mirrors, an independent check of the node's wire
 //! format), `probe` (the DDS participants and their receiver threads), `procs` (the
-//! processes measured), `measure` (schedules and latency rows), `phases` (one function per
+//! processes measured), `soak` (the soak), `measure` (schedules and latency rows), `phases` (one function per
 //! phase above) and `report` (the table and the targets).
 
 mod measure;
