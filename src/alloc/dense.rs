@@ -131,6 +131,94 @@ pub fn householder_least_squares_stacked(
     }
 }
 
+/// The factorisation half of [`householder_least_squares_stacked`], kept so that the same
+/// matrix can be solved for many right-hand sides: `a` is left with R on and above the
+/// diagonal and the reflectors' tails below it; `head[j]` is the reflector's first entry and
+/// `vnorm2[j]` its squared norm (0: no reflector). [`householder_solve_stacked`] then gives
+/// bit for bit what the one-pass function gives.
+pub fn householder_factor_stacked(
+    a: &mut [f64],
+    rows: usize,
+    cols: usize,
+    top: usize,
+    head: &mut [f64],
+    vnorm2: &mut [f64],
+) {
+    for j in 0..cols {
+        let end = (top + j + 1).min(rows);
+        let col = j * rows;
+        vnorm2[j] = 0.0;
+        let mut norm = 0.0;
+        for i in j..end {
+            norm += a[col + i] * a[col + i];
+        }
+        let norm = norm.sqrt();
+        if norm == 0.0 {
+            head[j] = a[col + j];
+            continue;
+        }
+        let alpha = if a[col + j] > 0.0 { -norm } else { norm };
+        a[col + j] -= alpha;
+        let mut v2 = 0.0;
+        for i in j..end {
+            v2 += a[col + i] * a[col + i];
+        }
+        if v2 > 0.0 {
+            for c in j + 1..cols {
+                let cc = c * rows;
+                let mut dot = 0.0;
+                for i in j..end {
+                    dot += a[col + i] * a[cc + i];
+                }
+                let s = 2.0 * dot / v2;
+                for i in j..end {
+                    a[cc + i] -= s * a[col + i];
+                }
+            }
+        }
+        vnorm2[j] = v2;
+        head[j] = a[col + j];
+        a[col + j] = alpha;
+    }
+}
+
+/// The solve half: `b` (rows) becomes the least-squares solution in `b[..cols]`, from the
+/// factors of [`householder_factor_stacked`].
+pub fn householder_solve_stacked(
+    a: &[f64],
+    rows: usize,
+    cols: usize,
+    top: usize,
+    head: &[f64],
+    vnorm2: &[f64],
+    b: &mut [f64],
+) {
+    for j in 0..cols {
+        let v2 = vnorm2[j];
+        if v2 > 0.0 {
+            let end = (top + j + 1).min(rows);
+            let col = j * rows;
+            let mut dot = head[j] * b[j];
+            for i in j + 1..end {
+                dot += a[col + i] * b[i];
+            }
+            let s = 2.0 * dot / v2;
+            b[j] -= s * head[j];
+            for i in j + 1..end {
+                b[i] -= s * a[col + i];
+            }
+        }
+    }
+    for i in (0..cols).rev() {
+        let mut s = b[i];
+        for c in i + 1..cols {
+            s -= a[c * rows + i] * b[c];
+        }
+        let r = a[i * rows + i];
+        b[i] = if r != 0.0 { s / r } else { 0.0 };
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,5 +252,24 @@ mod tests {
             (b[0] - 1.0).abs() < 1e-12 && (b[1] - 2.0).abs() < 1e-12,
             "{b:?}"
         );
+    }
+
+    #[test]
+    fn factor_then_solve_is_bit_for_bit_the_one_pass_solve() {
+        // Stacked (top = 2) and general shapes; the entries need not have the stacked form, as
+        // both functions do the same operations on them.
+        for (rows, cols, top) in [(5usize, 3usize, 2usize), (4, 3, 4)] {
+            let a0: Vec<f64> = (0..rows * cols)
+                .map(|x| ((x * 7 + 3) % 11) as f64 / 3.0 - 1.5)
+                .collect();
+            let b0: Vec<f64> = (0..rows).map(|x| x as f64 * 0.7 - 1.0).collect();
+            let (mut a1, mut b1) = (a0.clone(), b0.clone());
+            householder_least_squares_stacked(&mut a1, rows, cols, top, &mut b1);
+            let (mut a2, mut b2) = (a0.clone(), b0.clone());
+            let (mut head, mut v2) = (vec![0.0; cols], vec![0.0; cols]);
+            householder_factor_stacked(&mut a2, rows, cols, top, &mut head, &mut v2);
+            householder_solve_stacked(&a2, rows, cols, top, &head, &v2, &mut b2);
+            assert_eq!(b1[..cols], b2[..cols]);
+        }
     }
 }

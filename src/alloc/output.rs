@@ -51,7 +51,8 @@ impl OutputPass {
     }
 
     /// Publishes the engine's answer `f` (k, clamped here to `[lb, ub]`) for `tau` into `out`:
-    /// thrust in file order, saturation flags, T·f, unallocated, status.
+    /// thrust in file order, saturation flags, T·f, unallocated, status. The common sizes run
+    /// with the thruster count known at compile time (unrolled loops, no bounds checks).
     pub fn publish(
         &self,
         f: &mut [f64],
@@ -61,28 +62,52 @@ impl OutputPass {
         answer: Answer,
         out: &mut Allocation,
     ) {
+        match f.len() {
+            4 => self.publish_fixed::<4>(f, tau, lb, ub, answer, out),
+            8 => self.publish_fixed::<8>(f, tau, lb, ub, answer, out),
+            _ => self.publish_any(f, tau, lb, ub, answer, out),
+        }
+    }
+
+    fn publish_fixed<const K: usize>(
+        &self,
+        f: &mut [f64],
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        answer: Answer,
+        out: &mut Allocation,
+    ) {
+        let f: &mut [f64; K] = f.try_into().expect("K thrusters");
+        let lb: &[f64; K] = lb[..K].try_into().expect("K bounds");
+        let ub: &[f64; K] = ub[..K].try_into().expect("K bounds");
+        self.publish_any(f, tau, lb, ub, answer, out)
+    }
+
+    #[inline(always)]
+    fn publish_any(
+        &self,
+        f: &mut [f64],
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        answer: Answer,
+        out: &mut Allocation,
+    ) {
+        let k = f.len();
+        let (lb, ub) = (&lb[..k], &ub[..k]);
+        let (min, max, tols) = (&self.min[..k], &self.max[..k], &self.saturation_tol[..k]);
         if self.enabled.len() != out.thrust.len() {
             out.thrust.iter_mut().for_each(|x| *x = 0.0);
             out.saturated.iter_mut().for_each(|x| *x = false);
         }
-        let k = f.len();
         for ((f, &lo), &hi) in f.iter_mut().zip(lb).zip(ub) {
-            let v = if f.is_nan() {
-                0.0f64.max(lo).min(hi)
-            } else {
-                f.max(lo).min(hi)
-            };
-            *f = v;
-        }
-        if k == out.thrust.len() {
-            out.thrust.copy_from_slice(f);
-        } else {
-            for (&f, &i) in f.iter().zip(&self.enabled) {
-                out.thrust[i] = f;
-            }
+            let v = if f.is_nan() { 0.0 } else { *f };
+            *f = v.max(lo).min(hi);
         }
         let mut achieved = [0.0; 6];
         for (col, &f) in self.full_enabled.chunks_exact(6).zip(f.iter()) {
+            let col: &[f64; 6] = col.try_into().expect("6 rows");
             for (a, &t) in achieved.iter_mut().zip(col) {
                 *a += t * f;
             }
@@ -90,11 +115,17 @@ impl OutputPass {
         out.achieved6 = achieved;
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;
+        let m = self.dof_rows.len();
+        let (desired, got, unallocated) = (
+            &mut out.desired[..m],
+            &mut out.achieved[..m],
+            &mut out.unallocated[..m],
+        );
         for (i, &row) in self.dof_rows.iter().enumerate() {
-            let (tau, achieved) = (tau[i], out.achieved6[row]);
-            out.desired[i] = tau;
-            out.achieved[i] = achieved;
-            out.unallocated[i] = tau - achieved;
+            let (tau, achieved) = (tau[i], achieved[row]);
+            desired[i] = tau;
+            got[i] = achieved;
+            unallocated[i] = tau - achieved;
             worst = worst.max((tau - achieved).abs());
             scale = scale.max(tau.abs());
         }
@@ -107,11 +138,21 @@ impl OutputPass {
         // Saturation flags: at a bound. A bound of 0 N is the neutral command of a two-way
         // thruster, not a limit, unless it is the thruster's own limit (a one-way thruster) and
         // the wrench is not met.
-        for c in 0..k {
-            let (f, lo, hi, tol) = (f[c], lb[c], ub[c], self.saturation_tol[c]);
-            let limit = |bound: f64, own: f64| bound.abs() > tol || (own == 0.0 && !met);
-            out.saturated[self.enabled[c]] = (f - lo <= tol && limit(lo, self.min[c]))
-                || (hi - f <= tol && limit(hi, self.max[c]));
+        let limit = |bound: f64, own: f64, tol: f64| bound.abs() > tol || (own == 0.0 && !met);
+        if k == out.thrust.len() {
+            out.thrust.copy_from_slice(f);
+            for (c, s) in out.saturated[..k].iter_mut().enumerate() {
+                let (f, lo, hi, tol) = (f[c], lb[c], ub[c], tols[c]);
+                *s = (f - lo <= tol && limit(lo, min[c], tol))
+                    || (hi - f <= tol && limit(hi, max[c], tol));
+            }
+        } else {
+            for c in 0..k {
+                let (f, lo, hi, tol) = (f[c], lb[c], ub[c], tols[c]);
+                out.thrust[self.enabled[c]] = f;
+                out.saturated[self.enabled[c]] = (f - lo <= tol && limit(lo, min[c], tol))
+                    || (hi - f <= tol && limit(hi, max[c], tol));
+            }
         }
         out.method_used = answer.method_used;
         out.iterations = answer.iterations;
