@@ -54,11 +54,13 @@ fn layout(
         // Distinct rows: 0..n sorted by random keys, the first |dofs| of them.
         let mut rows: Vec<usize> = (0..n).collect();
         rows.sort_by_key(|&r| row_keys[g][r]);
-        for c in 0..n {
+        // Thruster c of the group: entry qᵢ Wₙ[rowᵢ][c] in each of its DOFs.
+        let walsh_columns = (0..n).map(|c| w.iter().map(|row| row[c]).collect::<Vec<i8>>());
+        for wc in walsh_columns {
             let mut col = [0.0; 6];
             for (i, &d) in dofs.iter().enumerate() {
                 let qi = if negative[d] { -q[d] } else { q[d] };
-                col[d] = qi * f64::from(w[rows[i]][c]);
+                col[d] = qi * f64::from(wc[rows[i]]);
             }
             columns.push((col, g));
         }

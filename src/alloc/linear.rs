@@ -289,10 +289,11 @@ impl Engine for LinearEngine {
                     .iter()
                     .zip(lb.iter().zip(ub))
                     .any(|(&fi, (&lo, &hi))| fi > hi || fi < lo);
-                if outside {
-                    self.fixed.iter_mut().for_each(|x| *x = false);
+                if !outside {
+                    return Ok(0);
                 }
-                while outside {
+                self.fixed.iter_mut().for_each(|x| *x = false);
+                loop {
                     let mut newly = false;
                     for i in 0..k {
                         if !self.fixed[i] && (f[i] > ub[i] || f[i] < lb[i]) {
@@ -368,7 +369,13 @@ mod tests {
             }
         }
         assert!(rounds > 40, "the wrenches must saturate ({rounds} rounds)");
-        let filled = cached.cache.as_ref().unwrap().tags.iter().filter(|&&t| t != u64::MAX);
+        let filled = cached
+            .cache
+            .as_ref()
+            .unwrap()
+            .tags
+            .iter()
+            .filter(|&&t| t != u64::MAX);
         assert!(filled.count() > 1);
     }
 }
