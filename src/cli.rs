@@ -1,4 +1,4 @@
-//! The offline commands: `thrust_allocator allocate` and `thrust_allocator inspect`.
+//! The offline commands: `thrust_allocator allocate`, `inspect` and `plot` (in [`plot`]).
 //!
 //! They read the same params files as the node, so a vehicle file can be tried before ROS is
 //! ever started.
@@ -14,6 +14,8 @@ use crate::alloc::{Allocator, Status};
 use crate::config::{self, Config};
 use crate::dof::Dof;
 use crate::params::{self, ParamValue};
+
+pub mod plot;
 
 /// Default node name, used to pick the params-file section.
 pub const DEFAULT_NODE_NAME: &str = "thrust_allocator";
@@ -39,6 +41,8 @@ pub enum Command {
     /// Print the configuration matrix, its rank and singular values, and the attainable range
     /// of each DOF.
     Inspect(InspectArgs),
+    /// Draw the attainable set or the thruster layout (SVG or PNG, by the -o extension).
+    Plot(plot::PlotArgs),
 }
 
 #[derive(Args, Debug)]
@@ -92,6 +96,11 @@ pub fn run(cli: Cli) -> Result<(), String> {
             print!("{out}");
             Ok(())
         }
+        Command::Plot(p) => {
+            let out = plot::run(&p)?;
+            print!("{out}");
+            Ok(())
+        }
     }
 }
 
@@ -133,38 +142,52 @@ fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Confi
 /// control.
 pub fn parse_wrench(text: &str, controlled: &[Dof]) -> Result<[f64; 6], String> {
     let mut wrench = [0.0; 6];
+    for (dof, v) in parse_dof_values("--wrench", text, controlled)? {
+        wrench[dof.index()] = v;
+    }
+    Ok(wrench)
+}
+
+/// Parses `DOF=VALUE,...` for `flag` (e.g. `--wrench`, `--fix`) into the DOFs given, in the
+/// order given, refusing DOFs the file does not control.
+pub fn parse_dof_values(
+    flag: &str,
+    text: &str,
+    controlled: &[Dof],
+) -> Result<Vec<(Dof, f64)>, String> {
+    let mut given = Vec::new();
     let mut seen = [false; 6];
     for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let Some((name, value)) = part.split_once('=') else {
             return Err(format!(
-                "--wrench: `{part}` must be DOF=VALUE, e.g. surge=300"
+                "{flag}: `{part}` must be DOF=VALUE, e.g. surge=300"
             ));
         };
         let name = name.trim();
         let dof = Dof::parse(name).ok_or_else(|| {
-            format!("--wrench: `{name}` is not a DOF; use surge, sway, heave, roll, pitch, yaw")
+            format!("{flag}: `{name}` is not a DOF; use surge, sway, heave, roll, pitch, yaw")
         })?;
         let v: f64 = value
             .trim()
             .parse()
-            .map_err(|_| format!("--wrench: {name} = `{}` is not a number", value.trim()))?;
+            .map_err(|_| format!("{flag}: {name} = `{}` is not a number", value.trim()))?;
         if !v.is_finite() {
-            return Err(format!("--wrench: {name} ({v}) must be a finite number"));
+            return Err(format!("{flag}: {name} ({v}) must be a finite number"));
         }
         if seen[dof.index()] {
-            return Err(format!("--wrench: {name} is given twice"));
+            return Err(format!("{flag}: {name} is given twice"));
         }
         if !controlled.contains(&dof) {
             let names: Vec<&str> = controlled.iter().map(|d| d.name()).collect();
             return Err(format!(
-                "--wrench: {name} is not controlled by this vehicle file (dofs: {})",
+                "{flag}: {name} is not controlled by this vehicle file (dofs: {})",
                 names.join(", ")
             ));
         }
         seen[dof.index()] = true;
-        wrench[dof.index()] = v;
+        given.push((dof, v));
     }
-    Ok(wrench)
+    Ok(given)
 }
 
 /// `allocate`: the report as text (table or JSON).

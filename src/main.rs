@@ -1,5 +1,5 @@
 //! `thrust_allocator`: the ROS 2 node (no subcommand, or `--ros-args`), or the offline
-//! `allocate` / `inspect` commands. Errors are printed once, as `error: …`, with exit code 2.
+//! `allocate` / `inspect` / `plot` commands. Errors are printed once, as `error: …`, with exit code 2.
 
 use std::fmt::Display;
 use std::process::ExitCode;
@@ -11,7 +11,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let offline = matches!(
         args.first().map(String::as_str),
-        Some("allocate" | "inspect" | "help" | "--help" | "-h" | "--version" | "-V")
+        Some("allocate" | "inspect" | "plot" | "help" | "--help" | "-h" | "--version" | "-V")
     );
     if offline {
         match Cli::try_parse_from(std::iter::once("thrust_allocator".to_string()).chain(args)) {

@@ -22,6 +22,13 @@ pub enum PlotError {
     Draw { path: PathBuf, reason: String },
 }
 
+impl PlotError {
+    /// Refuses a path whose extension is neither .svg nor .png, before any work is done.
+    pub fn check_extension(path: &Path) -> Result<(), PlotError> {
+        Format::of(path).map(|_| ())
+    }
+}
+
 /// SVG or PNG.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
