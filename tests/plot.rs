@@ -552,6 +552,7 @@ fn bad_plot_input_is_an_error_naming_the_flag_with_exit_code_2() {
         (vec!["--x", "surge", "--y", "yaw", "--fix", "yaw=3", "-o", svg], "--fix: yaw is an axis of the plot"),
         (vec!["--x", "surge", "--y", "yaw", "--fix", "pitch=3", "-o", svg], "--fix: pitch is not controlled"),
         (vec!["--x", "surge", "--y", "yaw", "--fix", "heave=5000", "-o", svg], "--fix: the slice is empty: no thrust within the limits holds sway=0 N, heave=5000 N, roll=0 N·m"),
+        (vec!["--x", "surge", "--y", "yaw", "--wrench", "surge=1,sway=900", "-o", svg], "--wrench (its values hold the DOFs --fix leaves out): the slice is empty: no thrust within the limits holds sway=900 N"),
         (vec!["--x", "surge", "--y", "yaw", "--wrench", "surge=abc", "-o", svg], "--wrench: surge = `abc` is not a number"),
         (vec!["--x", "surge", "--y", "yaw", "--wrench", "surge=1", "--method", "wls,fast", "-o", svg], "--method:"),
     ];

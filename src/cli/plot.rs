@@ -150,8 +150,14 @@ pub fn attainable(args: &AttainableArgs) -> Result<String, String> {
             (d, v)
         })
         .collect();
+    // An empty slice comes from the held values: name the flag they came from.
     let slice = attainable_slice(&config, x, y, &held).map_err(|e| match e {
-        crate::alloc::attainable::SliceError::Empty { .. } => format!("--fix: {e}"),
+        crate::alloc::attainable::SliceError::Empty { .. } if args.fix.is_some() => {
+            format!("--fix: {e}")
+        }
+        crate::alloc::attainable::SliceError::Empty { .. } if args.wrench.is_some() => {
+            format!("--wrench (its values hold the DOFs --fix leaves out): {e}")
+        }
         other => other.to_string(),
     })?;
 
