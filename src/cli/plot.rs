@@ -310,8 +310,8 @@ pub fn thrusters(args: &ThrustersArgs) -> Result<String, String> {
         None => frame,
     };
     let note = format!(
-        "{frame}, right-handed, origin at the centre of gravity. REP 103 (base_link): x forward, y left, z up; \
-         a marine FRD file (y starboard, z down) draws with its own axes, the views then seen from below and from port."
+        "{frame}, right-handed, origin at the centre of gravity; REP 103 base_link: x forward, y left, z up \
+         (an FRD file, y starboard, z down, is drawn in its own axes: seen from below and from port)"
     );
     let title = format!(
         "{}: thruster layout ({} thrusters)",
