@@ -110,8 +110,8 @@ pub const MAX_PARAMS_FILE_BYTES: usize = 4 * 1024 * 1024;
 
 /// Most YAML values (scalars, lists and maps; keys included) one params file or `-p` value
 /// may expand to, counting every expansion of an alias again. serde_yaml 0.9 bounds alias
-/// jumps only by 100 x the document's events, which still lets a 60 KB file of aliases to a
-/// large anchor expand to ~10⁸ values (gigabytes); this caps it before anything is built.
+/// jumps only by 100 x the document's events, which still lets a 28 KB file of aliases to a
+/// large anchor expand to 1.6e7 values (gigabytes); this caps it before anything is built.
 pub const MAX_YAML_VALUES: usize = 100_000;
 
 /// Parses YAML text into a value, refusing documents that expand to more than

@@ -528,6 +528,7 @@ fn a_params_file_that_is_not_utf8_is_refused_naming_the_byte() {
 // ----------------------------------------------------------------------- -p name:=value
 
 /// The value side of `-p`: scalars, flow values, arbitrary text.
+#[cfg(feature = "node")]
 fn cli_value() -> impl Strategy<Value = String> {
     prop_oneof![
         3 => flow_value(),
@@ -538,6 +539,7 @@ fn cli_value() -> impl Strategy<Value = String> {
 }
 
 /// A whole `-p` rule: `[node:]name:=value`, or something near it.
+#[cfg(feature = "node")]
 fn param_rule() -> impl Strategy<Value = String> {
     prop_oneof![
         4 => (
@@ -895,7 +897,7 @@ fn urdf_reader_never_panics_and_vehicles_from_it_are_finite() {
 
 /// A chain of 30 000 joints (about 3.5 MiB, under the 4 MiB cap) with [`MAX_THRUSTERS`]
 /// thrusters at its end is refused in bounded time, naming the limit; one of
-/// [`MAX_CHAIN_DEPTH`] joints is read. Each thruster walks its chain to the root (the loop
+/// `MAX_CHAIN_DEPTH` joints is read. Each thruster walks its chain to the root (the loop
 /// check searched the walk so far: quadratic), so 64 walks of 30 000 joints held the node's
 /// loop for seconds.
 #[test]
@@ -940,7 +942,7 @@ fn a_deep_joint_chain_is_refused_in_bounded_time() {
     }
     let took = start.elapsed();
     println!("30 000 joints, {MAX_THRUSTERS} thrusters: refused in {took:?}");
-    assert!(took < MAX_CASE_TIME, "the deep chain took {took:?}");
+    assert!(took < DEEP_CHAIN_TIME, "the deep chain took {took:?}");
 
     // MAX_CHAIN_DEPTH joints from the root to a thruster: the thruster's parent link is
     // MAX_CHAIN_DEPTH - 1 joints deep.
@@ -951,3 +953,8 @@ fn a_deep_joint_chain_is_refused_in_bounded_time() {
         "{p:?} {d:?}"
     );
 }
+
+/// Bound of [`a_deep_joint_chain_is_refused_in_bounded_time`]: parsing 3.5 MiB of XML and 64
+/// walks of `MAX_CHAIN_DEPTH` joints took 0.5 s and 1.6 s in two runs at load 15-18; the 64
+/// quadratic walks of 30 000 joints were ~3·10¹⁰ steps.
+const DEEP_CHAIN_TIME: Duration = Duration::from_secs(5);

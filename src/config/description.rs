@@ -131,8 +131,11 @@ pub(super) fn read_urdf_vehicle(
         let (position, direction) = model
             .thruster_axis(joint, &control_frame)
             .map_err(|e| source.error(e))?;
-        // `!(.. <= ..)`: a position that overflowed to inf or NaN (huge origins) is refused too.
-        if position.iter().any(|x| !(x.abs() <= MAX_POSITION)) {
+        // A position that overflowed to inf or NaN (huge origins) is refused too.
+        if position
+            .iter()
+            .any(|x| !x.is_finite() || x.abs() > MAX_POSITION)
+        {
             return Err(source.error(UrdfError(format!(
                 "puts joint `{joint}` beyond {MAX_POSITION} m from urdf.control_frame `{control_frame}`"
             ))));
