@@ -487,8 +487,11 @@ fn assert_binary_refuses(name: &str, path: &std::path::Path, parts: &[&str]) {
     let file = path.to_str().expect("a UTF-8 path");
     let mut all = vec![file];
     all.extend(parts);
-    let (code, err) = run(&["--ros-args", "--params-file", file]);
-    assert_refused(&format!("{name} (node)"), code, &err, &all);
+    // Without the `node` feature the binary has no node to start.
+    if cfg!(feature = "node") {
+        let (code, err) = run(&["--ros-args", "--params-file", file]);
+        assert_refused(&format!("{name} (node)"), code, &err, &all);
+    }
     let (code, err) = run(&["inspect", "--params-file", file]);
     assert_refused(&format!("{name} (inspect)"), code, &err, &all);
 }
@@ -537,6 +540,7 @@ fn every_bad_configuration_of_the_catalogue_is_refused_naming_parameter_value_an
 }
 
 /// `-p` overrides are configurations too: the node names the override it came from.
+#[cfg(feature = "node")]
 #[test]
 fn a_bad_override_is_refused_naming_the_flag_value_and_reason() {
     let file = repo("params/ukwial.yaml");
