@@ -15,6 +15,11 @@
 # 6. the two-host tier: cargo test --test node_e2e and tests/ros2/run.sh again, with the
 #    node on a "vehicle" namespace and the tests on "topside", joined by a veth pair with
 #    a 1500-byte MTU (tests/ros2/twohost.sh), as a tethered ROV and a pilot's laptop
+# 7. SROS2: cargo test --release --features security --test security (the node secured with
+#    a keystore of scripts/make_keystore.sh, against ros2-client peers), in a loopback-only
+#    namespace. Needs OpenSSL's headers: libssl-dev and pkg-config are apt-installed when
+#    missing and running as root. It comes last because it rebuilds the binary with the
+#    feature (the earlier steps test the default build; the next run's step 1 relinks it).
 #
 # Steps 3 to 5 run in a loopback-only network namespace (tests/ros2/netns.sh), step 6 in
 # the two namespaces of tests/ros2/twohost.sh, so no DDS traffic leaves the machine and
@@ -58,6 +63,22 @@ else
   step "two-host tier: tests/ros2/run.sh (rclpy on topside, node on vehicle, MTU 1500)"
   ROV_TEST_TIER=twohost THRUST_ALLOCATOR_BIN="$PWD/target/release/thrust_allocator" tests/ros2/run.sh 2>&1 | tee -a "$LOG"
 fi
+
+step "SROS2: cargo test --release --features security --test security (loopback-only namespace)"
+if ! pkg-config --exists openssl 2>/dev/null; then
+  if [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+    echo "run.sh: installing libssl-dev and pkg-config (OpenSSL headers for --features security)"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get install -y -q libssl-dev pkg-config >/dev/null 2>&1 \
+      || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q libssl-dev pkg-config >/dev/null; }
+  else
+    echo "run.sh: ERROR: OpenSSL headers missing (Debian: apt-get install libssl-dev pkg-config)" >&2
+    exit 1
+  fi
+fi
+# Built (and its crates fetched) outside the namespace, which has no network.
+cargo test --release --features security --test security --no-run
+tests/ros2/netns.sh cargo test --release --offline --features security --test security 2>&1 | tee -a "$LOG"
 
 # cargo: "test result: ok. N passed; M failed; ..."; pytest: "N passed in 9.1s".
 passed=$(grep -hoE '^(test result: [a-zA-Z]+\. )?[0-9]+ passed' "$LOG" | grep -oE '[0-9]+' | awk '{s+=$1} END {print s+0}')

@@ -15,7 +15,8 @@
 //! | `--log-level LEVEL` or `--log-level logger:=LEVEL` | `debug`, `info`, `warn`, `error`, `fatal` (case-insensitive) |
 //! | `--enable-rosout-logs`, `--disable-rosout-logs` | log to `/rosout` (default on) |
 //! | `--enable-stdout-logs`, `--disable-stdout-logs` | log to the console, which is stderr (default on) |
-//! | `-e`, `--enclave`, `--log-config-file`, `--log-file-name` VALUE | accepted and ignored |
+//! | `-e`, `--enclave` ENCLAVE | the SROS2 enclave (`ROS_SECURITY_ENCLAVE_OVERRIDE` wins), see `security` |
+//! | `--log-config-file`, `--log-file-name` VALUE | accepted and ignored |
 //! | `--enable-external-lib-logs`, `--disable-external-lib-logs` | accepted and ignored |
 //!
 //! Anything outside a `--ros-args` scope is an error, because the node takes no
@@ -60,6 +61,8 @@ pub struct RosArgs {
     pub log_levels: Vec<LogLevelRule>,
     pub rosout_logs: bool,
     pub stdout_logs: bool,
+    /// `--enclave` (the last one given): the SROS2 enclave, read by `security`.
+    pub enclave: Option<String>,
 }
 
 impl Default for RosArgs {
@@ -73,6 +76,7 @@ impl Default for RosArgs {
             log_levels: Vec::new(),
             rosout_logs: true,
             stdout_logs: true,
+            enclave: None,
         }
     }
 }
@@ -143,7 +147,7 @@ pub fn parse(args: &[String]) -> Result<RosArgs, ArgError> {
             "--disable-stdout-logs" => out.stdout_logs = false,
             "--enable-external-lib-logs" | "--disable-external-lib-logs" => {}
             "-e" | "--enclave" => {
-                value("an enclave name")?;
+                out.enclave = Some(value("an enclave name")?.to_string());
             }
             "--log-config-file" | "--log-file-name" => {
                 value("a file name")?;
@@ -414,6 +418,7 @@ mod tests {
         );
         assert!(!a.rosout_logs);
         assert!(!a.stdout_logs);
+        assert_eq!(a.enclave.as_deref(), Some("/enclave"));
     }
 
     #[test]

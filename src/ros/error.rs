@@ -31,6 +31,9 @@ pub enum NodeError {
         /// Boxed: the largest error by far, and `Result<_, NodeError>` is returned everywhere.
         error: Box<ConfigError>,
     },
+    /// SROS2: the node cannot be secured as ROS's security variables ask (`security`).
+    #[error("security: {0}")]
+    Security(String),
     /// A node, namespace, topic or service name that ROS does not accept.
     #[error("{0}")]
     Name(String),

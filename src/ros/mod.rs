@@ -13,7 +13,10 @@
 //!   topic (the waiting state, accepting and refusing a description);
 //! * [`reply_limit`]: when a parameter-service reply will be fragmented, and so lost
 //!   (RustDDS 0.15.1);
+//! * [`security`]: SROS2, which enclave secures the participant (`ROS_SECURITY_*`,
+//!   `--enclave`) and the check of its files (DDS-Security itself needs the `security` feature);
 //! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
+//! * [`participant`]: the DDS participant, on the network and with the security asked for;
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
 //!
@@ -42,7 +45,9 @@ pub mod msgs;
 pub mod names;
 pub mod node;
 pub mod params;
+pub mod participant;
 pub mod reply_limit;
+pub mod security;
 pub mod supervisor;
 pub mod vehicle;
 
@@ -78,12 +83,18 @@ impl Network {
 
 /// Runs the node with the command line `args` (everything after the program name) until
 /// SIGINT or SIGTERM, then commands zero thrust and returns `Ok`. The network comes from
-/// the environment ([`Network::from_env`]). `Err` is a bad argument, parameter, file or
-/// name, or what DDS or the system refused; `main` prints it as `error: {e}` and exits 2.
+/// the environment ([`Network::from_env`]), and so does SROS2 ([`security::resolve`]).
+/// `Err` is a bad argument, parameter, file or name, a refusal to run as ROS's security
+/// variables ask, or what DDS or the system refused; `main` prints it as `error: {e}` and
+/// exits 2.
 pub fn run(args: Vec<String>) -> Result<(), NodeError> {
     let network = Network::from_env()?;
     // Check the command line and files before installing handlers or touching DDS.
-    let plan = node::plan(&args)?;
+    let mut plan = node::plan(&args)?;
+    plan.security = security::resolve(
+        &security::SecurityEnv::from_env(),
+        plan.args.enclave.as_deref(),
+    )?;
     let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
     let mut signals = signal_hook::iterator::Signals::new([
         signal_hook::consts::SIGINT,

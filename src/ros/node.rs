@@ -1,12 +1,10 @@
 //! DDS wiring: creates the node, its topics and parameter services, and runs the loop
 //! that feeds [`Supervisor`] and publishes what it decides.
 
-use std::net::{IpAddr, Ipv4Addr};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::{pin_mut, StreamExt};
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{History, QosProfile};
 use ros2_client::rcl_interfaces::{
     DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
@@ -30,7 +28,9 @@ use super::msgs::{
 };
 use super::names::NodeIdentity;
 use super::params::{self, ParamStore, SetOutcome};
+use super::participant::create_context;
 use super::reply_limit::Replies;
+use super::security::Decision;
 use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::Network;
@@ -77,6 +77,9 @@ pub struct Plan {
     /// The start-up parameters (what the first description is validated with).
     pub startup: ParamMap,
     pub topics: Topics,
+    /// SROS2: how the participant is secured (`Off` unless [`super::run`] reads the
+    /// environment), and a permissive fall-back to warn about.
+    pub security: Decision,
 }
 
 /// Fully qualified names of the node's topics, after remapping.
@@ -152,29 +155,8 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
         vehicle,
         startup: map,
         topics,
+        security: Decision::default(),
     })
-}
-
-/// The DDS participant; `localhost_only` advertises and multicasts on loopback only.
-///
-/// Known limitation (RustDDS 0.15.1): a fragmented sample that carries inline QoS is
-/// written malformed, and every service reply carries the request identity in inline
-/// QoS. So a reply larger than one datagram (~1.3 KB towards a peer reached over a
-/// 1500-byte-MTU interface: `ros2 param list`/`dump` of this node) never arrives. Peers
-/// that advertise only loopback locators get 64 KB datagrams and are not affected
-/// (a loopback-only network namespace, or RustDDS peers with `localhost_only`).
-fn create_context(network: Network) -> Result<Context, NodeError> {
-    let Network {
-        domain_id,
-        localhost_only,
-    } = network;
-    let what = || format!("a DDS participant in domain {domain_id}");
-    let mut builder = DomainParticipantBuilder::new(domain_id);
-    if localhost_only {
-        builder = builder.with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
-    }
-    let participant = builder.build().map_err(|e| NodeError::dds(what(), e))?;
-    Context::from_domain_participant(participant).map_err(|e| NodeError::dds(what(), e))
 }
 
 fn ros_name(full: &str) -> Result<Name, NodeError> {
@@ -307,7 +289,17 @@ fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
         &plan.args.log_levels,
         plan.args.stdout_logs,
     );
-    let context = create_context(network)?;
+    if let Some(warning) = &plan.security.warning {
+        log.log(LogLevel::Warn, warning);
+    }
+    let context = create_context(network, &plan.security.security)?;
+    if let super::security::Security::Enclave { enclave, dir } = &plan.security.security {
+        let dir = dir.display();
+        log.log(
+            LogLevel::Info,
+            &format!("SROS2: secured with enclave {enclave} ({dir})"),
+        );
+    }
     let declared = plan
         .vehicle
         .as_ref()
@@ -386,6 +378,7 @@ async fn serve(
         vehicle,
         startup,
         topics,
+        security: _,
     } = plan;
     let fqn = id.fully_qualified_name();
     // ros2-client's Spinner is not run: it would subscribe `/clock` as
