@@ -39,6 +39,9 @@ pub enum Command {
     /// Print the configuration matrix, its rank and singular values, and the attainable range
     /// of each DOF.
     Inspect(InspectArgs),
+    /// Live terminal view of a running node: wrench desired / achieved / unallocated, thrust
+    /// per thruster, status; keys switch the method and toggle thrusters (ROS 2, over DDS).
+    Monitor(MonitorArgs),
 }
 
 #[derive(Args, Debug)]
@@ -79,6 +82,27 @@ pub struct InspectArgs {
     pub files: FileArgs,
 }
 
+/// `monitor`: which node to watch, and how. Plain data: the monitor itself lives in
+/// `ros::monitor` (feature `node`), which `main` hands these to.
+#[derive(Args, Debug, Clone)]
+pub struct MonitorArgs {
+    /// Namespace of the node, e.g. /rov1.
+    #[arg(long, value_name = "NS", default_value = "/")]
+    pub namespace: String,
+    /// Name of the node.
+    #[arg(long = "node-name", value_name = "NAME", default_value = DEFAULT_NODE_NAME)]
+    pub node_name: String,
+    /// Print one snapshot and exit (with --json: as one JSON object) instead of the live view.
+    #[arg(long)]
+    pub once: bool,
+    /// With --once: print the snapshot as one JSON object.
+    #[arg(long, requires = "once")]
+    pub json: bool,
+    /// With --once: seconds to wait for the node's messages before giving up (exit 2).
+    #[arg(long, value_name = "SECONDS", default_value_t = 5.0, requires = "once")]
+    pub timeout: f64,
+}
+
 /// Runs a parsed command, writing its report to stdout. The error is the user-facing message.
 pub fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
@@ -92,6 +116,8 @@ pub fn run(cli: Cli) -> Result<(), String> {
             print!("{out}");
             Ok(())
         }
+        // `main` runs the monitor (it needs the ROS 2 layer, which this module must not import).
+        Command::Monitor(_) => Err("monitor: run it through the thrust_allocator binary".into()),
     }
 }
 

@@ -1,20 +1,23 @@
-//! `thrust_allocator`: the ROS 2 node (no subcommand, or `--ros-args`), or the offline
-//! `allocate` / `inspect` commands. Errors are printed once, as `error: …`, with exit code 2.
+//! `thrust_allocator`: the ROS 2 node (no subcommand, or `--ros-args`), the offline
+//! `allocate` / `inspect` commands, or `monitor`, the live view of a running node. Errors are printed once, as `error: …`, with exit code 2.
 
 use std::fmt::Display;
 use std::process::ExitCode;
 
 use clap::Parser;
-use rov_thrust_allocator::cli::{self, Cli};
+use rov_thrust_allocator::cli::{self, Cli, Command, MonitorArgs};
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let offline = matches!(
         args.first().map(String::as_str),
-        Some("allocate" | "inspect" | "help" | "--help" | "-h" | "--version" | "-V")
+        Some("allocate" | "inspect" | "monitor" | "help" | "--help" | "-h" | "--version" | "-V")
     );
     if offline {
         match Cli::try_parse_from(std::iter::once("thrust_allocator".to_string()).chain(args)) {
+            Ok(Cli {
+                command: Command::Monitor(m),
+            }) => exit(run_monitor(m)),
             Ok(parsed) => exit(cli::run(parsed)),
             // clap prints usage errors as `error: …` (exit 2) and help/version (exit 0) itself.
             Err(e) => e.exit(),
@@ -44,4 +47,22 @@ fn run_node(args: Vec<String>) -> Result<(), rov_thrust_allocator::ros::NodeErro
 fn run_node(args: Vec<String>) -> Result<(), &'static str> {
     let _ = args;
     Err("this build has no ROS 2 node (built without the `node` feature); use `allocate` or `inspect`, or rebuild with default features")
+}
+
+#[cfg(feature = "node")]
+fn run_monitor(args: MonitorArgs) -> Result<(), rov_thrust_allocator::ros::monitor::MonitorError> {
+    use rov_thrust_allocator::ros::monitor;
+    monitor::run(monitor::Options {
+        namespace: args.namespace,
+        node_name: args.node_name,
+        once: args.once,
+        json: args.json,
+        timeout_s: args.timeout,
+    })
+}
+
+#[cfg(not(feature = "node"))]
+fn run_monitor(args: MonitorArgs) -> Result<(), &'static str> {
+    let _ = args;
+    Err("this build has no ROS 2 monitor (built without the `node` feature); rebuild with default features")
 }

@@ -16,6 +16,8 @@
 //! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
+//! * [`monitor`]: `thrust_allocator monitor`, a live terminal view of a running node (its
+//!   own DDS node: it subscribes to the node's outputs and calls its parameter services).
 //!
 //! # Interface
 //!
@@ -38,6 +40,7 @@ pub mod clock;
 pub mod description;
 pub mod error;
 pub mod log;
+pub mod monitor;
 pub mod msgs;
 pub mod names;
 pub mod node;

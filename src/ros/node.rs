@@ -58,7 +58,7 @@ pub const QOS_DEPTH: usize = 10;
 pub const IN_ORDER_BACKLOG: usize = 3;
 
 /// Reliable, volatile, keep last 10: the ROS default for publishers.
-fn reliable_qos() -> QosProfile {
+pub(crate) fn reliable_qos() -> QosProfile {
     QosProfile::publisher_default().history(History::KeepLast { depth: QOS_DEPTH })
 }
 
@@ -163,7 +163,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
 /// 1500-byte-MTU interface: `ros2 param list`/`dump` of this node) never arrives. Peers
 /// that advertise only loopback locators get 64 KB datagrams and are not affected
 /// (a loopback-only network namespace, or RustDDS peers with `localhost_only`).
-fn create_context(network: Network) -> Result<Context, NodeError> {
+pub(crate) fn create_context(network: Network) -> Result<Context, NodeError> {
     let Network {
         domain_id,
         localhost_only,

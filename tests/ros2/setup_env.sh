@@ -10,7 +10,8 @@
 # Afterwards:  . tests/ros2/env.sh   (sets LD_LIBRARY_PATH, RMW_IMPLEMENTATION, ...)
 #
 # Needs: python3 (3.10-3.13 with venv + headers), a C/C++ compiler, cmake, PyPI.
-# cmake (and a compiler) are apt-installed when missing and running as root.
+# cmake (and a compiler), and tmux (for tests/monitor.rs), are apt-installed when missing
+# and running as root.
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -63,6 +64,28 @@ PY_TOOLS=(
 # NOTE: the ros2 command line (ros2cli, ros2topic, ros2param, ...) is not published
 # as wheels on PyPI (checked: "No matching distribution found for ros-ros2cli").
 
+# apt-get install the packages named, when there are any (root only; otherwise say what to
+# install and stop).
+apt_install() {
+  (($#)) || return 0
+  if [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+    log "installing missing system packages: $*"
+    mkdir -p "$LOG_DIR"
+    export DEBIAN_FRONTEND=noninteractive
+    if ! apt-get install -y -q "$@" >>"$LOG_DIR/apt.log" 2>&1; then
+      apt-get update -q >>"$LOG_DIR/apt.log" 2>&1 || die "apt-get update failed, see $LOG_DIR/apt.log"
+      apt-get install -y -q "$@" >>"$LOG_DIR/apt.log" 2>&1 \
+        || die "apt-get install $* failed, see $LOG_DIR/apt.log"
+    fi
+  else
+    die "missing $*; install them (e.g. apt-get install -y $*) or run this script as root"
+  fi
+}
+
+# tmux runs `thrust_allocator monitor` in tests/monitor.rs; checked on every run, since the
+# venv below may already be complete.
+command -v tmux >/dev/null || apt_install tmux
+
 # ---------------------------------------------------------------- stamp / reuse
 hash_inputs() {
   {
@@ -95,20 +118,7 @@ command -v make >/dev/null || need_apt+=(make)
 command -v cc >/dev/null || need_apt+=(gcc)
 command -v c++ >/dev/null || need_apt+=(g++)
 command -v ip >/dev/null || need_apt+=(iproute2)   # tests/ros2/netns.sh
-if ((${#need_apt[@]})); then
-  if [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
-    log "installing missing system packages: ${need_apt[*]}"
-    mkdir -p "$LOG_DIR"
-    export DEBIAN_FRONTEND=noninteractive
-    if ! apt-get install -y -q "${need_apt[@]}" >"$LOG_DIR/apt.log" 2>&1; then
-      apt-get update -q >>"$LOG_DIR/apt.log" 2>&1 || die "apt-get update failed, see $LOG_DIR/apt.log"
-      apt-get install -y -q "${need_apt[@]}" >>"$LOG_DIR/apt.log" 2>&1 \
-        || die "apt-get install ${need_apt[*]} failed, see $LOG_DIR/apt.log"
-    fi
-  else
-    die "missing ${need_apt[*]}; install them (e.g. apt-get install -y ${need_apt[*]}) or run this script as root"
-  fi
-fi
+apt_install "${need_apt[@]}"
 
 # ------------------------------------------------------------------- the venv
 mkdir -p "$LOG_DIR"
