@@ -138,6 +138,27 @@ impl Tmux {
         );
     }
 
+    /// The exit status of the dead pane's process (tmux may see the pane's end before it has
+    /// reaped the process: wait for the status), or `signal N`.
+    fn exit_status(&self) -> String {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            let status = self.pane("#{pane_dead_status}");
+            let signal = self.pane("#{pane_dead_signal}");
+            if !status.is_empty() {
+                return status;
+            }
+            if !signal.is_empty() {
+                return format!("signal {signal}");
+            }
+            assert!(
+                Instant::now() < deadline,
+                "tmux never reported the monitor's exit status"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     fn pane(&self, format: &str) -> String {
         let out = self.tmux(&["display-message", "-p", "-t", "mon", format]);
         String::from_utf8_lossy(&out.stdout).trim().to_string()
@@ -433,14 +454,19 @@ fn live_view_shows_the_nodes_numbers_switches_method_and_shows_a_refusal() {
                     && s.contains(&format!("method = {method}: accepted by the node"))
             },
         );
-        let used = p
-            .statuses
-            .got
-            .iter()
-            .rev()
-            .find(|(_, s)| s.method == method)
-            .map(|(_, s)| s.method_used.clone())
-            .expect("an allocation_status with the new method");
+        let used = p.until(
+            Some(&big),
+            support::FOLLOW_UP_TIMEOUT,
+            "no allocation_status with the new method reached the probe",
+            |p| {
+                p.statuses
+                    .got
+                    .iter()
+                    .rev()
+                    .find(|(_, s)| s.method == method)
+                    .map(|(_, s)| s.method_used.clone())
+            },
+        );
         assert!(
             line(&screen, " status ").contains(&format!("(used: {used})")),
             "{screen}"
@@ -525,7 +551,7 @@ fn live_view_shows_the_nodes_numbers_switches_method_and_shows_a_refusal() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert_eq!(t.pane("#{pane_dead_status}"), "0");
+    assert_eq!(t.exit_status(), "0");
     assert_eq!(
         t.pane("#{alternate_on}"),
         "0",
@@ -564,7 +590,7 @@ fn live_view_without_a_node_says_no_data_and_ctrl_c_restores_the_terminal() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert_eq!(t.pane("#{pane_dead_status}"), "0");
+    assert_eq!(t.exit_status(), "0");
     assert_eq!(
         t.pane("#{alternate_on}"),
         "0",

@@ -15,10 +15,11 @@ use ros2_client::{
 };
 use serde::de::DeserializeOwned;
 
-use super::super::msgs::{AllocationStatus, DiagnosticArray, ThrustCommand, MSGS_PACKAGE};
-use super::super::node::{create_context, reliable_qos};
-use super::super::{Network, NodeError};
-use super::Target;
+use super::model::{Model, Notice};
+use super::target::Target;
+use crate::ros::msgs::{AllocationStatus, DiagnosticArray, ThrustCommand, MSGS_PACKAGE};
+use crate::ros::node::{create_context, reliable_qos};
+use crate::ros::{Network, NodeError};
 
 /// A request unanswered for this long is sent again: a request sent before the node's
 /// service has matched the monitor's client is lost (the services are volatile). Every
@@ -226,6 +227,52 @@ impl Link {
         self.set.send(req, now);
     }
 
+    /// Feeds what arrived into the model, and asks for the parameters that are due.
+    pub fn feed(&mut self, model: &mut Model, now: Instant) {
+        for event in self.poll(now) {
+            match event {
+                Event::Status(m) => model.on_status(m, now),
+                Event::Command(m) => model.on_command(m, now),
+                Event::Diagnostics(m) => model.on_diagnostics(m, now),
+                Event::Params(names, values) => model.on_params(names, values),
+                Event::SetResult {
+                    name,
+                    value,
+                    result,
+                } => {
+                    model.notice = Some(match result {
+                        Ok(()) => Notice {
+                            text: format!("{name} = {value}: accepted by the node"),
+                            refused: false,
+                        },
+                        Err(reason) => Notice {
+                            text: format!("! {name} = {value} refused by the node: {reason}"),
+                            refused: true,
+                        },
+                    })
+                }
+                // A read is asked again at the next refresh; a change the user asked for says so.
+                Event::NoAnswer { service, what } => {
+                    if service == "set_parameters" {
+                        model.notice = Some(Notice {
+                            text: format!(
+                                "! {what}: no answer from {} set_parameters within {} s",
+                                model.node,
+                                SERVICE_TIMEOUT.as_secs()
+                            ),
+                            refused: true,
+                        });
+                    }
+                }
+            }
+        }
+        for names in model.params_due(now) {
+            self.get(names, now);
+        }
+    }
+}
+
+impl Link {
     /// Everything that arrived since the last poll, in topic order.
     pub fn poll(&mut self, now: Instant) -> Vec<Event> {
         let mut out = Vec::new();

@@ -8,22 +8,22 @@
 //!
 //! * [`model`]: what it knows and shows (pure, time passed in);
 //! * [`view`]: one frame with ratatui;
-//! * [`link`]: its DDS node, subscriptions and parameter-service calls;
+//! * [`target`]: the node watched, its topics, and [`MonitorError`];
+//! * [`link`]: its DDS node, subscriptions and parameter-service calls, fed into the model;
 //! * [`tui`]: the full-screen loop and keys (crossterm), and restoring the terminal.
 
 pub mod link;
 pub mod model;
+pub mod target;
 pub mod tui;
 pub mod view;
 
 use std::time::{Duration, Instant};
 
-use thiserror::Error;
-
-use super::names::{normalize_namespace, validate_node_name};
-use super::{Network, NodeError};
-use link::{Event, Link};
-use model::{Model, Notice};
+use super::Network;
+use link::Link;
+use model::Model;
+pub use target::{MonitorError, Target};
 
 /// How the monitor was asked to run (`thrust_allocator monitor`'s flags, as plain data).
 #[derive(Clone, Debug, PartialEq)]
@@ -38,106 +38,6 @@ pub struct Options {
     pub json: bool,
     /// With `once`: how long to wait for the node's messages, s.
     pub timeout_s: f64,
-}
-
-/// Everything the monitor can fail with; `main` prints it as `error: {e}` (exit 2).
-#[derive(Debug, Error)]
-pub enum MonitorError {
-    /// A flag with a value the monitor cannot use.
-    #[error("{0}")]
-    Flag(String),
-    /// The environment or DDS refused (the same errors as the node's).
-    #[error(transparent)]
-    Node(#[from] NodeError),
-    /// `--once`: nothing came from the node in time.
-    #[error("no data from {node} within {timeout_s} s (no allocation_status and thrust_command on {topics}); is the node running, on this ROS_DOMAIN_ID?")]
-    NoData {
-        node: String,
-        timeout_s: f64,
-        topics: String,
-    },
-    /// The terminal refused raw mode, the alternate screen or a write.
-    #[error("terminal: {0}")]
-    Terminal(String),
-}
-
-/// The node watched, and its topics' names.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Target {
-    pub namespace: String,
-    pub name: String,
-    /// `/ns/name`.
-    pub fqn: String,
-    pub allocation_status: String,
-    pub thrust_command: String,
-    pub diagnostics: String,
-}
-
-impl Target {
-    /// Validates the names as ROS does (the same rules as the node's `__ns`, `__node`).
-    pub fn new(namespace: &str, name: &str) -> Result<Target, MonitorError> {
-        let namespace = normalize_namespace(namespace)
-            .map_err(|e| MonitorError::Flag(format!("--namespace: `{namespace}`: {e}")))?;
-        validate_node_name(name)
-            .map_err(|e| MonitorError::Flag(format!("--node-name: `{name}`: {e}")))?;
-        let fqn = crate::params::fully_qualified_name(name, &namespace);
-        let in_ns = |t: &str| match namespace.as_str() {
-            "/" => format!("/{t}"),
-            ns => format!("{ns}/{t}"),
-        };
-        Ok(Target {
-            allocation_status: in_ns("allocation_status"),
-            thrust_command: in_ns("thrust_command"),
-            diagnostics: "/diagnostics".to_string(),
-            namespace,
-            name: name.to_string(),
-            fqn,
-        })
-    }
-}
-
-/// Feeds what the link heard into the model, and asks for the parameters that are due.
-pub fn apply(link: &mut Link, model: &mut Model, now: Instant) {
-    for event in link.poll(now) {
-        match event {
-            Event::Status(m) => model.on_status(m, now),
-            Event::Command(m) => model.on_command(m, now),
-            Event::Diagnostics(m) => model.on_diagnostics(m, now),
-            Event::Params(names, values) => model.on_params(names, values),
-            Event::SetResult {
-                name,
-                value,
-                result,
-            } => {
-                model.notice = Some(match result {
-                    Ok(()) => Notice {
-                        text: format!("{name} = {value}: accepted by the node"),
-                        refused: false,
-                    },
-                    Err(reason) => Notice {
-                        text: format!("! {name} = {value} refused by the node: {reason}"),
-                        refused: true,
-                    },
-                })
-            }
-            // A read is asked again at the next refresh; a change the user asked for says so.
-            Event::NoAnswer { service, what } => {
-                if service == "set_parameters" {
-                    model.notice = Some(Notice {
-                        text: format!(
-                            "! {what}: no answer from {} set_parameters within {} s",
-                            model.node,
-                            link::SERVICE_TIMEOUT.as_secs()
-                        ),
-                        refused: true,
-                    });
-                }
-            }
-        }
-    }
-    for names in model.params_due(now) {
-        link.get(names, now);
-    }
 }
 
 /// Waits this long after the first status for `/diagnostics` (published at 1 Hz) and the
@@ -163,7 +63,7 @@ fn once(
     let mut first = None;
     loop {
         let now = Instant::now();
-        apply(&mut link, &mut model, now);
+        link.feed(&mut model, now);
         let have = model.status.is_some() && model.command.is_some();
         if have && first.is_none() {
             first = Some(now);

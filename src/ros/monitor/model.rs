@@ -11,9 +11,9 @@ use std::time::{Duration, Instant};
 use ros2_client::ParameterValue;
 use serde_json::{json, Map, Value};
 
-use super::super::msgs::{AllocationStatus, DiagnosticArray, DiagnosticStatus, ThrustCommand};
 use crate::config::Method;
 use crate::dof::Dof;
+use crate::ros::msgs::{AllocationStatus, DiagnosticArray, DiagnosticStatus, ThrustCommand};
 
 /// With no message from the node for this long, the monitor says so instead of showing the
 /// last numbers as live. The node repeats its zero command at least every `wrench_timeout`

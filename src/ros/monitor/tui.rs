@@ -18,7 +18,7 @@ use ros2_client::ParameterValue;
 
 use super::link::Link;
 use super::model::{action_for, next_method, Action, Model, Notice};
-use super::{apply, MonitorError};
+use super::target::MonitorError;
 
 /// One frame every this long: 15 Hz.
 pub const FRAME: Duration = Duration::from_millis(66);
@@ -116,7 +116,7 @@ pub fn run(mut link: Link, mut model: Model) -> Result<(), MonitorError> {
     let term = |e: io::Error| MonitorError::Terminal(e.to_string());
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
-        apply(&mut link, &mut model, now);
+        link.feed(&mut model, now);
         screen
             .terminal
             .draw(|f| super::view::draw(f, &model, now))
