@@ -32,7 +32,8 @@ pub const SERVICE_TIMEOUT: Duration = Duration::from_secs(10);
 /// What the link heard.
 #[derive(Debug)]
 pub enum Event {
-    Status(AllocationStatus),
+    /// Boxed: much larger than the other variants.
+    Status(Box<AllocationStatus>),
     Command(ThrustCommand),
     Diagnostics(DiagnosticArray),
     /// `get_parameters` answered: the names asked for and their values (NOT_SET where the
@@ -231,7 +232,7 @@ impl Link {
     pub fn feed(&mut self, model: &mut Model, now: Instant) {
         for event in self.poll(now) {
             match event {
-                Event::Status(m) => model.on_status(m, now),
+                Event::Status(m) => model.on_status(*m, now),
                 Event::Command(m) => model.on_command(m, now),
                 Event::Diagnostics(m) => model.on_diagnostics(m, now),
                 Event::Params(names, values) => model.on_params(names, values),
@@ -277,7 +278,7 @@ impl Link {
     pub fn poll(&mut self, now: Instant) -> Vec<Event> {
         let mut out = Vec::new();
         while let Ok(Some((m, _))) = self.status.take() {
-            out.push(Event::Status(m));
+            out.push(Event::Status(Box::new(m)));
         }
         while let Ok(Some((m, _))) = self.command.take() {
             out.push(Event::Command(m));

@@ -44,7 +44,7 @@ pub fn dof_bar(desired: f64, achieved: f64, width: usize) -> String {
 /// A bar of one thruster inside `[min, max]`: `┼` at zero, `█` from zero to the thrust.
 pub fn thrust_bar(thrust: f64, min: f64, max: f64, width: usize) -> String {
     let mut cells = vec!['·'; width];
-    if !(max > min) || !thrust.is_finite() {
+    if max.partial_cmp(&min) != Some(std::cmp::Ordering::Greater) || !thrust.is_finite() {
         return cells.into_iter().collect();
     }
     let at = |x: f64| -> usize {
