@@ -21,6 +21,8 @@
 //! * [`participant`]: the DDS participant, on the network and with the security asked for;
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
+//! * [`monitor`]: `thrust_allocator monitor`, a live terminal view of a running node (its
+//!   own DDS node: it subscribes to the node's outputs and calls its parameter services).
 //!
 //! # Interface
 //!
@@ -44,6 +46,7 @@ pub mod description;
 pub mod entities;
 pub mod error;
 pub mod log;
+pub mod monitor;
 pub mod msgs;
 pub mod names;
 pub mod node;
