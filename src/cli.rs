@@ -1,4 +1,4 @@
-//! The offline commands: `thrust_allocator allocate` and `thrust_allocator inspect`.
+//! The offline commands: `thrust_allocator allocate`, `inspect` and `replay`.
 //!
 //! They read the same params files as the node, so a vehicle file can be tried before ROS is
 //! ever started.
@@ -39,6 +39,43 @@ pub enum Command {
     /// Print the configuration matrix, its rank and singular values, and the attainable range
     /// of each DOF.
     Inspect(InspectArgs),
+    /// Run a recorded bag's WrenchStamped messages through one or more methods and compare.
+    Replay(ReplayArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// The bag: a rosbag2 directory (with metadata.yaml), or one .mcap or .db3 file.
+    #[arg(value_name = "BAG")]
+    pub bag: PathBuf,
+    #[command(flatten)]
+    pub files: FileArgs,
+    /// Topic of the geometry_msgs/msg/WrenchStamped messages.
+    #[arg(long, value_name = "TOPIC", default_value = "/wrench")]
+    pub topic: String,
+    /// Method to replay (repeatable, or comma-separated; each is an independent run):
+    /// qp | wls | pseudoinverse | svd | walsh. Default: the file's method.
+    #[arg(long = "method", value_name = "METHOD", value_delimiter = ',')]
+    pub methods: Vec<String>,
+    /// Override the file's saturation policy: clip | scale | redistribute.
+    #[arg(long, value_name = "POLICY")]
+    pub saturation: Option<String>,
+    /// Write one JSON line per wrench and method (allocate --json's keys plus index, stamp,
+    /// method).
+    #[arg(long, value_name = "FILE")]
+    pub jsonl: Option<PathBuf>,
+    /// Write a new MCAP bag of each method's thrust_command, allocation_status and
+    /// achieved_wrench beside the input: a directory (rosbag2), or a file ending in .mcap.
+    #[arg(long, value_name = "OUT_BAG")]
+    pub write: Option<PathBuf>,
+}
+
+/// How a command that ran ended: everything done, or part of the input unread (exit 1).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Done {
+    Complete,
+    /// The message says what was left out.
+    Partial(String),
 }
 
 #[derive(Args, Debug)]
@@ -80,19 +117,49 @@ pub struct InspectArgs {
 }
 
 /// Runs a parsed command, writing its report to stdout. The error is the user-facing message.
-pub fn run(cli: Cli) -> Result<(), String> {
-    match cli.command {
-        Command::Allocate(a) => {
-            let out = allocate(&a)?;
-            print!("{out}");
-            Ok(())
+pub fn run(cli: Cli) -> Result<Done, String> {
+    let out = match cli.command {
+        Command::Allocate(a) => allocate(&a)?,
+        Command::Inspect(i) => inspect(&i)?,
+        Command::Replay(r) => {
+            let replayed = replay(&r)?;
+            print!("{}", replayed.report);
+            return Ok(match replayed.truncated {
+                Some(t) => Done::Partial(format!("truncated bag: {t}")),
+                None => Done::Complete,
+            });
         }
-        Command::Inspect(i) => {
-            let out = inspect(&i)?;
-            print!("{out}");
-            Ok(())
+    };
+    print!("{out}");
+    Ok(Done::Complete)
+}
+
+/// `replay`: one configuration per `--method` (the file's own without one), then the runs.
+pub fn replay(args: &ReplayArgs) -> Result<crate::replay::Replayed, String> {
+    let methods: Vec<Option<&String>> = if args.methods.is_empty() {
+        vec![None]
+    } else {
+        args.methods.iter().map(Some).collect()
+    };
+    let mut configs: Vec<Config> = Vec::new();
+    for m in methods {
+        let c = load(
+            &args.files,
+            &[("method", m), ("saturation", args.saturation.as_ref())],
+        )?;
+        if configs.iter().any(|k| k.method == c.method) {
+            return Err(format!("--method: {} is given twice", c.method));
         }
+        configs.push(c);
     }
+    crate::replay::replay(&crate::replay::Options {
+        bag: &args.bag,
+        topic: &args.topic,
+        configs,
+        json: args.files.json,
+        jsonl: args.jsonl.clone(),
+        write: args.write.clone(),
+    })
 }
 
 fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Config, String> {
@@ -194,46 +261,7 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
     };
 
     if args.files.json {
-        let by_dof = |v: &[f64]| -> Value {
-            let mut m = Map::new();
-            for (d, x) in config.dofs.iter().zip(v) {
-                m.insert(d.name().into(), json!(x));
-            }
-            Value::Object(m)
-        };
-        let command: Vec<Value> = (0..names.len())
-            .map(|i| {
-                if config.curve_of(i).is_some() {
-                    json!(commands[i])
-                } else {
-                    Value::Null
-                }
-            })
-            .collect();
-        let units: Vec<Value> = (0..names.len())
-            .map(|i| {
-                if config.curve_of(i).is_some() {
-                    json!(units[i])
-                } else {
-                    Value::Null
-                }
-            })
-            .collect();
-        let v = json!({
-            "method": config.method.as_str(),
-            "method_used": a.method_used.as_str(),
-            "thrusters": names,
-            "thrust": a.thrust,
-            "command": command,
-            "command_unit": units,
-            "desired": by_dof(&a.desired),
-            "achieved": by_dof(&a.achieved),
-            "unallocated": by_dof(&a.unallocated),
-            "saturated": a.saturated,
-            "status": a.status.as_str(),
-            "status_text": status_text,
-            "iterations": a.iterations,
-        });
+        let v = crate::replay::report::allocation_json(&config, &mut allocator);
         return Ok(format!(
             "{}\n",
             serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?

@@ -24,7 +24,9 @@
 //!    (thrust → command curves);
 //! 4. [`config`]: parameters → validated [`config::Config`];
 //! 5. [`alloc`]: the allocators, built once per configuration, called per tick;
-//! 6. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
+//! 6. [`replay`]: a recorded bag's wrenches through the allocators (bag reading, CDR, the
+//!    per-method statistics, a written MCAP bag of the node's outputs);
+//! 7. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
 
 pub mod alloc;
 pub mod cli;
@@ -32,6 +34,7 @@ pub mod config;
 pub mod dof;
 pub mod geometry;
 pub mod params;
+pub mod replay;
 pub mod thruster;
 pub mod urdf;
 

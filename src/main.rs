@@ -1,21 +1,29 @@
 //! `thrust_allocator`: the ROS 2 node (no subcommand, or `--ros-args`), or the offline
-//! `allocate` / `inspect` commands. Errors are printed once, as `error: …`, with exit code 2.
+//! `allocate` / `inspect` / `replay` commands. Errors are printed once, as `error: …`, with
+//! exit code 2; a command that could read only part of its input (a truncated bag) says so
+//! the same way, with exit code 1.
 
 use std::fmt::Display;
 use std::process::ExitCode;
 
 use clap::Parser;
-use rov_thrust_allocator::cli::{self, Cli};
+use rov_thrust_allocator::cli::{self, Cli, Done};
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let offline = matches!(
         args.first().map(String::as_str),
-        Some("allocate" | "inspect" | "help" | "--help" | "-h" | "--version" | "-V")
+        Some("allocate" | "inspect" | "replay" | "help" | "--help" | "-h" | "--version" | "-V")
     );
     if offline {
         match Cli::try_parse_from(std::iter::once("thrust_allocator".to_string()).chain(args)) {
-            Ok(parsed) => exit(cli::run(parsed)),
+            Ok(parsed) => match cli::run(parsed) {
+                Ok(Done::Partial(why)) => {
+                    eprintln!("error: {why}");
+                    ExitCode::from(1)
+                }
+                other => exit(other.map(|_| ())),
+            },
             // clap prints usage errors as `error: …` (exit 2) and help/version (exit 0) itself.
             Err(e) => e.exit(),
         }

@@ -3,7 +3,8 @@
 //! Reads every `crate::…`, `super::…` and `self::…` path in `src/` (and, in a `mod.rs` or
 //! `lib.rs`, paths that start with one of its own child modules), maps each to the module it
 //! names, and fails on any import circle, naming it. It also checks the layer order the crate
-//! doc states: params → dof → geometry, thruster, urdf → config → alloc → cli, ros.
+//! doc states: params → dof → geometry, thruster, urdf → config → alloc → plot → replay → cli,
+//! ros.
 //!
 //! Comments are left out (a doc link is not an import), and so is a file's trailing
 //! `#[cfg(test)]` module: test code may use any module.
@@ -266,6 +267,8 @@ fn top_level_modules_import_only_lower_layers() {
         &["geometry", "thruster", "urdf"],
         &["config"],
         &["alloc"],
+        &["plot"],
+        &["replay"],
         &["cli", "ros"],
     ];
     let layer_of = |m: &[String]| {

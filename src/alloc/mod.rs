@@ -18,6 +18,7 @@ pub mod engine;
 pub mod linear;
 mod output;
 pub mod qp;
+pub mod screen;
 pub mod sparse;
 pub mod status;
 pub mod walsh;

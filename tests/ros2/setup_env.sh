@@ -51,6 +51,7 @@ PY_TOOLS=(
   catkin-pkg
   "numpy>=1.26,<3"
   "pytest>=8"
+  rosbags==0.10.11   # replay tests (tests/replay/): writes and reads rosbag2 bags, mcap and sqlite3
   pytest-timeout   # per-test safety net (tests/ros2/pytest.ini); every wait is bounded anyway
   # colcon tier (tests/colcon/run.sh): what a user builds the package with.
   # colcon-ros-cargo pulls in colcon-cargo and cargo-ament-build (the PyPI wheel ships

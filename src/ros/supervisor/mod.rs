@@ -16,6 +16,8 @@ pub mod messages;
 
 use std::time::{Duration, Instant};
 
+use crate::alloc::screen::screen_wrench;
+
 use super::log::LogLevel;
 use super::msgs::{AllocationStatus, DiagnosticArray, DiagnosticStatus, Time, WrenchStamped};
 use super::vehicle::{Outcome, Vehicle};
@@ -58,10 +60,6 @@ pub struct Supervisor {
     period_rejected: u64,
     last_reject_reason: String,
 }
-
-const VECTOR_NAMES: [&str; 6] = [
-    "force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z",
-];
 
 impl Supervisor {
     /// Starts in Idle and returns the start-up zero command.
@@ -119,22 +117,11 @@ impl Supervisor {
         Duration::try_from_secs_f64(self.vehicle.settings().wrench_timeout).unwrap_or(Duration::MAX)
     }
 
-    /// Why `msg` must not be allocated, if it must not.
+    /// Why `msg` must not be allocated, if it must not (the rule is shared with `replay`).
     fn screen(&self, msg: &WrenchStamped) -> Result<[f64; 6], String> {
         let w = msg.wrench.to_array();
-        if let Some(i) = w.iter().position(|v| !v.is_finite()) {
-            return Err(format!(
-                "{} is {}, not a finite number",
-                VECTOR_NAMES[i], w[i]
-            ));
-        }
         let body = &self.vehicle.settings().body_frame;
-        let frame = &msg.header.frame_id;
-        if !frame.is_empty() && frame != body {
-            return Err(format!(
-                "frame_id '{frame}' is not the body frame '{body}' (parameter body_frame)"
-            ));
-        }
+        screen_wrench(&w, &msg.header.frame_id, body)?;
         Ok(w)
     }
 
