@@ -41,6 +41,11 @@ pub struct MethodOut {
     thrust: Vec<f64>,
     saturated: Vec<bool>,
     method_used: &'static str,
+    /// What only the configuration sets (the node's `Messages::configure`).
+    names: Vec<String>,
+    enabled: Vec<bool>,
+    units: Vec<String>,
+    uncontrollable: Vec<&'static str>,
 }
 
 impl BagOut {
@@ -73,6 +78,16 @@ impl BagOut {
             thrust: vec![0.0; n],
             saturated: vec![false; n],
             method_used: config.method.as_str(),
+            names: config.thrusters.iter().map(|t| t.name.clone()).collect(),
+            enabled: config.thrusters.iter().map(|t| t.enabled).collect(),
+            units: (0..n)
+                .map(|i| {
+                    config
+                        .curve_of(i)
+                        .map_or("N".into(), |c| c.unit().to_string())
+                })
+                .collect(),
+            uncontrollable: uncontrollable(config),
         }
     }
 
@@ -93,7 +108,6 @@ impl BagOut {
         // Everything goes out at the input's receive time, stamped with the input's stamp.
         let t = raws[sample.index].receive_ns;
         let frame = config.node.body_frame.as_str();
-        let names: Vec<&str> = config.thrusters.iter().map(|t| t.name.as_str()).collect();
         let (sample, code, text, solve_us, iterations): (&Sample, u8, String, f64, u32) = match step
         {
             Step::Allocated {
@@ -114,7 +128,7 @@ impl BagOut {
                 m.saturated.copy_from_slice(&a.saturated);
                 m.method_used = a.method_used.as_str();
                 let iterations = a.iterations;
-                self.command(m, config, allocator, (t, sample), &names);
+                self.command(m, config, allocator, (t, sample));
                 (sample, code, text, solve_us, iterations)
             }
             Step::Failed { sample, reason } => {
@@ -123,7 +137,7 @@ impl BagOut {
                 m.thrust.fill(0.0);
                 m.saturated.fill(false);
                 let zero = zero_commands(config);
-                self.command_from(m, config, &zero, (t, sample), &names);
+                self.command_from(m, config, &zero, (t, sample));
                 (sample, STATUS_FAILED, reason, 0.0, 0)
             }
             Step::Rejected { sample, reason, .. } => (
@@ -146,17 +160,16 @@ impl BagOut {
             *u = d - a;
         }
         w.wrench(&u);
-        w.strings(&names);
+        w.strings(&m.names);
         w.bools(&m.saturated);
-        let enabled: Vec<bool> = config.thrusters.iter().map(|t| t.enabled).collect();
-        w.bools(&enabled);
+        w.bools(&m.enabled);
         w.u8(code);
         w.string(&text);
         w.f64(solve_us);
         w.u32(iterations);
         w.u64(rejected_so_far);
         w.u64(0);
-        w.strings(&uncontrollable(config));
+        w.strings(&m.uncontrollable);
         self.messages.push((t, m.status, w.finish()));
         if code != STATUS_REJECTED_INPUT {
             let mut w = Writer::new();
@@ -172,10 +185,9 @@ impl BagOut {
         config: &Config,
         allocator: &mut Allocator,
         at: (u64, &Sample),
-        names: &[&str],
     ) {
         let commands = allocator.commands().to_vec();
-        self.command_from(m, config, &commands, at, names);
+        self.command_from(m, config, &commands, at);
     }
 
     fn command_from(
@@ -184,21 +196,13 @@ impl BagOut {
         config: &Config,
         commands: &[f64],
         (t, sample): (u64, &Sample),
-        names: &[&str],
     ) {
-        let units: Vec<String> = (0..config.thrusters.len())
-            .map(|i| {
-                config
-                    .curve_of(i)
-                    .map_or("N".to_string(), |c| c.unit().to_string())
-            })
-            .collect();
         let mut w = Writer::new();
         w.header(sample.stamp.0, sample.stamp.1, &config.node.body_frame);
-        w.strings(names);
+        w.strings(&m.names);
         w.f64s(&m.thrust);
         w.f64s(commands);
-        w.strings(&units);
+        w.strings(&m.units);
         w.bools(&m.saturated);
         self.messages.push((t, m.command, w.finish()));
     }
