@@ -189,7 +189,7 @@ fn every_replayed_wrench_equals_allocate_on_the_same_wrench() {
         let stamp = line["stamp"].as_f64().unwrap();
         assert!((stamp - e["stamp"].as_f64().unwrap()).abs() < 1e-6, "{i}");
         // Every 7th wrench (and so some saturated ones) through `allocate --json`.
-        if i % 7 != 0 {
+        if !i.is_multiple_of(7) {
             continue;
         }
         let names = ["surge", "sway", "heave", "roll", "pitch", "yaw"];

@@ -204,9 +204,8 @@ fn read_mcap(path: &Path, topic: &str) -> Result<FileRead, String> {
     }
     let mut out = FileRead::default();
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| format!("{shown}: {e}"))?;
-    let mut seen = 0u64;
     let mut last_time = None;
-    for m in stream {
+    for (seen, m) in stream.enumerate() {
         let m = match m {
             Ok(m) => m,
             Err(e) => {
@@ -218,7 +217,6 @@ fn read_mcap(path: &Path, topic: &str) -> Result<FileRead, String> {
                 break;
             }
         };
-        seen += 1;
         last_time = Some(m.log_time);
         let ty = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
         let ty = if m.channel.message_encoding == "cdr" {
