@@ -25,7 +25,9 @@
 //! 4. [`config`]: parameters → validated [`config::Config`];
 //! 5. [`alloc`]: the allocators, built once per configuration, called per tick;
 //! 6. [`plot`]: pictures (SVG / PNG): the attainable set, the thruster layout, time series;
-//! 7. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
+//! 7. [`replay`]: a recorded bag's wrenches through the allocators (bag reading, CDR, the
+//!    per-method statistics, a written MCAP bag of the node's outputs);
+//! 8. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
 
 pub mod alloc;
 pub mod cli;
@@ -34,6 +36,7 @@ pub mod dof;
 pub mod geometry;
 pub mod params;
 pub mod plot;
+pub mod replay;
 pub mod thruster;
 pub mod urdf;
 

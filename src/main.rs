@@ -1,26 +1,33 @@
 //! `thrust_allocator`: the ROS 2 node (no subcommand, or `--ros-args`), the offline
-//! `allocate` / `inspect` / `plot` commands, or `monitor`, the live view of a running node.
-//! Errors are printed once, as `error: …`, with exit code 2.
+//! `allocate` / `inspect` / `plot` / `replay` commands, or `monitor`, the live view of a
+//! running node. Errors are printed once, as `error: …`, with exit code 2; a command that
+//! could read only part of its input (a truncated bag) says so the same way, with exit code 1.
 
 use std::fmt::Display;
 use std::process::ExitCode;
 
 use clap::Parser;
-use rov_thrust_allocator::cli::{self, Cli, Command, MonitorArgs};
+use rov_thrust_allocator::cli::{self, Cli, Command, Done, MonitorArgs};
 use rov_thrust_allocator::params;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let offline = matches!(
         args.first().map(String::as_str),
-        Some("allocate" | "inspect" | "plot" | "monitor" | "help" | "--help" | "-h" | "--version" | "-V")
+        Some("allocate" | "inspect" | "plot" | "replay" | "monitor" | "help" | "--help" | "-h" | "--version" | "-V")
     );
     if offline {
         match Cli::try_parse_from(std::iter::once("thrust_allocator".to_string()).chain(args)) {
             Ok(Cli {
                 command: Command::Monitor(m),
             }) => exit(run_monitor(m)),
-            Ok(parsed) => exit(cli::run(parsed)),
+            Ok(parsed) => match cli::run(parsed) {
+                Ok(Done::Partial(why)) => {
+                    eprintln!("error: {why}");
+                    ExitCode::from(1)
+                }
+                other => exit(other.map(|_| ())),
+            },
             // clap prints usage errors as `error: …` (exit 2) and help/version (exit 0) itself.
             Err(e) => e.exit(),
         }
