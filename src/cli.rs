@@ -76,6 +76,10 @@ pub struct ReplayArgs {
     /// achieved_wrench beside the input: a directory (rosbag2), or a file ending in .mcap.
     #[arg(long, value_name = "OUT_BAG")]
     pub write: Option<PathBuf>,
+    /// Draw desired vs achieved per DOF and thrust per thruster over time, one line per
+    /// method (SVG or PNG, by the extension).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
 }
 
 /// How a command that ran ended: everything done, or part of the input unread (exit 1).
@@ -168,6 +172,9 @@ pub fn run(cli: Cli) -> Result<Done, String> {
 
 /// `replay`: one configuration per `--method` (the file's own without one), then the runs.
 pub fn replay(args: &ReplayArgs) -> Result<crate::replay::Replayed, String> {
+    if let Some(p) = &args.plot {
+        crate::replay::plot::check_target(p)?;
+    }
     let methods: Vec<Option<&String>> = if args.methods.is_empty() {
         vec![None]
     } else {
@@ -184,14 +191,35 @@ pub fn replay(args: &ReplayArgs) -> Result<crate::replay::Replayed, String> {
         }
         configs.push(c);
     }
-    crate::replay::replay(&crate::replay::Options {
+    let replayed = crate::replay::replay(&crate::replay::Options {
         bag: &args.bag,
         topic: &args.topic,
         configs,
         json: args.files.json,
         jsonl: args.jsonl.clone(),
         write: args.write.clone(),
-    })
+    })?;
+    if let Some(p) = &args.plot {
+        let file_name = |p: &std::path::Path| {
+            p.file_name()
+                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned())
+        };
+        let vehicles: Vec<String> = args.files.params_file.iter().map(|f| file_name(f)).collect();
+        let title = format!(
+            "replay of {} on {}",
+            file_name(&args.bag),
+            vehicles.join(" + ")
+        );
+        let runs: Vec<_> = replayed
+            .runs
+            .iter()
+            .zip(&replayed.series)
+            .map(|((c, _), points)| (c, points.as_slice()))
+            .collect();
+        let t0 = replayed.samples.first().map_or(0.0, |s| s.seconds());
+        crate::replay::plot::draw(p, &title, &runs, t0)?;
+    }
+    Ok(replayed)
 }
 
 fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Config, String> {

@@ -27,8 +27,9 @@ use support::{
 const FRAME: &str = "base_link_frd";
 /// Paper example 1: surge 300 N, sway −50 N, yaw 10 N·m.
 const PAPER: [f64; 6] = [300.0, -50.0, 0.0, 0.0, 0.0, 10.0];
-/// The live view runs against BlueROV2 Heavy: 6 DOFs, 8 thrusters, PWM commands, and a
-/// method (`walsh`) that the node refuses for it.
+/// The live view runs against BlueROV2 Heavy (6 DOFs, 8 thrusters, PWM commands) with the
+/// first thruster's weight 2 ([`heavy_unequal_weights`]), so that the node refuses `walsh`
+/// for it (Walsh is the equal-weights solution).
 const HEAVY_FRAME: &str = "base_link";
 /// Within its limits.
 const HEAVY_OK: [f64; 6] = [30.0, 0.0, 10.0, 0.0, 0.0, 2.0];
@@ -44,6 +45,20 @@ const SCREEN_TIMEOUT: Duration = Duration::from_secs(20);
 
 fn params(file: &str) -> String {
     format!("{}/params/{file}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// params/bluerov2_heavy.yaml with `weight: 2.0` for its first thruster, written to a file of
+/// this test run; `walsh` applies to the shipped file, and refuses this one.
+fn heavy_unequal_weights() -> String {
+    let text = std::fs::read_to_string(params("bluerov2_heavy.yaml")).expect("read the Heavy");
+    let at = text.find("weight: 1.0").expect("the Heavy's first thruster has weight: 1.0");
+    let changed = format!("{}weight: 2.0{}", &text[..at], &text[at + "weight: 1.0".len()..]);
+    let path = std::env::temp_dir().join(format!(
+        "rov_monitor_heavy_w2_{}.yaml",
+        std::process::id()
+    ));
+    std::fs::write(&path, changed).expect("write the test vehicle");
+    path.display().to_string()
 }
 
 fn node_args(ns: &str, name: &str, params_file: &str) -> Vec<String> {
@@ -259,7 +274,7 @@ fn double(v: ParameterValue) -> f64 {
 #[test]
 fn live_view_shows_the_nodes_numbers_switches_method_and_shows_a_refusal() {
     let ns = unique_ns("monitor_tui");
-    let heavy = params("bluerov2_heavy.yaml");
+    let heavy = heavy_unequal_weights();
     let node = start_node(&ns, "thrust_allocator", &heavy);
     let mut p = Probe::new(&ns, qos());
     let t = Tmux::monitor("tui", &["--namespace", &format!("/{ns}")]);
@@ -474,7 +489,8 @@ fn live_view_shows_the_nodes_numbers_switches_method_and_shows_a_refusal() {
         assert_eq!(p.get("method"), ParameterValue::String(method.into()));
     }
 
-    // `m` again asks for walsh, which the node refuses for this vehicle: its reason is shown.
+    // `m` again asks for walsh, which the node refuses for this vehicle (unequal weights): its
+    // reason is shown.
     t.keys(&["m"]);
     let screen = until_screen(
         &t,

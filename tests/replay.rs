@@ -470,3 +470,90 @@ fn bad_bags_are_refused_with_a_clear_error() {
         "already exists",
     );
 }
+
+/// Every `<text>` element's text and the number of drawn lines (polylines of more than two
+/// points: legend samples have two) of an SVG, which must parse as XML.
+fn svg_texts_and_lines(path: &Path) -> (Vec<String>, usize) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text).expect("the SVG parses as XML");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    let texts = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or("").trim().to_string())
+        .collect();
+    let lines = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .filter(|n| n.attribute("points").unwrap_or("").split_whitespace().count() > 2)
+        .count();
+    (texts, lines)
+}
+
+#[test]
+fn plot_draws_a_panel_per_dof_and_per_thruster_with_a_line_per_method() {
+    let svg = scratch("report.svg");
+    let png = scratch("report.png");
+    for out in [&svg, &png] {
+        let o = run(&[
+            "replay",
+            &bag("dive_mcap"),
+            "--params-file",
+            HEAVY,
+            "--method",
+            "wls,pseudoinverse",
+            "--plot",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let (texts, lines) = svg_texts_and_lines(&svg);
+    let count = |s: &str| texts.iter().filter(|t| *t == s).count();
+    assert_eq!(
+        count("replay of dive_mcap on bluerov2_heavy.yaml"),
+        1,
+        "{texts:?}"
+    );
+    let dofs = ["surge", "sway", "heave", "roll", "pitch", "yaw"];
+    for d in dofs {
+        assert_eq!(count(&format!("{d}: desired and achieved")), 1, "{d}");
+    }
+    let heavy = std::fs::read_to_string(repo(HEAVY)).unwrap();
+    let thrusters = heavy.matches("min_thrust:").count();
+    assert_eq!(thrusters, 8, "the Heavy's thrusters");
+    assert_eq!(
+        texts
+            .iter()
+            .filter(|t| t.starts_with("thruster ") && t.contains("(limits"))
+            .count(),
+        thrusters
+    );
+    // Legends: desired and each method's achieved in every DOF panel, each method in every
+    // thruster panel.
+    assert_eq!(count("desired"), 6);
+    assert_eq!(count("wls achieved"), 6);
+    assert_eq!(count("pseudoinverse achieved"), 6);
+    assert_eq!(count("wls"), thrusters);
+    assert_eq!(count("pseudoinverse"), thrusters);
+    // 197 allocated wrenches per method: 3 lines per DOF panel, 2 per thruster panel.
+    assert_eq!(lines, 6 * 3 + thrusters * 2);
+
+    let decoder = png::Decoder::new(std::fs::File::open(&png).unwrap());
+    let mut reader = decoder.read_info().expect("a PNG header");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("PNG pixel data");
+    // 1000 px wide; a 40 px title band and 260 px per panel, 6 + 8 panels.
+    assert_eq!((info.width, info.height), (1000, 40 + 14 * 260));
+
+    assert_user_error(
+        &[
+            "replay",
+            &bag("dive_mcap"),
+            "--params-file",
+            HEAVY,
+            "--plot",
+            scratch("report.pdf").to_str().unwrap(),
+        ],
+        "--plot: ",
+    );
+}

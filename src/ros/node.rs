@@ -158,8 +158,6 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
     })
 }
 
-}
-
 struct Publishers {
     command: Publisher<Shared<ThrustCommand>>,
     status: Publisher<Shared<AllocationStatus>>,

@@ -1,0 +1,73 @@
+//! `replay --plot`: what each method made of the dive, over time. One panel per configured DOF
+//! (the desired wrench once, and each method's achieved wrench), then one panel per thruster
+//! (each method's thrust), over the bag's time from its first message.
+
+use std::path::Path;
+
+use crate::config::Config;
+use crate::plot::{time_series, Panel, PlotError, Series};
+
+use super::Point;
+
+/// Refuses a `--plot` path that names neither SVG nor PNG, before the bag is read.
+pub fn check_target(path: &Path) -> Result<(), String> {
+    PlotError::check_extension(path).map_err(|e| format!("--plot: {e}"))
+}
+
+/// The panels: per DOF `desired` and `<method> achieved`, per thruster `<method>`. `runs` are
+/// the methods in the order replayed, each with its allocated wrenches; `t0_s` is the time that
+/// becomes 0 on the x axis.
+pub fn panels(runs: &[(&Config, &[Point])], t0_s: f64) -> Vec<Panel> {
+    let Some(&(first, first_points)) = runs.first() else {
+        return Vec::new();
+    };
+    let line = |label: String, points: &[Point], value: &dyn Fn(&Point) -> f64| Series {
+        label,
+        points: points.iter().map(|p| (p.time_s - t0_s, value(p))).collect(),
+    };
+    let mut out = Vec::new();
+    for (i, dof) in first.dofs.iter().enumerate() {
+        let mut series = vec![line("desired".into(), first_points, &|p| p.desired[i])];
+        for &(config, points) in runs {
+            series.push(line(
+                format!("{} achieved", config.method.as_str()),
+                points,
+                &|p| p.achieved[i],
+            ));
+        }
+        out.push(Panel {
+            title: format!("{}: desired and achieved", dof.name()),
+            y_label: format!("{} [{}]", dof.name(), dof.unit()),
+            series,
+        });
+    }
+    for (j, thruster) in first.thrusters.iter().enumerate() {
+        let series = runs
+            .iter()
+            .map(|&(config, points)| {
+                line(config.method.as_str().to_string(), points, &|p| p.thrust[j])
+            })
+            .collect();
+        out.push(Panel {
+            title: format!(
+                "thruster {} (limits {} to {} N)",
+                thruster.name, thruster.min_thrust, thruster.max_thrust
+            ),
+            y_label: "thrust [N]".into(),
+            series,
+        });
+    }
+    out
+}
+
+/// Draws [`panels`] to `path` (SVG or PNG by its extension), titled with the bag and vehicle.
+pub fn draw(
+    path: &Path,
+    title: &str,
+    runs: &[(&Config, &[Point])],
+    t0_s: f64,
+) -> Result<(), String> {
+    let panels = panels(runs, t0_s);
+    time_series(path, title, "time since the bag's first message [s]", &panels)
+        .map_err(|e| format!("--plot: {e}"))
+}
