@@ -2,13 +2,15 @@
 //!
 //! A raw RustDDS writer on `rt/<ns>/wrench` (type `geometry_msgs::msg::dds_::WrenchStamped_`)
 //! sends bytes of our choosing under an encapsulation id of our choosing: truncated CDR, a
-//! wrong encapsulation, a huge `frame_id` length, invalid UTF-8. A second raw writer sends
-//! another type on the same topic name. A raw UDP socket sends random and structured RTPS
+//! wrong encapsulation, a huge `frame_id` length, invalid UTF-8. Raw writers of other types
+//! (`std_msgs/String`, and `PoseStamped` and `TwistStamped`, whose bytes decode as a
+//! WrenchStamped) send on the same topic name. A raw UDP socket sends random and structured RTPS
 //! datagrams to every participant's unicast and multicast ports, including DATA submessages
 //! in the name of the matched raw writer (so they reach the node's wrench reader). After
 //! each, a valid wrench must still be allocated (the paper's example, to 1e-3 N): no panic,
 //! no stall. Samples the node can see are counted: `allocation_status` reports
-//! `STATUS_REJECTED_INPUT`, "undecodable message (...)", and `rejected_count` grows.
+//! `STATUS_REJECTED_INPUT`, "undecodable message (...)" or, for a writer of another type,
+//! "not a wrench: from a writer of type ...", and `rejected_count` grows.
 //!
 //! Loopback tier only (`tests/ros2/netns.sh`): the node runs in this process. The tests take
 //! one lock, so that the datagrams of one test never reach another's node.
@@ -156,7 +158,18 @@ fn rejected_so_far(p: &Probe) -> u64 {
 
 /// Sends with `send` every [`RESEND`] until the node reports an undecodable sample (a
 /// rejected status whose text says so, with `rejected_count` above `before`).
-fn until_counted(p: &mut Probe, what: &str, mut send: impl FnMut()) -> AllocationStatus {
+fn until_counted(p: &mut Probe, what: &str, send: impl FnMut()) -> AllocationStatus {
+    until_rejected(p, what, "undecodable message (", send)
+}
+
+/// Sends with `send` every [`RESEND`] until the node reports a rejected sample whose status
+/// text contains `text`, with `rejected_count` above what it was before.
+fn until_rejected(
+    p: &mut Probe,
+    what: &str,
+    text: &str,
+    mut send: impl FnMut(),
+) -> AllocationStatus {
     let before = rejected_so_far(p);
     let t0 = Instant::now();
     let deadline = t0 + DISCOVERY_TIMEOUT;
@@ -169,14 +182,14 @@ fn until_counted(p: &mut Probe, what: &str, mut send: impl FnMut()) -> Allocatio
         p.pump();
         if let Some(s) = p.statuses.since(t0).find(|s| {
             s.status == AllocationStatus::STATUS_REJECTED_INPUT
-                && s.status_text.contains("undecodable message (")
+                && s.status_text.contains(text)
                 && s.rejected_count > before
         }) {
             return s.clone();
         }
         assert!(
             Instant::now() < deadline,
-            "{what}: no rejected allocation_status saying `undecodable message` within {DISCOVERY_TIMEOUT:?} (last status: {:?})",
+            "{what}: no rejected allocation_status saying `{text}` within {DISCOVERY_TIMEOUT:?} (last status: {:?})",
             p.statuses.got.last().map(|(_, s)| (s.status, s.status_text.clone(), s.rejected_count))
         );
         std::thread::sleep(Duration::from_millis(5));
@@ -324,8 +337,8 @@ fn a_huge_frame_id_length_or_bad_utf8_is_counted_and_later_wrenches_are_allocate
 /// Another type on the wrench topic's name: RustDDS 0.15.1 matches writers and readers by
 /// topic name (the type name is compared only for topic "inconsistency"), so the node's
 /// reader takes the samples. A `std_msgs/String` does not decode as a WrenchStamped: it is
-/// counted. (A type whose CDR happens to decode as a WrenchStamped, such as a PoseStamped,
-/// would be read as one: see README, Reliability.)
+/// counted (a type whose CDR decodes as a WrenchStamped is refused by its writer's type: see
+/// the tests below).
 #[test]
 fn another_type_on_the_topic_name_is_counted_and_later_wrenches_are_allocated() {
     let _one = one_at_a_time();
@@ -341,37 +354,59 @@ fn another_type_on_the_topic_name_is_counted_and_later_wrenches_are_allocated() 
     node.shutdown().expect("clean shutdown");
 }
 
-/// A `geometry_msgs/PoseStamped` (a header and 7 f64) on the wrench topic's name decodes as
-/// a WrenchStamped (the header and the first 6 f64; CDR ignores the trailing bytes): RustDDS
-/// matches it, and the node cannot tell it from a wrench. Asserted so that a change of that
-/// behaviour is seen; README, Reliability, lists it as a known limitation.
-#[test]
-fn a_pose_stamped_on_the_topic_name_is_read_as_a_wrench() {
-    let _one = one_at_a_time();
-    let (ns, node, mut p) = node_and_probe("pose_type");
+/// Samples from a writer of `type_name` whose bytes decode as the paper's wrench (stamp
+/// `sec`) are refused by the writer's type, never allocated, and counted as rejected with a
+/// status naming the type; a wrench writer of the same participant, and the probe's, are
+/// still allocated afterwards.
+fn a_writer_of_another_type_is_refused(test: &str, type_name: &str, bytes: Vec<u8>, sec: i32) {
+    let (ns, node, mut p) = node_and_probe(test);
     let dp = raw_participant();
-    let w = raw_writer::<CdrLe>(
-        &dp,
-        &wrench_topic(&ns),
-        "geometry_msgs::msg::dds_::PoseStamped_",
+    let w = raw_writer::<CdrLe>(&dp, &wrench_topic(&ns), type_name);
+    let before = rejected_so_far(&p);
+    let mut sent = 0u64;
+    let s = until_rejected(&mut p, type_name, type_name, || {
+        w.write(Raw(bytes.clone()), None).expect("write");
+        sent += 1;
+    });
+    assert_eq!(
+        s.status_text,
+        format!(
+            "rejected wrench: not a wrench: from a writer of type {type_name}, not {WRENCH_TYPE}; previous command stands"
+        )
     );
-    // position (300, -50, 0), orientation (0, 0, 10, 1): as a wrench, the paper's example.
-    let mut pose = paper_cdr(450);
-    pose.extend(1.0f64.to_le_bytes());
+    // Keep sending, matched now: the samples are counted one by one (at most once each:
+    // never more rejections than samples sent), none allocated.
+    let t0 = Instant::now();
+    while rejected_so_far(&p) - before < 21 {
+        assert!(
+            t0.elapsed() < DISCOVERY_TIMEOUT,
+            "{} rejected for the {sent} samples of the {type_name} writer within {DISCOVERY_TIMEOUT:?}",
+            rejected_so_far(&p) - before
+        );
+        w.write(Raw(bytes.clone()), None).expect("write");
+        sent += 1;
+        std::thread::sleep(Duration::from_millis(10));
+        p.pump();
+    }
+    // The same bytes (a later stamp) from a WrenchStamped writer of the same participant are
+    // allocated: the verdict is per writer.
+    let wrench_w = raw_writer::<CdrLe>(&dp, &wrench_topic(&ns), WRENCH_TYPE);
     let stamp = Time {
-        sec: 450,
+        sec: sec + 1,
         nanosec: 123_456_789,
     };
+    let mut as_wrench = bytes.clone();
+    as_wrench[..4].copy_from_slice(&(sec + 1).to_le_bytes());
     let t0 = Instant::now();
     let cmd = loop {
-        w.write(Raw(pose.clone()), None).expect("write");
+        wrench_w.write(Raw(as_wrench.clone()), None).expect("write");
         p.pump();
         if let Some(c) = p.commands.latest(stamp) {
             break c;
         }
         assert!(
             t0.elapsed() < DISCOVERY_TIMEOUT,
-            "a PoseStamped on the wrench topic was not allocated (RustDDS or the node now tells the types apart: update README, Reliability)"
+            "the same bytes from a {WRENCH_TYPE} writer were not allocated"
         );
         std::thread::sleep(RESEND);
     };
@@ -380,7 +415,51 @@ fn a_pose_stamped_on_the_topic_name_is_read_as_a_wrench() {
         "{:?}",
         cmd.thrust
     );
+    let refused_stamp = Time {
+        sec,
+        nanosec: 123_456_789,
+    };
+    assert!(
+        p.commands.latest(refused_stamp).is_none(),
+        "a sample of a {type_name} writer was allocated"
+    );
+    let rejected = rejected_so_far(&p) - before;
+    assert!(
+        rejected <= sent,
+        "{rejected} rejected for {sent} samples sent by the {type_name} writer"
+    );
+    still_allocates(&mut p, sec + 2, &format!("a {type_name} writer"));
     node.shutdown().expect("clean shutdown");
+}
+
+/// A `geometry_msgs/PoseStamped` (a header and 7 f64) on the wrench topic's name: RustDDS
+/// matches it, and its bytes decode as a WrenchStamped (the header and the first 6 f64; CDR
+/// ignores the trailing bytes); the node refuses it by the type its writer announced.
+#[test]
+fn a_pose_stamped_writer_on_the_topic_name_is_refused_and_later_wrenches_are_allocated() {
+    let _one = one_at_a_time();
+    // position (300, -50, 0), orientation (0, 0, 10, 1): as a wrench, the paper's example.
+    let mut pose = paper_cdr(450);
+    pose.extend(1.0f64.to_le_bytes());
+    a_writer_of_another_type_is_refused(
+        "pose_type",
+        "geometry_msgs::msg::dds_::PoseStamped_",
+        pose,
+        450,
+    );
+}
+
+/// A `geometry_msgs/TwistStamped` (a header and 6 f64) has the very layout of a
+/// WrenchStamped: refused by its writer's type.
+#[test]
+fn a_twist_stamped_writer_on_the_topic_name_is_refused_and_later_wrenches_are_allocated() {
+    let _one = one_at_a_time();
+    a_writer_of_another_type_is_refused(
+        "twist_type",
+        "geometry_msgs::msg::dds_::TwistStamped_",
+        paper_cdr(460),
+        460,
+    );
 }
 
 /// Random payloads under CDR_LE from a matched writer: each one is allocated (if it decodes

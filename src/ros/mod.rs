@@ -13,6 +13,8 @@
 //!   topic (the waiting state, accepting and refusing a description);
 //! * [`reply_limit`]: when a parameter-service reply will be fragmented, and so lost
 //!   (RustDDS 0.15.1);
+//! * [`writers`]: the type each writer of the wrench topic announced in discovery; only a
+//!   `WrenchStamped` writer's samples are allocated (RustDDS matches by topic name only);
 //! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
@@ -45,6 +47,7 @@ pub mod params;
 pub mod reply_limit;
 pub mod supervisor;
 pub mod vehicle;
+pub mod writers;
 
 use std::thread::JoinHandle;
 

@@ -33,6 +33,7 @@ use super::params::{self, ParamStore, SetOutcome};
 use super::reply_limit::Replies;
 use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
+use super::writers::{Sample, WrenchWriters};
 use super::Network;
 use crate::config::{Config, ConfigError};
 use crate::params::ParamMap;
@@ -352,13 +353,9 @@ pub fn run(
         }
     };
     let mut ready = Some(ready);
-    let replies = Replies::new(
-        context.domain_participant(),
-        &plan.id.fully_qualified_name(),
-    );
     let result = smol::block_on(serve(
         plan,
-        replies,
+        &context,
         &mut node,
         &mut log,
         ParamStore::new(declared),
@@ -373,7 +370,7 @@ pub fn run(
 
 async fn serve(
     plan: Plan,
-    mut replies: Replies,
+    context: &Context,
     node: &mut Node,
     log: &mut Logger,
     mut store: ParamStore,
@@ -388,6 +385,8 @@ async fn serve(
         topics,
     } = plan;
     let fqn = id.fully_qualified_name();
+    let mut replies = Replies::new(context.domain_participant(), &fqn);
+    let mut writers = WrenchWriters::new(context.domain_participant());
     // ros2-client's Spinner is not run: it would subscribe `/clock` as
     // `builtin_interfaces/msg/Time` (see `super::clock`); the node needs none of its
     // discovery bookkeeping, and answers its parameter services itself.
@@ -520,7 +519,7 @@ async fn serve(
         stop_stream
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
-    let mut backlog: Vec<Result<WrenchStamped, String>> = Vec::with_capacity(QOS_DEPTH + 1);
+    let mut backlog: Vec<Sample> = Vec::with_capacity(QOS_DEPTH + 1);
 
     loop {
         futures::select! {
@@ -532,24 +531,36 @@ async fn serve(
                 // the node fell behind, and it acts on the newest only, counting the rest as
                 // skipped. Either way the last command is for the newest wrench.
                 backlog.clear();
-                backlog.push(sample.map(|(msg, _)| msg).map_err(|e| e.to_string()));
+                // Each sample is sorted by its writer's type first (`super::writers`).
+                backlog.push(writers.sort(sample));
                 loop {
                     match wrench_sub.take() {
-                        Ok(Some((msg, _))) => backlog.push(Ok(msg)),
+                        Ok(Some(taken)) => backlog.push(writers.sort(Ok::<_, String>(taken))),
                         Ok(None) => break,
-                        Err(e) => backlog.push(Err(e.to_string())),
+                        Err(e) => backlog.push(writers.sort(Err(e))),
                     }
                 }
-                let skip = if backlog.len() <= IN_ORDER_BACKLOG { 0 } else { backlog.len() - 1 };
+                // The skipping counts wrenches only: every undecodable or refused sample is
+                // counted as rejected, and never hides a wrench queued before it.
+                let queued = backlog.iter().filter(|s| matches!(s, Sample::Wrench(_))).count();
+                let skip = if queued <= IN_ORDER_BACKLOG { 0 } else { queued - 1 };
                 let Some(sup) = sup.as_mut() else {
                     log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, messages::WRENCH_IGNORED_WAITING);
                     continue;
                 };
-                for (i, sample) in backlog.drain(..).enumerate().skip(skip) {
-                    let superseded = if i == skip { skip as u64 } else { 0 };
+                let mut nth = 0;
+                for sample in backlog.drain(..) {
                     let out = match sample {
-                        Ok(msg) => sup.on_wrench(&msg, superseded, now),
-                        Err(e) => sup.on_undecodable(&e, clock.now()),
+                        Sample::Wrench(msg) => {
+                            nth += 1;
+                            if nth <= skip {
+                                continue;
+                            }
+                            let superseded = if nth == skip + 1 { skip as u64 } else { 0 };
+                            sup.on_wrench(&msg, superseded, now)
+                        }
+                        Sample::Undecodable(e) => sup.on_undecodable(&e, clock.now()),
+                        Sample::Refused(e) => sup.on_wrong_writer(&e, clock.now()),
                     };
                     pubs.publish(out, log);
                 }

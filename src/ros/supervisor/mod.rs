@@ -182,6 +182,12 @@ impl Supervisor {
         self.reject(stamp, format!("undecodable message ({reason})"))
     }
 
+    /// A sample from a writer that is not a `WrenchStamped` writer (see `super::writers`)
+    /// counts as a rejected wrench; `reason` names the writer's type.
+    pub fn on_wrong_writer(&mut self, reason: &str, stamp: Time) -> Outputs {
+        self.reject(stamp, format!("not a wrench: {reason}"))
+    }
+
     fn reject(&mut self, stamp: Time, reason: String) -> Outputs {
         self.rejected += 1;
         self.period_rejected += 1;
@@ -442,4 +448,4 @@ impl Supervisor {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

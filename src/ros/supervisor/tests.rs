@@ -184,6 +184,39 @@ fn wrong_frame_is_rejected_with_both_frames_named() {
 }
 
 #[test]
+fn a_sample_from_a_writer_of_another_type_is_rejected_counted_and_logged_throttled() {
+    let (mut s, _, t0) = start();
+    s.on_wrench(&wrench(1, 300.0, -50.0, 10.0, "base_link"), 0, ms(t0, 1));
+    let reason = "from a writer of type geometry_msgs::msg::dds_::PoseStamped_, not \
+                  geometry_msgs::msg::dds_::WrenchStamped_";
+    for n in 1..=2 {
+        let out = s.on_wrong_writer(reason, Time { sec: 2, nanosec: 0 });
+        assert!(out.command.is_none(), "no new command for a refused sample");
+        let status = out.status.as_ref().unwrap();
+        assert_eq!(status.status, AllocationStatus::STATUS_REJECTED_INPUT);
+        assert_eq!(
+            status.status_text,
+            format!("rejected wrench: not a wrench: {reason}; previous command stands")
+        );
+        assert_eq!(status.rejected_count, n);
+        assert!(
+            (status.desired.force.x - 300.0).abs() < 1e-9,
+            "status describes the standing command"
+        );
+        let logs: Vec<_> = out.logs.iter().collect();
+        assert_eq!(logs.len(), 1);
+        assert_eq!(logs[0].level, LogLevel::Warn);
+        assert_eq!(logs[0].key, "rejected");
+        assert_eq!(logs[0].throttle, Some(LOG_THROTTLE));
+        assert_eq!(
+            out.log_text(logs[0]),
+            format!("{} ({n} rejected so far)", status.status_text)
+        );
+    }
+    assert_eq!(s.mode(), Mode::Active);
+}
+
+#[test]
 fn rejected_wrenches_do_not_feed_the_watchdog() {
     let (mut s, _, t0) = start();
     s.on_wrench(&wrench(1, 300.0, 0.0, 0.0, "base_link"), 0, ms(t0, 0));
@@ -500,7 +533,7 @@ fn a_failed_allocation_commands_zero_with_its_own_status_code() {
 
 /// Counts the heap allocations of the current thread (the lib's unit-test binary has no
 /// other global allocator; tests on other threads do not disturb the count).
-mod counting {
+pub(crate) mod counting {
     use std::alloc::{GlobalAlloc, Layout, System};
     use std::cell::Cell;
 
