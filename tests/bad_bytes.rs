@@ -428,6 +428,15 @@ fn a_writer_of_another_type_is_refused(test: &str, type_name: &str, bytes: Vec<u
         rejected <= sent,
         "{rejected} rejected for {sent} samples sent by the {type_name} writer"
     );
+    // Both writers were known to discovery from their first sample on (RustDDS stores a
+    // writer before it matches it): no sample was refused as from an unknown writer.
+    assert!(
+        !p.statuses
+            .got
+            .iter()
+            .any(|(_, s)| s.status_text.contains("discovery does not know")),
+        "a sample was refused as from a writer discovery does not know"
+    );
     still_allocates(&mut p, sec + 2, &format!("a {type_name} writer"));
     node.shutdown().expect("clean shutdown");
 }
