@@ -156,7 +156,9 @@ pub fn run(cli: Cli) -> Result<Done, String> {
         Command::Inspect(i) => inspect(&i)?,
         Command::Plot(p) => plot::run(&p)?,
         // `main` runs the monitor (it needs the ROS 2 layer, which this module must not import).
-        Command::Monitor(_) => return Err("monitor: run it through the thrust_allocator binary".into()),
+        Command::Monitor(_) => {
+            return Err("monitor: run it through the thrust_allocator binary".into())
+        }
         Command::Replay(r) => {
             let replayed = replay(&r)?;
             print!("{}", replayed.report);
@@ -201,10 +203,17 @@ pub fn replay(args: &ReplayArgs) -> Result<crate::replay::Replayed, String> {
     })?;
     if let Some(p) = &args.plot {
         let file_name = |p: &std::path::Path| {
-            p.file_name()
-                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned())
+            p.file_name().map_or_else(
+                || p.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            )
         };
-        let vehicles: Vec<String> = args.files.params_file.iter().map(|f| file_name(f)).collect();
+        let vehicles: Vec<String> = args
+            .files
+            .params_file
+            .iter()
+            .map(|f| file_name(f))
+            .collect();
         let title = format!(
             "replay of {} on {}",
             file_name(&args.bag),

@@ -14,7 +14,18 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let offline = matches!(
         args.first().map(String::as_str),
-        Some("allocate" | "inspect" | "plot" | "replay" | "monitor" | "help" | "--help" | "-h" | "--version" | "-V")
+        Some(
+            "allocate"
+                | "inspect"
+                | "plot"
+                | "replay"
+                | "monitor"
+                | "help"
+                | "--help"
+                | "-h"
+                | "--version"
+                | "-V"
+        )
     );
     if offline {
         match Cli::try_parse_from(std::iter::once("thrust_allocator".to_string()).chain(args)) {

@@ -51,12 +51,16 @@ fn params(file: &str) -> String {
 /// this test run; `walsh` applies to the shipped file, and refuses this one.
 fn heavy_unequal_weights() -> String {
     let text = std::fs::read_to_string(params("bluerov2_heavy.yaml")).expect("read the Heavy");
-    let at = text.find("weight: 1.0").expect("the Heavy's first thruster has weight: 1.0");
-    let changed = format!("{}weight: 2.0{}", &text[..at], &text[at + "weight: 1.0".len()..]);
-    let path = std::env::temp_dir().join(format!(
-        "rov_monitor_heavy_w2_{}.yaml",
-        std::process::id()
-    ));
+    let at = text
+        .find("weight: 1.0")
+        .expect("the Heavy's first thruster has weight: 1.0");
+    let changed = format!(
+        "{}weight: 2.0{}",
+        &text[..at],
+        &text[at + "weight: 1.0".len()..]
+    );
+    let path =
+        std::env::temp_dir().join(format!("rov_monitor_heavy_w2_{}.yaml", std::process::id()));
     std::fs::write(&path, changed).expect("write the test vehicle");
     path.display().to_string()
 }

@@ -485,7 +485,13 @@ fn svg_texts_and_lines(path: &Path) -> (Vec<String>, usize) {
     let lines = doc
         .descendants()
         .filter(|n| n.has_tag_name("polyline"))
-        .filter(|n| n.attribute("points").unwrap_or("").split_whitespace().count() > 2)
+        .filter(|n| {
+            n.attribute("points")
+                .unwrap_or("")
+                .split_whitespace()
+                .count()
+                > 2
+        })
         .count();
     (texts, lines)
 }
@@ -505,7 +511,12 @@ fn plot_draws_a_panel_per_dof_and_per_thruster_with_a_line_per_method() {
             "--plot",
             out.to_str().unwrap(),
         ]);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
     let (texts, lines) = svg_texts_and_lines(&svg);
     let count = |s: &str| texts.iter().filter(|t| *t == s).count();

@@ -68,6 +68,11 @@ pub fn draw(
     t0_s: f64,
 ) -> Result<(), String> {
     let panels = panels(runs, t0_s);
-    time_series(path, title, "time since the bag's first message [s]", &panels)
-        .map_err(|e| format!("--plot: {e}"))
+    time_series(
+        path,
+        title,
+        "time since the bag's first message [s]",
+        &panels,
+    )
+    .map_err(|e| format!("--plot: {e}"))
 }

@@ -15,6 +15,8 @@
 //!   (RustDDS 0.15.1);
 //! * [`security`]: SROS2, which enclave secures the participant (`ROS_SECURITY_*`,
 //!   `--enclave`) and the check of its files (DDS-Security itself needs the `security` feature);
+//! * [`writers`]: the type each writer of the wrench topic announced in discovery; only a
+//!   `WrenchStamped` writer's samples are allocated (RustDDS matches by topic name only);
 //! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
 //! * [`pacer`]: the allocation budget that bounds the node's memory under a wrench flood;
 //! * [`entities`]: the node's publishers and parameter servers (reliable, keep last 10);
@@ -57,6 +59,7 @@ pub mod reply_limit;
 pub mod security;
 pub mod supervisor;
 pub mod vehicle;
+pub mod writers;
 
 use std::thread::JoinHandle;
 

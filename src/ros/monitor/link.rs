@@ -17,8 +17,8 @@ use serde::de::DeserializeOwned;
 
 use super::model::{Model, Notice};
 use super::target::Target;
-use crate::ros::msgs::{AllocationStatus, DiagnosticArray, ThrustCommand, MSGS_PACKAGE};
 use crate::ros::entities::reliable_qos;
+use crate::ros::msgs::{AllocationStatus, DiagnosticArray, ThrustCommand, MSGS_PACKAGE};
 use crate::ros::participant::create_context;
 use crate::ros::security::{self, SecurityEnv};
 use crate::ros::{Network, NodeError};

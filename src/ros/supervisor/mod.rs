@@ -25,6 +25,7 @@ use crate::alloc::screen::screen_wrench;
 use super::log::LogLevel;
 use super::msgs::{AllocationStatus, DiagnosticArray, DiagnosticStatus, Time, WrenchStamped};
 use super::vehicle::{Outcome, Vehicle};
+use super::writers::Sample;
 
 use messages::{Counts, Diagnostic, Messages, SaturatedNames, Text};
 pub use messages::{LogEvent, LogText, Logs, Outputs, HARDWARE_ID, LOG_THROTTLE};
@@ -199,20 +200,25 @@ impl Supervisor {
         self.allocate(msg.header.stamp, w, dt, now, logs)
     }
 
-    /// A sample from the `wrench` reader: [`Supervisor::on_wrench`], or
-    /// [`Supervisor::on_undecodable`] stamped `stamp()`; `superseded` are counted either way.
+    /// A sample from the `wrench` reader, sorted by its writer's type: [`Supervisor::on_wrench`],
+    /// or [`Supervisor::on_undecodable`] / [`Supervisor::on_wrong_writer`] stamped `stamp()`;
+    /// `superseded` are counted either way.
     pub fn on_sample(
         &mut self,
-        sample: Result<WrenchStamped, String>,
+        sample: Sample,
         superseded: u64,
         now: Instant,
         stamp: impl FnOnce() -> Time,
     ) -> Outputs {
         match sample {
-            Ok(msg) => self.on_wrench(&msg, superseded, now),
-            Err(e) => {
+            Sample::Wrench(msg) => self.on_wrench(&msg, superseded, now),
+            Sample::Undecodable(e) => {
                 self.skipped += superseded;
                 self.on_undecodable(&e, stamp())
+            }
+            Sample::Refused(e) => {
+                self.skipped += superseded;
+                self.on_wrong_writer(&e, stamp())
             }
         }
     }
@@ -220,6 +226,12 @@ impl Supervisor {
     /// An undecodable sample counts as a rejected wrench.
     pub fn on_undecodable(&mut self, reason: &str, stamp: Time) -> Outputs {
         self.reject(stamp, format!("undecodable message ({reason})"))
+    }
+
+    /// A sample from a writer that is not a `WrenchStamped` writer (see `super::writers`)
+    /// counts as a rejected wrench; `reason` names the writer's type.
+    pub fn on_wrong_writer(&mut self, reason: &str, stamp: Time) -> Outputs {
+        self.reject(stamp, format!("not a wrench: {reason}"))
     }
 
     /// A stale wrench: counted, reported, not allocated.
@@ -533,4 +545,4 @@ fn is_stale(stamp: Time, last: Time) -> bool {
 #[cfg(test)]
 mod order_tests;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
