@@ -266,9 +266,8 @@ impl Engine for LinearEngine {
                 }
             }
         }
-        let mut rounds = 0;
         match self.policy {
-            SaturationPolicy::Clip => {}
+            SaturationPolicy::Clip => Ok(0),
             SaturationPolicy::Scale => {
                 // Largest λ ∈ [0, 1] with λ f within bounds (bounds contain 0 unless a rate
                 // limit moved them; the final clamp covers that case).
@@ -283,54 +282,69 @@ impl Engine for LinearEngine {
                 if lambda < 1.0 {
                     f.iter_mut().for_each(|fi| *fi *= lambda);
                 }
+                Ok(0)
             }
             SaturationPolicy::Redistribute => {
+                // Branch-free test (no early exit): whether anything is outside the bounds.
                 let outside = f
                     .iter()
                     .zip(lb.iter().zip(ub))
-                    .any(|(&fi, (&lo, &hi))| fi > hi || fi < lo);
+                    .fold(false, |out, (&fi, (&lo, &hi))| out | (fi > hi) | (fi < lo));
                 if !outside {
                     return Ok(0);
                 }
-                self.fixed.iter_mut().for_each(|x| *x = false);
-                loop {
-                    let mut newly = false;
-                    for i in 0..k {
-                        if !self.fixed[i] && (f[i] > ub[i] || f[i] < lb[i]) {
-                            f[i] = f[i].max(lb[i]).min(ub[i]);
-                            self.fixed[i] = true;
-                            newly = true;
-                        }
-                    }
-                    if !newly || self.fixed.iter().all(|&x| x) {
-                        break;
-                    }
-                    rounds += 1;
-                    // Re-solve the free thrusters for τ_r = τ − Σ_fixed tⱼ fⱼ (the weighted
-                    // least-norm answer when T_F still spans τ_r).
-                    self.free.clear();
-                    self.free.extend((0..k).filter(|&j| !self.fixed[j]));
-                    for (r, &t) in tau.iter().enumerate() {
-                        let row = &self.b[r * k..(r + 1) * k];
-                        let mut s = t;
-                        for ((&b, &fixed), &fj) in row.iter().zip(&self.fixed).zip(f.iter()) {
-                            if fixed {
-                                s -= b * fj;
-                            }
-                        }
-                        self.residual[r] = s;
-                    }
-                    self.resolve_free(f);
-                }
+                Ok(self.redistribute(tau, lb, ub, f))
             }
         }
-        Ok(rounds)
     }
 
     /// Within the bounds by construction, up to the output pass's clamp (which also maps a
     /// NaN from an overflowing τ to a bound-respecting value).
     fn checked_output(&self) -> bool {
         false
+    }
+}
+
+impl LinearEngine {
+    /// Redistribution of an `f` with a thruster outside `[lb, ub]`: fix those at their bound,
+    /// re-solve the free ones for the rest of τ, until none is outside. Returns the rounds.
+    /// Out of line, so that the feasible path through [`Engine::solve`] stays small.
+    #[inline(never)]
+    fn redistribute(&mut self, tau: &[f64], lb: &[f64], ub: &[f64], f: &mut [f64]) -> u32 {
+        let k = self.k;
+        let mut rounds = 0;
+        self.fixed.iter_mut().for_each(|x| *x = false);
+        loop {
+            let mut newly = false;
+            let bounds = lb[..k].iter().zip(&ub[..k]);
+            for ((fi, fixed), (&lo, &hi)) in f.iter_mut().zip(self.fixed.iter_mut()).zip(bounds) {
+                if !*fixed && (*fi > hi || *fi < lo) {
+                    *fi = fi.max(lo).min(hi);
+                    *fixed = true;
+                    newly = true;
+                }
+            }
+            if !newly || self.fixed.iter().all(|&x| x) {
+                break;
+            }
+            rounds += 1;
+            // Re-solve the free thrusters for τ_r = τ − Σ_fixed tⱼ fⱼ (the weighted
+            // least-norm answer when T_F still spans τ_r).
+            self.free.clear();
+            self.free.extend((0..k).filter(|&j| !self.fixed[j]));
+            // In the same order as a sum over the fixed ones, without a branch per entry: a
+            // free thruster's term is tⱼ · 0.
+            let rows = self.b.chunks_exact(k).zip(self.residual.iter_mut());
+            for ((row, residual), &t) in rows.zip(tau) {
+                let mut s = t;
+                for ((&b, &fixed), &fj) in row.iter().zip(&self.fixed).zip(f.iter()) {
+                    s -= b * if fixed { fj } else { 0.0 };
+                }
+                *residual = s;
+            }
+            self.resolve_free(f);
+        }
+        rounds
     }
 }
 

@@ -63,7 +63,10 @@ pub struct Allocator {
     rate: Vec<Option<f64>>,
     has_rate: bool,
     // Per-call state.
+    /// The rate-limit origin when `prev_is_last` is false (after `reset` or `continue_from`);
+    /// otherwise the origin is the last output's thrust, which is not copied here per call.
     prev: Vec<f64>,
+    prev_is_last: bool,
     tau: Vec<f64>,
     lb: Vec<f64>,
     ub: Vec<f64>,
@@ -197,6 +200,7 @@ impl Allocator {
             has_rate: rate.iter().any(|r| r.is_some()),
             rate,
             prev: vec![0.0; n],
+            prev_is_last: false,
             tau: vec![0.0; m],
             lb: vec![0.0; k],
             ub: vec![0.0; k],
@@ -287,12 +291,22 @@ impl Allocator {
                 .thrusters
                 .iter()
                 .position(|p| p.name == th.name)
-                .map_or(0.0, |j| previous.prev[j]);
+                .map_or(0.0, |j| previous.origin()[j]);
             self.prev[i] = if th.enabled {
                 last.max(th.min_thrust).min(th.max_thrust)
             } else {
                 0.0
             };
+        }
+        self.prev_is_last = false;
+    }
+
+    /// The thrust the rate limits start from (file order).
+    fn origin(&self) -> &[f64] {
+        if self.prev_is_last {
+            &self.out.thrust
+        } else {
+            &self.prev
         }
     }
 
@@ -300,6 +314,7 @@ impl Allocator {
     /// as after the node commanded zero thrust.
     pub fn reset(&mut self) {
         self.prev.iter_mut().for_each(|x| *x = 0.0);
+        self.prev_is_last = false;
         self.engine.reset();
     }
 
@@ -355,11 +370,16 @@ impl Allocator {
         // known (only then are they copied).
         let rate_limited = match (self.has_rate, dt) {
             (true, Some(dt)) => {
+                let prev = if self.prev_is_last {
+                    &self.out.thrust
+                } else {
+                    &self.prev
+                };
                 for (c, &i) in self.pass.enabled.iter().enumerate() {
                     let (mut lo, mut hi) = (self.pass.min[c], self.pass.max[c]);
                     if let Some(rate) = self.rate[c] {
-                        lo = lo.max(self.prev[i] - rate * dt);
-                        hi = hi.min(self.prev[i] + rate * dt);
+                        lo = lo.max(prev[i] - rate * dt);
+                        hi = hi.min(prev[i] + rate * dt);
                     }
                     self.lb[c] = lo;
                     self.ub[c] = hi;
@@ -427,7 +447,8 @@ impl Allocator {
         };
         self.pass
             .publish(&mut self.f, &self.tau, lb, ub, answer, &mut self.out);
-        self.prev.copy_from_slice(&self.out.thrust);
+        // The next rate-limit origin is this output's thrust (read there, not copied).
+        self.prev_is_last = true;
         Ok(&self.out)
     }
 

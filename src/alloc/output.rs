@@ -101,9 +101,12 @@ impl OutputPass {
             out.thrust.iter_mut().for_each(|x| *x = 0.0);
             out.saturated.iter_mut().for_each(|x| *x = false);
         }
+        // NaN → 0, then into [lo, hi] (lo first, as `v.max(lo).min(hi)`); the bounds are not
+        // NaN, so the comparisons are single max and min instructions.
         for ((f, &lo), &hi) in f.iter_mut().zip(lb).zip(ub) {
             let v = if f.is_nan() { 0.0 } else { *f };
-            *f = v.max(lo).min(hi);
+            let v = if v > lo { v } else { lo };
+            *f = if v < hi { v } else { hi };
         }
         let mut achieved = [0.0; 6];
         for (col, &f) in self.full_enabled.chunks_exact(6).zip(f.iter()) {
@@ -121,13 +124,20 @@ impl OutputPass {
             &mut out.achieved[..m],
             &mut out.unallocated[..m],
         );
-        for (i, &row) in self.dof_rows.iter().enumerate() {
-            let (tau, achieved) = (tau[i], achieved[row]);
-            desired[i] = tau;
-            got[i] = achieved;
-            unallocated[i] = tau - achieved;
-            worst = worst.max((tau - achieved).abs());
-            scale = scale.max(tau.abs());
+        let rows = self.dof_rows.iter().zip(&tau[..m]);
+        let outs = desired
+            .iter_mut()
+            .zip(got.iter_mut())
+            .zip(unallocated.iter_mut());
+        for ((&row, &tau), ((desired, got), unallocated)) in rows.zip(outs) {
+            let achieved = achieved[row];
+            *desired = tau;
+            *got = achieved;
+            *unallocated = tau - achieved;
+            // As f64::max: neither is NaN (τ is finite and f within finite bounds).
+            let (miss, size) = ((tau - achieved).abs(), tau.abs());
+            worst = if miss > worst { miss } else { worst };
+            scale = if size > scale { size } else { scale };
         }
         let met = worst <= ACHIEVED_TOLERANCE * (1.0 + scale);
         out.status = match answer.fallback {
@@ -135,26 +145,35 @@ impl OutputPass {
             None if met => Status::Ok,
             None => Status::Saturated,
         };
-        // Saturation flags: at a bound. A bound of 0 N is the neutral command of a two-way
-        // thruster, not a limit, unless it is the thruster's own limit (a one-way thruster) and
-        // the wrench is not met.
-        let limit = |bound: f64, own: f64, tol: f64| bound.abs() > tol || (own == 0.0 && !met);
+        // Thrust in file order and the saturation flags (see `saturated`).
         if k == out.thrust.len() {
-            out.thrust.copy_from_slice(f);
-            for (c, s) in out.saturated[..k].iter_mut().enumerate() {
-                let (f, lo, hi, tol) = (f[c], lb[c], ub[c], tols[c]);
-                *s = (f - lo <= tol && limit(lo, min[c], tol))
-                    || (hi - f <= tol && limit(hi, max[c], tol));
+            for (t, &f) in out.thrust[..k].iter_mut().zip(f.iter()) {
+                *t = f;
+            }
+            let bounds = lb.iter().zip(ub).zip(tols);
+            let limits = min.iter().zip(max);
+            let flags = out.saturated[..k].iter_mut().zip(f.iter());
+            for ((s, &f), (((&lo, &hi), &tol), (&min, &max))) in flags.zip(bounds.zip(limits)) {
+                *s = saturated(f, lo, hi, tol, min, max, met);
             }
         } else {
             for c in 0..k {
-                let (f, lo, hi, tol) = (f[c], lb[c], ub[c], tols[c]);
-                out.thrust[self.enabled[c]] = f;
-                out.saturated[self.enabled[c]] = (f - lo <= tol && limit(lo, min[c], tol))
-                    || (hi - f <= tol && limit(hi, max[c], tol));
+                out.thrust[self.enabled[c]] = f[c];
+                out.saturated[self.enabled[c]] =
+                    saturated(f[c], lb[c], ub[c], tols[c], min[c], max[c], met);
             }
         }
         out.method_used = answer.method_used;
         out.iterations = answer.iterations;
     }
+}
+
+/// Whether thrust `f` in `[lo, hi]` is at a bound (within `tol`). A bound of 0 N is the
+/// neutral command of a two-way thruster, not a limit, unless it is the thruster's own limit
+/// (`min`, `max`: a one-way thruster) and the wrench is not `met`. Short circuits: most
+/// thrusters are far from both bounds, which the first comparison of each side tells.
+#[inline(always)]
+fn saturated(f: f64, lo: f64, hi: f64, tol: f64, min: f64, max: f64, met: bool) -> bool {
+    let limit = |bound: f64, own: f64| bound.abs() > tol || (own == 0.0 && !met);
+    (f - lo <= tol && limit(lo, min)) || (hi - f <= tol && limit(hi, max))
 }
