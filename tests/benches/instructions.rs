@@ -4,7 +4,7 @@
 //! `cargo bench --no-default-features --bench instructions [FILTER]` runs, for each row whose
 //! `vehicle/set/label` contains FILTER, this binary twice under
 //! `valgrind --tool=callgrind`: once for one pass over the 64 wrenches (warm-up: caches and
-//! warm starts filled) and once for that plus `PASSES` more; the difference of the two totals,
+//! warm starts filled) and once for that plus `passes` more; the difference of the two totals,
 //! divided by the extra calls, is the cost of one call with the set-up (parameter files,
 //! `Allocator::new`) cancelled out. Prints each row as a multiple of the nalgebra floor and
 //! of the peer. `--run VEHICLE SET LABEL CALLS` (used by the above) just makes the calls, for
@@ -16,8 +16,17 @@ use std::process::Command;
 
 use shared::{rows, vehicles, wrenches, Visit, NALGEBRA_FLOOR, SETS, WRENCHES};
 
-/// Passes over the wrench set counted after the warm-up pass.
-const PASSES: usize = 4;
+/// Passes over the wrench set counted after the warm-up pass: many for the cheap rows, since
+/// the set-up's count differs by a few thousand instructions from one process to the next
+/// (hash maps with random seeds), which the extra calls must dilute to well under one
+/// instruction per call.
+fn passes(label: &str) -> usize {
+    match label {
+        "qp" => 4,
+        "wls" | "peer:wls-alloc" => 16,
+        _ => 64,
+    }
+}
 
 /// Makes `calls` calls of the row `label`, cycling over the wrenches.
 struct Run<'a> {
@@ -103,8 +112,8 @@ fn main() {
     let exe = std::env::current_exe().expect("own path");
     let exe = exe.to_str().expect("a UTF-8 path");
     println!(
-        "instructions per call (callgrind; mean over {} calls after a warm-up pass of {WRENCHES})",
-        PASSES * WRENCHES
+        "instructions per call (callgrind; mean over 64 passes over the {WRENCHES} wrenches after \
+         a warm-up pass; wls and the peer 16, qp 4)"
     );
     println!(
         "{:<20} {:<11} {:<28} {:>12} {:>9} {:>9}",
@@ -120,10 +129,11 @@ fn main() {
                 if !always && !format!("{vehicle}/{set}/{label}").contains(&filter) {
                     continue;
                 }
+                let passes = passes(&label);
                 let per_call = count(exe, vehicle, set, &label, WRENCHES).and_then(|base| {
-                    let n = WRENCHES * (1 + PASSES);
+                    let n = WRENCHES * (1 + passes);
                     Ok((count(exe, vehicle, set, &label, n)? - base) as f64
-                        / (PASSES * WRENCHES) as f64)
+                        / (passes * WRENCHES) as f64)
                 });
                 match per_call {
                     Ok(x) => counted.push((label, x)),
