@@ -21,9 +21,13 @@
 //! the null-space part of f (which only fᵀHf decides) wherever the iterations stopped — up to
 //! O(1) N when the exact stage failed (MaxIterations) and the slack stage answered an
 //! attainable wrench. So, as OSQP polishes, the active set is read off Clarabel's answer (a
-//! bound is active where its dual exceeds its slack), the free thrusters are solved once with
-//! the active ones at their bounds ([`WlsEngine::polish`]) and the optimality conditions are
-//! checked; a point that passes is the optimum (J is strictly convex) and is the answer, else
+//! bound is active where its dual exceeds its slack), the free thrusters are solved with the
+//! active ones at their bounds ([`WlsEngine::polish`]: in the exact stage for the optimum of
+//! the exact problem, T f = τ, not of J, whose Γ⁻¹ would move a poorly conditioned answer by
+//! ~1e-6) and the optimality conditions are checked. Clarabel can stop Solved with a bound's
+//! slack and dual both still small (seen: 2e-4 N and 5e-3, the bound in fact inactive), so a
+//! failed check corrects the active set by one bound and checks again, a few times. A point
+//! that passes is the optimum (both problems are strictly convex) and is the answer, else
 //! Clarabel's is, with the thrusters of its active set placed exactly on their bounds (it
 //! stops a few µN inside them, which would leave a thruster at its limit unflagged). In the slack stage the polish is used only when the free thrusters span the
 //! DOFs: otherwise its QR step is less precise in the null space than Clarabel (`wls` module

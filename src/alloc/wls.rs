@@ -33,8 +33,10 @@ use super::engine::Engine;
 use super::status::{SolveFailure, ACHIEVED_TOLERANCE};
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
-/// With it an attainable wrench is met to ≈ |τ| / (Γ σ_min²), ~1e-9 relative even for a
-/// poorly conditioned T (σ_min = 0.01), well inside the 1e-6 the allocators promise. The
+/// With it J's optimum meets an attainable wrench to ≈ |τ| / (Γ σ_min²), ~1e-8 relative for
+/// a poorly conditioned T (σ_min = 0.01), and the thrust along T's weakest direction is off by
+/// ~1/(Γ σ_min²): 4e-7 at σ_min = 1.6e-3, seen as a 3e-6 N miss on a random layout. So an
+/// attainable wrench is finished on the exact problem ([`WlsEngine::exact_finish`]). The
 /// range-space step only adds Γ⁻¹ to a diagonal, so there the large Γ costs no precision (for
 /// the QR step, see the module doc).
 pub const SLACK_PENALTY: f64 = 1e12;
@@ -49,6 +51,14 @@ pub const MULTIPLIER_TOLERANCE: f64 = 1e-12;
 /// outside its bounds and still pass as optimal (then clamped): rounding, not a different
 /// active set.
 pub const POLISH_BOUND_TOLERANCE: f64 = 1e-9;
+
+/// Proximal steps that take a range-space answer from J's optimum to the exact problem's
+/// ([`WlsEngine::refine_exact`]).
+pub const EXACT_REFINEMENT_STEPS: usize = 2;
+
+/// How many times [`WlsEngine::polish`] may correct the active set it was given (one bound
+/// added or released each time) before it declines.
+pub const POLISH_CORRECTIONS: usize = 3;
 
 /// The range-space step is used while the Cholesky pivots of `T_F H_F⁻¹ T_Fᵀ + Γ⁻¹` stay above
 /// this fraction of its largest diagonal entry; below it the QR step takes over.
@@ -74,6 +84,24 @@ fn unconstrained_map(t: &[f64], m: usize, k: usize, h: &[f64], gamma: &[f64]) ->
             (0..m * k).map(|x| u[(x % k, x / k)]).collect()
         }
         None => vec![0.0; m * k],
+    }
+}
+
+/// Solves L Lᵀ x = b in place (`x` holds b), L the lower triangle of `l` (m × m, row-major).
+fn cholesky_solve(l: &[f64], m: usize, x: &mut [f64]) {
+    for i in 0..m {
+        let mut acc = x[i];
+        for p in 0..i {
+            acc -= l[i * m + p] * x[p];
+        }
+        x[i] = acc / l[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let mut acc = x[i];
+        for p in i + 1..m {
+            acc -= l[p * m + i] * x[p];
+        }
+        x[i] = acc / l[i * m + i];
     }
 }
 
@@ -257,27 +285,9 @@ impl WlsEngine {
         if well_posed {
             // y = G⁻¹ ρ (in self.s), then f_F = H_F⁻¹ T_Fᵀ y. At this optimum Γ s = y exactly
             // (s = ρ − T_F f_F = Γ⁻¹ y), which gives the multipliers without cancellation.
-            for i in 0..m {
-                let mut acc = self.rho[i];
-                for p in 0..i {
-                    acc -= self.gram[i * m + p] * self.s[p];
-                }
-                self.s[i] = acc / self.gram[i * m + i];
-            }
-            for i in (0..m).rev() {
-                let mut acc = self.s[i];
-                for p in i + 1..m {
-                    acc -= self.gram[p * m + i] * self.s[p];
-                }
-                self.s[i] = acc / self.gram[i * m + i];
-            }
-            for &j in &self.free {
-                let mut acc = 0.0;
-                for r in 0..m {
-                    acc += self.problem.t[r * k + j] * self.s[r];
-                }
-                self.target[j] = acc * self.inv_h[j];
-            }
+            self.s.copy_from_slice(&self.rho);
+            cholesky_solve(&self.gram, m, &mut self.s);
+            self.free_from_y();
             return true;
         }
         // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
@@ -299,6 +309,38 @@ impl WlsEngine {
             self.s[r] = self.problem.gamma[r] * (self.rho[r] - tf);
         }
         false
+    }
+
+    /// f_F = H_F⁻¹ T_Fᵀ y into `self.target`, y in `self.s`.
+    fn free_from_y(&mut self) {
+        let (m, k) = (self.problem.m, self.problem.k);
+        for &j in &self.free {
+            let mut acc = 0.0;
+            for r in 0..m {
+                acc += self.problem.t[r * k + j] * self.s[r];
+            }
+            self.target[j] = acc * self.inv_h[j];
+        }
+    }
+
+    /// After a range-space step of [`Self::free_optimum`] (its factor of G + Γ⁻¹ still in
+    /// `self.gram`): moves y (`self.s`) and f_F (`self.target`) from J's optimum on the current
+    /// active set to that of the equality-constrained problem `min f_FᵀH_F f_F  s.t.
+    /// T_F f_F = ρ` (`qp`'s exact stage), whose y solves G y = ρ. J's y is off by a relative
+    /// ~Γ⁻¹/λ_min(G): 1e-12 for a well-conditioned T_F, but ~4e-7 for one with
+    /// σ_min = 1.6e-3 (a random layout the property tests found), which the thrust shows at
+    /// ~3e-6 relative. Each step `y ← (G + Γ⁻¹)⁻¹(ρ + Γ⁻¹ y)` (proximal point: no residual to
+    /// form, no cancellation, the factor reused) multiplies the error along each eigenvector
+    /// of G by Γ⁻¹/(λ + Γ⁻¹) < 1; [`EXACT_REFINEMENT_STEPS`] of them take 4e-7 to ~1e-20.
+    fn refine_exact(&mut self) {
+        let m = self.problem.m;
+        for _ in 0..EXACT_REFINEMENT_STEPS {
+            for r in 0..m {
+                self.s[r] = self.rho[r] + self.s[r] / self.problem.gamma[r];
+            }
+            cholesky_solve(&self.gram, m, &mut self.s);
+        }
+        self.free_from_y();
     }
 
     /// The most negative multiplier of the active bounds at the current point, with the
@@ -339,23 +381,33 @@ impl WlsEngine {
 
     /// Polishes another solver's answer (`qp`: Clarabel's) on the active set it identified:
     /// with the thrusters of `active` (−1 at lb, +1 at ub, 0 free) held at those bounds, solves
-    /// for the free optimum once (the active-set method's step) and checks the optimality
-    /// conditions of J: every free thruster within its bounds (to [`POLISH_BOUND_TOLERANCE`],
-    /// then clamped) and every active bound's multiplier ≥ 0 (to [`MULTIPLIER_TOLERANCE`], as
-    /// the active-set method judges them). J is strictly convex (H > 0), so a point that passes
-    /// is *the* optimum: it is written to `out` and the result is true. Otherwise `out` is left
-    /// alone and the result is false. The point becomes the warm start either way.
+    /// for the free optimum (the active-set method's step) and checks the optimality
+    /// conditions: every free thruster within its bounds (to [`POLISH_BOUND_TOLERANCE`], then
+    /// clamped) and every active bound's multiplier ≥ 0 (to [`MULTIPLIER_TOLERANCE`], as the
+    /// active-set method judges them). The problem is J's or, with `exact`, that of `qp`'s
+    /// exact stage (T f = τ; see [`Self::refine_exact`]). Both are strictly convex (H > 0), so
+    /// a point that passes is *the* optimum: it is written to `out` and the result is true.
     ///
-    /// Without `allow_qr` the polish also declines when the free thrusters needed the QR step:
-    /// its null-space part carries an error ~κ²·eps·|residual| (module doc), which for a large
-    /// unallocated wrench is more than an interior-point answer's.
+    /// An interior-point answer can misread a bound whose slack and dual are both still small
+    /// when it stops (seen: slack 2e-4 N and dual 5e-3 at Clarabel's Solved, the bound in fact
+    /// inactive). The check then fails on that thruster, so a failed check corrects the active
+    /// set as an active-set step would, without its line search — the free thruster furthest
+    /// outside its bounds is put on that bound, else the active bound with the most negative
+    /// multiplier is released — and checks again, up to [`POLISH_CORRECTIONS`] times. The check
+    /// is what makes a point the optimum, not the way its active set was found. If no active
+    /// set passes, `out` is left alone and the result is false. The last point tried becomes
+    /// the warm start either way.
+    ///
+    /// Without `exact` (J, `qp`'s slack stage) the polish also declines when the free thrusters
+    /// needed the QR step: its null-space part carries an error ~κ²·eps·|residual| (module
+    /// doc), which for a large unallocated wrench is more than an interior-point answer's.
     pub fn polish(
         &mut self,
         tau: &[f64],
         lb: &[f64],
         ub: &[f64],
         active: &[i8],
-        allow_qr: bool,
+        exact: bool,
         out: &mut [f64],
     ) -> bool {
         let k = self.problem.k;
@@ -372,28 +424,85 @@ impl WlsEngine {
                 _ => {}
             }
         }
-        self.free.clear();
-        self.free.extend((0..k).filter(|&i| self.active[i] == 0));
-        if !self.free_optimum(tau) && !allow_qr {
-            return false;
+        for _ in 0..=POLISH_CORRECTIONS {
+            self.free.clear();
+            self.free.extend((0..k).filter(|&i| self.active[i] == 0));
+            if self.free_optimum(tau) {
+                if exact {
+                    self.refine_exact();
+                }
+            } else if !exact {
+                return false;
+            }
+            // The free thruster furthest outside its bounds (relative to 1 + |bound|).
+            let mut outside: Option<(usize, i8, f64)> = None;
+            for &j in &self.free {
+                let x = self.target[j];
+                let size = 1.0 + lb[j].abs().max(ub[j].abs());
+                let slack = POLISH_BOUND_TOLERANCE * size;
+                let (side, by) = if x > ub[j] + slack {
+                    (1, (x - ub[j]) / size)
+                } else if x < lb[j] - slack {
+                    (-1, (lb[j] - x) / size)
+                } else if x.is_nan() {
+                    return false;
+                } else {
+                    continue;
+                };
+                if outside.is_none_or(|(_, _, b)| by > b) {
+                    outside = Some((j, side, by));
+                }
+            }
+            if let Some((j, side, _)) = outside {
+                self.active[j] = side;
+                self.f[j] = if side > 0 { ub[j] } else { lb[j] };
+                continue;
+            }
+            for &j in &self.free {
+                self.f[j] = self.target[j].max(lb[j]).min(ub[j]);
+            }
+            match self.worst_multiplier(lb, ub, true) {
+                Some((i, l, scale)) if l < -MULTIPLIER_TOLERANCE * scale => self.active[i] = 0,
+                _ => {
+                    out[..k].copy_from_slice(&self.f);
+                    return true;
+                }
+            }
         }
+        false
+    }
+
+    /// The active-set method has found J's optimum on its active set by a range-space step. If
+    /// that point meets τ (J's slack Γ⁻¹y within the [`WlsProblem::meets`] tolerance), the
+    /// exact problem's optimum on the same active set ([`Self::refine_exact`]) replaces it when
+    /// it passes the optimality check of [`Self::polish`]: then T f = τ to rounding instead of
+    /// to ~|τ|/(Γ σ_min²), which a poorly conditioned T needs to meet the 1e-6 promise. An
+    /// unattainable wrench is left to J, and so is a refined point that fails the check.
+    fn exact_finish(&mut self, tau: &[f64], lb: &[f64], ub: &[f64]) {
+        let m = self.problem.m;
+        let scale = tau.iter().take(m).fold(0.0f64, |a, t| a.max(t.abs()));
+        let attainable = (0..m).all(|r| {
+            (self.s[r] / self.problem.gamma[r]).abs() <= ACHIEVED_TOLERANCE * (1.0 + scale)
+        });
+        if !attainable {
+            return;
+        }
+        self.refine_exact();
         for &j in &self.free {
             let x = self.target[j];
             let slack = POLISH_BOUND_TOLERANCE * (1.0 + lb[j].abs().max(ub[j].abs()));
             if !(x >= lb[j] - slack && x <= ub[j] + slack) {
-                return false;
+                return;
+            }
+        }
+        if let Some((_, l, scale)) = self.worst_multiplier(lb, ub, false) {
+            if l < -MULTIPLIER_TOLERANCE * scale {
+                return;
             }
         }
         for &j in &self.free {
             self.f[j] = self.target[j].max(lb[j]).min(ub[j]);
         }
-        if let Some((_, l, scale)) = self.worst_multiplier(lb, ub, true) {
-            if l < -MULTIPLIER_TOLERANCE * scale {
-                return false;
-            }
-        }
-        out[..k].copy_from_slice(&self.f);
-        true
     }
 
     /// The active-set method for `tau` within `[lb, ub]`, writing `out` (k). Returns the
@@ -446,7 +555,7 @@ impl WlsEngine {
             iterations += 1;
             self.free.clear();
             self.free.extend((0..k).filter(|&i| self.active[i] == 0));
-            let _ = self.free_optimum(tau);
+            let range_space = self.free_optimum(tau);
             // Step towards the free optimum as far as the bounds allow.
             let mut alpha = 1.0;
             let mut blocking: Option<(usize, i8)> = None;
@@ -479,7 +588,12 @@ impl WlsEngine {
             // self.s): all multipliers ≥ 0 means optimal, else release the most negative.
             match self.worst_multiplier(lb, ub, false) {
                 Some((i, l, scale)) if l < -MULTIPLIER_TOLERANCE * scale => self.active[i] = 0,
-                _ => break,
+                _ => {
+                    if range_space {
+                        self.exact_finish(tau, lb, ub);
+                    }
+                    break;
+                }
             }
         }
         out[..k].copy_from_slice(&self.f);
@@ -600,6 +714,68 @@ mod tests {
         let (cold, _) = solve(&mut e, &[2.0], lb, ub);
         assert_close(&warm, &[1.0, 1.0]);
         assert_close(&cold, &[1.0, 1.0]);
+    }
+
+    /// T = [[1, 1], [1, 1 + δ]] with δ = 4e-3: σ_min² = λ_min(TTᵀ) ≈ δ²/4 = 4e-6, still the
+    /// range-space step (its last Cholesky pivot δ²/2 is 4e-6 of the largest entry). τ = T·[1,
+    /// −1] = [0, −δ] lies along the weak direction, where J's optimum keeps only λ/(λ + Γ⁻¹)
+    /// of the answer: [1, −1]·(1 − 2.5e-7).
+    fn poorly_conditioned() -> (WlsEngine, [f64; 2]) {
+        let d = 4e-3;
+        let e = WlsEngine::new(&[1.0, 1.0, 1.0, 1.0 + d], 2, 2, &[1.0, 1.0], &[1.0, 1.0]);
+        (e, [0.0, -d])
+    }
+
+    #[test]
+    fn a_poorly_conditioned_attainable_wrench_gets_the_exact_answer_not_js() {
+        let (mut e, tau) = poorly_conditioned();
+        let (f, _) = solve(&mut e, &tau, &LB[..2], &UB[..2]);
+        assert_close(&f, &[1.0, -1.0]);
+        // J's own optimum on the same (empty) active set, as the range-space step gives it.
+        e.free.clear();
+        e.free.extend([0, 1]);
+        e.active.iter_mut().for_each(|a| *a = 0);
+        assert!(e.free_optimum(&tau));
+        let bias = (e.target[0] - 1.0).abs();
+        assert!(bias > 1e-7 && bias < 1e-6, "J's optimum is off by {bias}");
+        // The exact-stage polish reaches the exact answer too.
+        let mut out = [f64::NAN; 2];
+        assert!(e.polish(&tau, &LB[..2], &UB[..2], &[0, 0], true, &mut out));
+        assert_close(&out, &[1.0, -1.0]);
+    }
+
+    #[test]
+    fn an_unattainable_wrench_is_left_to_j() {
+        // Same T, τ = [0, −3δ]: the exact answer [3, −3] breaks |f| ≤ 2, so the slack stays.
+        let (mut e, tau) = poorly_conditioned();
+        let tau = [3.0 * tau[0], 3.0 * tau[1]];
+        let (f, _) = solve(&mut e, &tau, &[-2.0, -2.0], &[2.0, 2.0]);
+        assert!(!e.problem().meets(&tau, &f), "{f:?}");
+        assert!(f.iter().all(|x| x.abs() <= 2.0), "{f:?}");
+    }
+
+    #[test]
+    fn polish_releases_a_bound_misread_as_active() {
+        // τ = 2, f₁ ≤ 1.5: the optimum [1, 1] is inside. Given f₁ at its bound: f = [1.5, 0.5],
+        // λ₁ = y − f₁ = 0.5 − 1.5 < 0, so the bound is released and [1, 1] passes.
+        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
+        for exact in [false, true] {
+            let mut out = [f64::NAN; 2];
+            assert!(e.polish(&[2.0], &LB[..2], &[1.5, 10.0], &[1, 0], exact, &mut out));
+            assert_close(&out, &[1.0, 1.0]);
+        }
+    }
+
+    #[test]
+    fn polish_adds_a_bound_misread_as_free() {
+        // τ = 3, f₁ ≤ 1: given both free, [1.5, 1.5] breaks f₁'s bound; with it active,
+        // [1, 2] has λ₁ = 2 − 1 = 1 ≥ 0 and passes.
+        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
+        for exact in [false, true] {
+            let mut out = [f64::NAN; 2];
+            assert!(e.polish(&[3.0], &LB[..2], &[1.0, 10.0], &[0, 0], exact, &mut out));
+            assert_close(&out, &[1.0, 2.0]);
+        }
     }
 
     #[test]
