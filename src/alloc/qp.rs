@@ -58,6 +58,15 @@ pub const MAX_ITERATIONS: u32 = 60;
 /// KKT systems it costs ~25 % of the time and changes no tested digit.
 pub const TOLERANCE: f64 = 1e-9;
 
+/// Clarabel's optimality and feasibility tolerances in the slack stage, 100× looser than the
+/// exact stage's (issue 11 §3): its answer is polished, and the polish's check — not
+/// Clarabel's tolerance — is what makes it the optimum; Clarabel's answer only needs to be
+/// near enough for its active set to be read (or corrected by the polish). Where the polish
+/// declines (the free thrusters do not span the DOFs) Clarabel's answer stands; the property
+/// tests (J of `qp` within 1e-6 of `wls`'s, saturated or not) pass at 2000 cases with it.
+/// Saves 12 % of `qp`'s instructions on saturating 6 × 8 wrenches (README, Allocators).
+pub const SLACK_TOLERANCE: f64 = 1e-7;
+
 pub struct QpEngine {
     m: usize,
     k: usize,
@@ -105,14 +114,14 @@ fn on_active_bounds(x: &[f64], active: &[i8], lb: &[f64], ub: &[f64], out: &mut 
     }
 }
 
-fn settings() -> Result<DefaultSettings<f64>, String> {
+fn settings(tolerance: f64) -> Result<DefaultSettings<f64>, String> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .max_iter(MAX_ITERATIONS)
-        .tol_gap_abs(TOLERANCE)
-        .tol_gap_rel(TOLERANCE)
-        .tol_feas(TOLERANCE)
+        .tol_gap_abs(tolerance)
+        .tol_gap_rel(tolerance)
+        .tol_feas(tolerance)
         .tol_ktratio(1e-8)
         .max_threads(1)
         .iterative_refinement_enable(false)
@@ -145,7 +154,7 @@ impl QpEngine {
             &csc(rows, k, a_exact.clone()),
             &b0,
             &cones,
-            settings()?,
+            settings(TOLERANCE)?,
         )
         .map_err(|e| format!("clarabel setup (exact stage): {e}"))?;
 
@@ -161,7 +170,7 @@ impl QpEngine {
             &csc(rows, k + m, a_slack),
             &b0,
             &cones,
-            settings()?,
+            settings(SLACK_TOLERANCE)?,
         )
         .map_err(|e| format!("clarabel setup (slack stage): {e}"))?;
 

@@ -1,0 +1,123 @@
+//! N allocations of fixed saturating BlueROV2 Heavy (6 × 8) wrenches, for instruction counts
+//! under callgrind, which do not depend on the load of the machine (issue 11 §3):
+//!
+//! ```sh
+//! cargo build --release --no-default-features --example qp_callgrind
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null \
+//!     target/release/examples/qp_callgrind qp 640      # then with 0 calls, and wls / peer
+//! ```
+//!
+//! Instructions per call = (Ir(N) − Ir(0)) / N: the set-up is the same in both runs. The
+//! wrenches are those of `tests/benches/allocators.rs` (each DOF at 1.5–3 × its attainable
+//! range / √m, mixed signs: saturating), cycled; `wls` and the `wls-alloc` peer (`peer`) on
+//! the same wrenches are the reference in the same build.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use rov_thrust_allocator::config::{Config, Method, SaturationPolicy};
+use rov_thrust_allocator::params::load_param_files;
+use rov_thrust_allocator::{cli, Allocator};
+use wls_alloc::wls::ControlAllocator;
+use wls_alloc::{MatA, VecN};
+
+const WRENCHES: usize = 64;
+
+fn wrenches(config: &Config, lo: f64, hi: f64) -> Vec<Vec<f64>> {
+    let ranges = cli::attainable_range(config).unwrap();
+    let mut seed: u64 = 0x9e3779b97f4a7c15;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let m = config.dofs.len();
+    (0..WRENCHES)
+        .map(|_| {
+            (0..m)
+                .map(|i| {
+                    let (_, max, min) = ranges[i];
+                    let frac = (lo + (hi - lo) * next()) / (m as f64).sqrt();
+                    if next() < 0.5 {
+                        frac * max
+                    } else {
+                        frac * min
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (what, calls) = match (args.get(1), args.get(2).map(|n| n.parse::<usize>())) {
+        (Some(w), Some(Ok(n))) => (w.as_str(), n),
+        _ => {
+            eprintln!("usage: qp_callgrind qp|wls|peer CALLS");
+            std::process::exit(2);
+        }
+    };
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let params = load_param_files(
+        &[repo.join("params/bluerov2_heavy.yaml")],
+        "thrust_allocator",
+        "/",
+    )
+    .unwrap();
+    let mut config = Config::from_params(&params).unwrap();
+    let ws = wrenches(&config, 1.5, 3.0);
+    let mut sum = 0.0;
+    match what {
+        "qp" | "wls" => {
+            config.method = if what == "qp" {
+                Method::Qp
+            } else {
+                Method::Wls
+            };
+            config.saturation = SaturationPolicy::Redistribute;
+            let mut a = Allocator::new(&config).unwrap();
+            for i in 0..calls {
+                let out = a.allocate(black_box(&ws[i % WRENCHES]), None).unwrap();
+                sum += out.thrust[0];
+            }
+        }
+        "peer" => {
+            let t = config.allocation_matrix();
+            let (m, k) = t.shape();
+            assert_eq!((m, k), (6, 8));
+            let rows: Vec<f32> = (0..m * k).map(|x| t[(x / k, x % k)] as f32).collect();
+            let th = &config.thrusters;
+            let lo = VecN::<8>::from_iterator(th.iter().map(|t| t.min_thrust as f32));
+            let hi = VecN::<8>::from_iterator(th.iter().map(|t| t.max_thrust as f32));
+            let wv = VecN::<6>::from_iterator(
+                config
+                    .dofs
+                    .iter()
+                    .map(|d| config.dof_priority[d.index()] as f32),
+            );
+            let wu = VecN::<8>::from_iterator(th.iter().map(|t| t.weight as f32));
+            let mut alloc = ControlAllocator::<8, 6, 14>::new(
+                &MatA::<6, 8>::from_row_slice(&rows),
+                &wv,
+                wu,
+                2e-9,
+                4e5,
+            );
+            let ud = VecN::<8>::zeros();
+            let ws: Vec<VecN<6>> = ws
+                .iter()
+                .map(|w| VecN::<6>::from_iterator(w.iter().map(|&x| x as f32)))
+                .collect();
+            for i in 0..calls {
+                black_box(alloc.solve(black_box(&ws[i % WRENCHES]), &ud, &lo, &hi, 100));
+            }
+        }
+        _ => {
+            eprintln!("unknown allocator {what}: qp, wls or peer");
+            std::process::exit(2);
+        }
+    }
+    println!("{what} {calls} calls, sum of thrust[0] {sum}");
+}
