@@ -21,9 +21,13 @@
 //! the null-space part of f (which only fᵀHf decides) wherever the iterations stopped — up to
 //! O(1) N when the exact stage failed (MaxIterations) and the slack stage answered an
 //! attainable wrench. So, as OSQP polishes, the active set is read off Clarabel's answer (a
-//! bound is active where its dual exceeds its slack), the free thrusters are solved once with
-//! the active ones at their bounds ([`WlsEngine::polish`]) and the optimality conditions are
-//! checked; a point that passes is the optimum (J is strictly convex) and is the answer, else
+//! bound is active where its dual exceeds its slack), the free thrusters are solved with the
+//! active ones at their bounds ([`WlsEngine::polish`]: in the exact stage for the optimum of
+//! the exact problem, T f = τ, not of J, whose Γ⁻¹ would move a poorly conditioned answer by
+//! ~1e-6) and the optimality conditions are checked. Clarabel can stop Solved with a bound's
+//! slack and dual both still small (seen: 2e-4 N and 5e-3, the bound in fact inactive), so a
+//! failed check corrects the active set by one bound and checks again, a few times. A point
+//! that passes is the optimum (both problems are strictly convex) and is the answer, else
 //! Clarabel's is, with the thrusters of its active set placed exactly on their bounds (it
 //! stops a few µN inside them, which would leave a thruster at its limit unflagged). In the slack stage the polish is used only when the free thrusters span the
 //! DOFs: otherwise its QR step is less precise in the null space than Clarabel (`wls` module
@@ -53,6 +57,15 @@ pub const MAX_ITERATIONS: u32 = 60;
 /// property tests check both). Iterative refinement is off: on these tiny, well-equilibrated
 /// KKT systems it costs ~25 % of the time and changes no tested digit.
 pub const TOLERANCE: f64 = 1e-9;
+
+/// Clarabel's optimality and feasibility tolerances in the slack stage, 100× looser than the
+/// exact stage's (issue 11 §3): its answer is polished, and the polish's check — not
+/// Clarabel's tolerance — is what makes it the optimum; Clarabel's answer only needs to be
+/// near enough for its active set to be read (or corrected by the polish). Where the polish
+/// declines (the free thrusters do not span the DOFs) Clarabel's answer stands; the property
+/// tests (J of `qp` within 1e-6 of `wls`'s, saturated or not) pass at 2000 cases with it.
+/// Saves 12 % of `qp`'s instructions on saturating 6 × 8 wrenches (README, Allocators).
+pub const SLACK_TOLERANCE: f64 = 1e-7;
 
 pub struct QpEngine {
     m: usize,
@@ -101,14 +114,14 @@ fn on_active_bounds(x: &[f64], active: &[i8], lb: &[f64], ub: &[f64], out: &mut 
     }
 }
 
-fn settings() -> Result<DefaultSettings<f64>, String> {
+fn settings(tolerance: f64) -> Result<DefaultSettings<f64>, String> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .max_iter(MAX_ITERATIONS)
-        .tol_gap_abs(TOLERANCE)
-        .tol_gap_rel(TOLERANCE)
-        .tol_feas(TOLERANCE)
+        .tol_gap_abs(tolerance)
+        .tol_gap_rel(tolerance)
+        .tol_feas(tolerance)
         .tol_ktratio(1e-8)
         .max_threads(1)
         .iterative_refinement_enable(false)
@@ -141,7 +154,7 @@ impl QpEngine {
             &csc(rows, k, a_exact.clone()),
             &b0,
             &cones,
-            settings()?,
+            settings(TOLERANCE)?,
         )
         .map_err(|e| format!("clarabel setup (exact stage): {e}"))?;
 
@@ -157,7 +170,7 @@ impl QpEngine {
             &csc(rows, k + m, a_slack),
             &b0,
             &cones,
-            settings()?,
+            settings(SLACK_TOLERANCE)?,
         )
         .map_err(|e| format!("clarabel setup (slack stage): {e}"))?;
 
