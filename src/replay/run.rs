@@ -157,7 +157,8 @@ impl Stats {
         self.impulse += sum_abs * seconds;
     }
 
-    fn add(&mut self, a: &Allocation) {
+    /// Counts one allocation and returns its Σ|f| (N).
+    fn add(&mut self, a: &Allocation) -> f64 {
         self.allocated += 1;
         if a.status == Status::Saturated {
             self.saturated += 1;
@@ -171,6 +172,7 @@ impl Stats {
             *m = m.max(u.abs());
             *s += u * u;
         }
+        let mut sum_abs = 0.0;
         for ((p, s), f) in self
             .thrust_peak
             .iter_mut()
@@ -179,7 +181,9 @@ impl Stats {
         {
             *p = p.max(f.abs());
             *s += f * f;
+            sum_abs += f.abs();
         }
+        sum_abs
     }
 }
 
@@ -200,6 +204,16 @@ pub enum Step<'a> {
         sample: &'a Sample,
         reason: String,
     },
+}
+
+/// `ns as f64`, through i64 when it fits (the same value; the i128 conversion is a slow
+/// library call).
+#[inline]
+fn ns_to_f64(ns: i128) -> f64 {
+    match i64::try_from(ns) {
+        Ok(n) => n as f64,
+        Err(_) => ns as f64,
+    }
 }
 
 /// Runs `config`'s method over `samples` in order, calling `observe` for each wrench.
@@ -228,7 +242,7 @@ pub fn run(
         // dt as the node sees it: since the previous allocation, or, after a gap longer than
         // wrench_timeout (the watchdog commanded zero, again every wrench_timeout), since the
         // last zero command, from zero thrust.
-        let gap = last.map(|t| ((s.time_ns - t) as f64 * 1e-9).max(0.0));
+        let gap = last.map(|t| (ns_to_f64(s.time_ns - t) * 1e-9).max(0.0));
         let dt = match gap {
             Some(g) if timeout > 0.0 && g > timeout => {
                 stats.watchdog += 1;
@@ -249,8 +263,7 @@ pub fn run(
         stats.solve_us.push(solve_us);
         match result {
             Ok(a) => {
-                stats.add(a);
-                let sum_abs = a.thrust.iter().map(|f| f.abs()).sum::<f64>();
+                let sum_abs = stats.add(a);
                 standing = Some((a.status == Status::Saturated, sum_abs));
                 observe(Step::Allocated {
                     sample: s,

@@ -6,13 +6,23 @@
 //!     cargo bench --bench replay
 //!
 //! The machine is shared: compare the two methods of the same run, not absolute figures.
+//!
+//! `REPLAY_BENCH_ONCE=METHOD:REPS` skips Criterion and replays the bag `REPS` times through
+//! [`once`] (and [`allocator_only`], the floor) with METHOD, for instruction counts
+//! independent of the machine's load:
+//!
+//!     REPLAY_BENCH_ONCE=wls:10 valgrind --tool=callgrind target/release/deps/replay-HASH
+//!     callgrind_annotate --inclusive=yes callgrind.out.PID | grep replay::once
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::hint::black_box;
+
+use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 
 use rov_thrust_allocator::config::{Config, Method};
 use rov_thrust_allocator::replay::bag::Raw;
 use rov_thrust_allocator::replay::cdr::Writer;
 use rov_thrust_allocator::replay::{decode_all, run};
+use rov_thrust_allocator::Allocator;
 
 const N: usize = 10_000;
 
@@ -40,9 +50,46 @@ fn messages() -> Vec<Raw> {
         .collect()
 }
 
-fn bench(c: &mut Criterion) {
+fn heavy() -> Config {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2_heavy.yaml");
-    let base = Config::from_files(&[path.into()], "thrust_allocator", "/").unwrap();
+    Config::from_files(&[path.into()], "thrust_allocator", "/").unwrap()
+}
+
+/// What one Criterion iteration does: decode and screen the bag, then one method's run.
+#[inline(never)]
+fn once(config: &Config, raws: &[Raw]) -> run::Stats {
+    let samples = decode_all(raws, &config.node.body_frame);
+    run::run(config, &samples, |_| {}).unwrap()
+}
+
+/// The floor: the allocator alone on the same wrenches and dts (already decoded), a new
+/// allocator per pass as `run` makes one.
+#[inline(never)]
+fn allocator_only(config: &Config, wrenches: &[([f64; 6], Option<f64>)]) -> f64 {
+    let mut allocator = Allocator::new(config).unwrap();
+    let mut sum = 0.0;
+    for (w, dt) in wrenches {
+        sum += allocator.allocate_wrench(w, *dt).unwrap().thrust[0];
+    }
+    sum
+}
+
+/// The decoded wrenches with dt from their stamps, as `run` computes it (no gaps here).
+fn decoded(config: &Config, raws: &[Raw]) -> Vec<([f64; 6], Option<f64>)> {
+    let samples = decode_all(raws, &config.node.body_frame);
+    let mut last: Option<i128> = None;
+    samples
+        .iter()
+        .map(|s| {
+            let dt = last.map(|t| ((s.time_ns - t) as f64 * 1e-9).max(0.0));
+            last = Some(s.time_ns);
+            (s.wrench, dt)
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let base = heavy();
     let raws = messages();
     let mut g = c.benchmark_group("replay_bluerov2_heavy");
     g.throughput(Throughput::Elements(N as u64));
@@ -52,16 +99,35 @@ fn bench(c: &mut Criterion) {
         g.bench_with_input(
             BenchmarkId::from_parameter(method.as_str()),
             &config,
-            |b, config| {
-                b.iter(|| {
-                    let samples = decode_all(&raws, &config.node.body_frame);
-                    run::run(config, &samples, |_| {}).unwrap()
-                })
-            },
+            |b, config| b.iter(|| once(config, &raws)),
+        );
+        let wrenches = decoded(&config, &raws);
+        g.bench_with_input(
+            BenchmarkId::new("allocator_only", method.as_str()),
+            &config,
+            |b, config| b.iter(|| allocator_only(config, &wrenches)),
         );
     }
     g.finish();
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+fn main() {
+    if let Some(arg) = std::env::var_os("REPLAY_BENCH_ONCE") {
+        let arg = arg.to_string_lossy();
+        let usage = "REPLAY_BENCH_ONCE=METHOD:REPS, e.g. wls:10";
+        let (method, reps) = arg.split_once(':').expect(usage);
+        let mut config = heavy();
+        config.method = Method::parse(method).expect(usage);
+        let reps: usize = reps.parse().expect(usage);
+        let raws = messages();
+        let wrenches = decoded(&config, &raws);
+        for _ in 0..reps {
+            black_box(once(&config, &raws));
+            black_box(allocator_only(&config, &wrenches));
+        }
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
