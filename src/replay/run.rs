@@ -206,13 +206,18 @@ pub enum Step<'a> {
     },
 }
 
-/// `ns as f64`, through i64 when it fits (the same value; the i128 conversion is a slow
-/// library call).
+/// `ns as f64`, through i64 when it fits (the same value; the i128 conversion is a library
+/// call, kept out of line so that it is not made speculatively for every wrench).
 #[inline]
 fn ns_to_f64(ns: i128) -> f64 {
+    #[cold]
+    #[inline(never)]
+    fn wide(ns: i128) -> f64 {
+        ns as f64
+    }
     match i64::try_from(ns) {
         Ok(n) => n as f64,
-        Err(_) => ns as f64,
+        Err(_) => wide(ns),
     }
 }
 
