@@ -29,6 +29,39 @@ fn restore() {
     let _ = execute!(io::stdout(), LeaveAlternateScreen, crossterm::cursor::Show);
 }
 
+/// Ends the process when its terminal hangs up (the window closed, the tmux session killed).
+/// Nothing else would: the SIGHUP can go to a shell in between, and crossterm 0.29's
+/// `event::poll` then spins at full CPU without ever returning (its tty reads EOF, which it
+/// takes for no event), so the loop below never sees a flag. A thread polls stdin for
+/// POLLHUP every 200 ms and exits (code 2); there is no terminal left to restore.
+fn watch_for_hangup() {
+    let spawned = std::thread::Builder::new()
+        .name("hangup".into())
+        .spawn(|| loop {
+            let mut fd = libc::pollfd {
+                fd: libc::STDIN_FILENO,
+                events: 0,
+                revents: 0,
+            };
+            // SAFETY: one valid pollfd, for the duration of the call.
+            let n = unsafe { libc::poll(&mut fd, 1, 200) };
+            if n > 0 && fd.revents & (libc::POLLHUP | libc::POLLNVAL | libc::POLLERR) != 0 {
+                // (Not eprintln!, which panics when stderr is that terminal.)
+                let _ = io::Write::write_all(
+                    &mut io::stderr(),
+                    b"error: monitor: the terminal hung up\n",
+                );
+                std::process::exit(2);
+            }
+            if n != 0 {
+                // Interrupted (or an event not asked for): no busy loop either way.
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        });
+    // Without the thread the monitor still runs; it just does not notice a hangup.
+    drop(spawned);
+}
+
 /// Raw mode and the alternate screen for as long as it lives.
 struct Screen {
     terminal: Terminal<CrosstermBackend<Stdout>>,
@@ -112,6 +145,7 @@ pub fn run(mut link: Link, mut model: Model) -> Result<(), MonitorError> {
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .map_err(|e| MonitorError::Terminal(format!("cannot install signal handlers: {e}")))?;
     }
+    watch_for_hangup();
     let mut screen = Screen::enter()?;
     let term = |e: io::Error| MonitorError::Terminal(e.to_string());
     while !stop.load(Ordering::Relaxed) {

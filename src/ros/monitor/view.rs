@@ -16,16 +16,20 @@ use super::model::{next_method, status_name, DofRow, Model, ThrusterRow, THRUSTE
 /// Width of the bars, in cells.
 pub const BAR_WIDTH: usize = 25;
 
+/// Below this (N or N·m) a DOF's desired and achieved values are both rounding, not a wrench:
+/// the bar stays empty rather than filling to a full scale of, say, 1e-15.
+pub const BAR_ZERO: f64 = 1e-6;
+
 /// A bar centred on zero for one DOF: `█` from the centre to the achieved value, `|` at the
-/// desired value, scaled to the larger of the two. A saturated DOF shows a gap between the
-/// end of the fill and the `|`.
+/// desired value, scaled to the larger of the two (an empty bar when both are below
+/// [`BAR_ZERO`]). A saturated DOF shows a gap between the end of the fill and the `|`.
 pub fn dof_bar(desired: f64, achieved: f64, width: usize) -> String {
     let mut cells = vec!['·'; width];
     let centre = width / 2;
     let scale = desired.abs().max(achieved.abs());
     let half = (width - 1 - centre) as f64;
     let at = |x: f64| -> usize {
-        if scale <= 0.0 || !x.is_finite() {
+        if scale.is_nan() || scale <= BAR_ZERO || !x.is_finite() {
             return centre;
         }
         let offset = (x / scale * half).round() as isize;
@@ -258,6 +262,11 @@ mod tests {
         assert_eq!(dof_bar(10.0, 5.0, 11), "·····████·|");
         assert_eq!(dof_bar(-10.0, -10.0, 11), "|█████·····");
         assert_eq!(dof_bar(0.0, 0.0, 11), "·····|·····");
+        // Rounding is no wrench: no bar full to a scale of 1e-14 (the roll and pitch of a
+        // saturated BlueROV2 Heavy showed one).
+        assert_eq!(dof_bar(0.0, -1e-14, 11), "·····|·····");
+        assert_eq!(dof_bar(2e-7, 3e-7, 11), "·····|·····");
+        assert_eq!(dof_bar(0.0, 1e-3, 11), "·····|█████");
     }
 
     #[test]
