@@ -13,6 +13,7 @@
 #[allow(dead_code)]
 mod support;
 
+use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -111,11 +112,16 @@ impl Tmux {
         let t = Tmux {
             socket: format!("rov_monitor_{}_{test}", std::process::id()),
         };
+        let _ = std::fs::remove_file(t.status_file());
+        // The pane's shell writes the monitor's exit status to a file: tmux's own
+        // `pane_dead_status` stayed empty in about 1 run in 6 (the pane dead, no status after
+        // 5 s), so the test reads it from the shell instead.
         let command = format!(
-            "exec env ROS_DOMAIN_ID={} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {} monitor {}",
+            "env ROS_DOMAIN_ID={} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {} monitor {}; echo $? > {}",
             domain_id(),
             env!("CARGO_BIN_EXE_thrust_allocator"),
-            args.join(" ")
+            args.join(" "),
+            t.status_file().display()
         );
         let (x, y) = (COLUMNS.to_string(), ROWS.to_string());
         let out = t.tmux(&[
@@ -157,22 +163,29 @@ impl Tmux {
         );
     }
 
-    /// The exit status of the dead pane's process (tmux may see the pane's end before it has
-    /// reaped the process: wait for the status), or `signal N`.
+    /// Where the pane's shell writes the monitor's exit status.
+    fn status_file(&self) -> PathBuf {
+        std::env::temp_dir().join(format!("{}.status", self.socket))
+    }
+
+    /// The monitor's exit status, as the pane's shell saw it (`signal N` for a signal).
     fn exit_status(&self) -> String {
-        let deadline = Instant::now() + Duration::from_secs(5);
+        let deadline = Instant::now() + Duration::from_secs(10);
         loop {
-            let status = self.pane("#{pane_dead_status}");
-            let signal = self.pane("#{pane_dead_signal}");
-            if !status.is_empty() {
-                return status;
-            }
-            if !signal.is_empty() {
-                return format!("signal {signal}");
+            let text = std::fs::read_to_string(self.status_file()).unwrap_or_default();
+            if text.ends_with('\n') {
+                let code: i32 = text.trim().parse().expect("an exit status");
+                return if code > 128 {
+                    format!("signal {}", code - 128)
+                } else {
+                    code.to_string()
+                };
             }
             assert!(
                 Instant::now() < deadline,
-                "tmux never reported the monitor's exit status"
+                "the monitor's exit status never came (pane: dead {}):\n{}",
+                self.pane("#{pane_dead}"),
+                self.screen()
             );
             std::thread::sleep(Duration::from_millis(50));
         }
@@ -187,6 +200,7 @@ impl Tmux {
 impl Drop for Tmux {
     fn drop(&mut self) {
         let _ = self.tmux(&["kill-server"]);
+        let _ = std::fs::remove_file(self.status_file());
     }
 }
 
