@@ -365,6 +365,9 @@ fn the_written_bag_reads_back_with_rosbags_in_the_nodes_message_types() {
         let rejected: Vec<&Value> = statuses.iter().filter(|s| s["status"] == 3).collect();
         assert_eq!(rejected.len(), 3);
         assert_eq!(rejected[2]["rejected_count"], 3);
+        // The fields after it decode as written (no stale rule in a replay, one configuration).
+        assert_eq!(rejected[2]["stale_count"], 0);
+        assert_eq!(rejected[2]["config_generation"], 0);
         assert!(rejected[1]["status_text"]
             .as_str()
             .unwrap()

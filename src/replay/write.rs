@@ -168,8 +168,12 @@ impl BagOut {
         w.f64(solve_us);
         w.u32(iterations);
         w.u64(rejected_so_far);
+        // skipped_count and stale_count: a replay allocates every wrench, in bag order.
+        w.u64(0);
         w.u64(0);
         w.strings(&m.uncontrollable);
+        // config_generation: one configuration per method, as a node that was never changed.
+        w.u64(0);
         self.messages.push((t, m.status, w.finish()));
         if code != STATUS_REJECTED_INPUT {
             let mut w = Writer::new();
