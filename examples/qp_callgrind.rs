@@ -17,38 +17,19 @@ use std::path::PathBuf;
 
 use rov_thrust_allocator::config::{Config, Method, SaturationPolicy};
 use rov_thrust_allocator::params::load_param_files;
-use rov_thrust_allocator::{cli, Allocator};
+use rov_thrust_allocator::Allocator;
 use wls_alloc::wls::ControlAllocator;
 use wls_alloc::{MatA, VecN};
 
-const WRENCHES: usize = 64;
+// The benches' wrench generator, not a copy of it.
+#[path = "../tests/benches/shared.rs"]
+#[allow(
+    dead_code,
+    reason = "the example uses only the wrench generator of the benches' shared rows"
+)]
+mod shared;
 
-fn wrenches(config: &Config, lo: f64, hi: f64) -> Vec<Vec<f64>> {
-    let ranges = cli::attainable_range(config).unwrap();
-    let mut seed: u64 = 0x9e3779b97f4a7c15;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let m = config.dofs.len();
-    (0..WRENCHES)
-        .map(|_| {
-            (0..m)
-                .map(|i| {
-                    let (_, max, min) = ranges[i];
-                    let frac = (lo + (hi - lo) * next()) / (m as f64).sqrt();
-                    if next() < 0.5 {
-                        frac * max
-                    } else {
-                        frac * min
-                    }
-                })
-                .collect()
-        })
-        .collect()
-}
+use shared::{wrenches, WRENCHES};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
