@@ -75,40 +75,55 @@ pub fn svd_inverse(t: &DMatrix<f64>, floor: f64) -> DMatrix<f64> {
     p
 }
 
-/// Slots of the redistribution's factor cache: one per fixed set for up to 8 thrusters (the
-/// fixed set is the slot), else this many, direct-mapped by a hash of the set.
-const FACTOR_SLOTS_LARGE: usize = 32;
+/// Rows of the redistribution's padded vectors: every DOF, so that its products have a size
+/// known at compile time (the rows of DOFs that are not configured are zero).
+const ROWS: usize = 6;
 
-/// The redistribution re-solve's Householder factors, per set of fixed thrusters: the matrix
-/// `[T_F; (μH_F)^½]` depends only on which thrusters are fixed, so a set seen before costs a
-/// solve, not a factorisation. Preallocated; filled on first use (no allocation per call).
+/// Slots of the redistribution's map cache: one per fixed set for up to 8 thrusters (the
+/// fixed set is the slot), else this many, direct-mapped by a hash of the set.
+const MAP_SLOTS_LARGE: usize = 32;
+
+/// The redistribution re-solve's solution maps, per set of fixed thrusters. The regularised
+/// least squares `min ‖T_F f_F − τ_r‖² + μ‖H_F^½ f_F‖²` of the free thrusters is linear in
+/// τ_r: `f_F = X_F τ_r`, with `X_F` depending only on which thrusters are fixed. A set seen
+/// before costs an nf × m product; a new one a Householder factorisation of
+/// `[T_F; (μH_F)^½]` and m solves (the columns of `X_F`). The answer is always `X_F τ_r`,
+/// whether the map was cached or just built, so it does not depend on what came before.
+/// Preallocated; filled on first use (no allocation per call).
 #[derive(Clone, Debug)]
-struct FactorCache {
+struct MapCache {
     slots: usize,
     /// Up to 8 thrusters: the fixed set is the slot; else a hash of it.
     direct: bool,
     /// Fixed set (bit j: thruster j fixed) held by each slot; `u64::MAX`: empty.
     tags: Vec<u64>,
-    /// Per slot: the factored (m + k) × k column-major block, and `head`, `vnorm2` (k each).
+    /// Per slot (stride 6 k): `X_F` as a k × 6 map by columns, zero in the fixed thrusters'
+    /// rows and in the columns of DOFs past m: `maps[slot * 6 * k + i * k + j]`.
+    maps: Vec<f64>,
+    /// Building a map: the (m + k) × k column-major block, `head`, `vnorm2` (k each), and the
+    /// right-hand side (m + k).
     qr: Vec<f64>,
     head: Vec<f64>,
     vnorm2: Vec<f64>,
+    rhs: Vec<f64>,
 }
 
-impl FactorCache {
-    fn new(m: usize, k: usize) -> Option<FactorCache> {
+impl MapCache {
+    fn new(m: usize, k: usize) -> Option<MapCache> {
         // Fixed sets are bit masks of a u64, and all-fixed (u64::MAX for k = 64) never solves.
         if k == 0 || k > 63 {
             return None;
         }
-        let slots = if k <= 8 { 1 << k } else { FACTOR_SLOTS_LARGE };
-        Some(FactorCache {
+        let slots = if k <= 8 { 1 << k } else { MAP_SLOTS_LARGE };
+        Some(MapCache {
             slots,
             direct: k <= 8,
             tags: vec![u64::MAX; slots],
-            qr: vec![0.0; slots * (m + k) * k],
-            head: vec![0.0; slots * k],
-            vnorm2: vec![0.0; slots * k],
+            maps: vec![0.0; slots * ROWS * k],
+            qr: vec![0.0; (m + k) * k],
+            head: vec![0.0; k],
+            vnorm2: vec![0.0; k],
+            rhs: vec![0.0; m + k],
         })
     }
 
@@ -117,6 +132,35 @@ impl FactorCache {
             mask as usize
         } else {
             (mask.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 59) as usize % self.slots
+        }
+    }
+
+    /// `X_F` of the free columns `free` of the m × k row-major `b`, with damping `damping`,
+    /// into the slot's map: the stacked block factored once, then solved for each unit vector
+    /// eᵢ of the first m rows.
+    fn build(&mut self, b: &[f64], m: usize, k: usize, free: &[usize], damping: &[f64], slot: usize) {
+        let nf = free.len();
+        let rows = m + nf;
+        let qr = &mut self.qr[..rows * nf];
+        let (head, vnorm2) = (&mut self.head[..nf], &mut self.vnorm2[..nf]);
+        qr.iter_mut().for_each(|x| *x = 0.0);
+        for (c, &j) in free.iter().enumerate() {
+            for r in 0..m {
+                qr[c * rows + r] = b[r * k + j];
+            }
+            qr[c * rows + m + c] = damping[j];
+        }
+        householder_factor_stacked(qr, rows, nf, m, head, vnorm2);
+        let map = &mut self.maps[slot * ROWS * k..(slot + 1) * ROWS * k];
+        map.iter_mut().for_each(|x| *x = 0.0);
+        let rhs = &mut self.rhs[..rows];
+        for (i, col) in map.chunks_exact_mut(k).take(m).enumerate() {
+            rhs.iter_mut().for_each(|x| *x = 0.0);
+            rhs[i] = 1.0;
+            householder_solve_stacked(qr, rows, nf, m, head, vnorm2, rhs);
+            for (&x, &j) in rhs.iter().zip(free) {
+                col[j] = x;
+            }
         }
     }
 }
@@ -131,14 +175,19 @@ pub struct LinearEngine {
     p: Vec<f64>,
     /// m × k, row-major (for redistribution).
     b: Vec<f64>,
+    /// The same by columns padded to [`ROWS`] (`tcols[j * ROWS + r]`), for the residual.
+    tcols: Vec<f64>,
     policy: SaturationPolicy,
     /// √(μ hⱼ) per thruster.
     damping: Vec<f64>,
     fixed: Vec<bool>,
+    /// The fixed thrusters' thrust, 0 for the free ones.
+    fixed_thrust: Vec<f64>,
+    /// `X_F τ_r` for every thruster (k).
+    candidate: Vec<f64>,
     free: Vec<usize>,
     residual: Vec<f64>,
-    rhs: Vec<f64>,
-    cache: Option<FactorCache>,
+    cache: Option<MapCache>,
     work: StackedWork,
 }
 
@@ -159,69 +208,21 @@ impl LinearEngine {
             k,
             p: (0..k * m).map(|x| p[(x % k, x / k)]).collect(),
             b: (0..m * k).map(|x| b[(x / k, x % k)]).collect(),
+            tcols: (0..k * ROWS)
+                .map(|x| if x % ROWS < m { b[(x % ROWS, x / ROWS)] } else { 0.0 })
+                .collect(),
             policy,
             damping,
             fixed: vec![false; k],
+            fixed_thrust: vec![0.0; k],
+            candidate: vec![0.0; k],
             free: Vec::with_capacity(k),
             residual: vec![0.0; m],
-            rhs: vec![0.0; m + k],
             cache: match policy {
-                SaturationPolicy::Redistribute => FactorCache::new(m, k),
+                SaturationPolicy::Redistribute => MapCache::new(m, k),
                 _ => None,
             },
             work: StackedWork::new(m, k),
-        }
-    }
-
-    /// Re-solves the free thrusters for `residual` as the stacked least squares
-    /// min ‖[T_F; √μ H_F^½] f_F − [τ_r; 0]‖, from the cached factors of this fixed set when
-    /// there are (bit for bit the uncached answer).
-    fn resolve_free(&mut self, f: &mut [f64]) {
-        let (m, k) = (self.m, self.k);
-        let Some(cache) = self.cache.as_mut() else {
-            free_columns_least_squares(
-                &self.b,
-                m,
-                k,
-                &self.free,
-                None,
-                &self.damping,
-                &self.residual,
-                &mut self.work,
-                |j, x| f[j] = x,
-            );
-            return;
-        };
-        let mask = self
-            .fixed
-            .iter()
-            .enumerate()
-            .fold(0u64, |acc, (j, &x)| acc | (u64::from(x) << j));
-        let slot = cache.slot(mask);
-        let nf = self.free.len();
-        let rows = m + nf;
-        let stride = (m + k) * k;
-        let qr = &mut cache.qr[slot * stride..slot * stride + rows * nf];
-        let head = &mut cache.head[slot * k..slot * k + nf];
-        let vnorm2 = &mut cache.vnorm2[slot * k..slot * k + nf];
-        if cache.tags[slot] != mask {
-            // The same block as free_columns_least_squares builds (S = I, D = (μH)^½).
-            qr.iter_mut().for_each(|x| *x = 0.0);
-            for (c, &j) in self.free.iter().enumerate() {
-                for r in 0..m {
-                    qr[c * rows + r] = self.b[r * k + j];
-                }
-                qr[c * rows + m + c] = self.damping[j];
-            }
-            householder_factor_stacked(qr, rows, nf, m, head, vnorm2);
-            cache.tags[slot] = mask;
-        }
-        let rhs = &mut self.rhs[..rows];
-        rhs[..m].copy_from_slice(&self.residual);
-        rhs[m..].iter_mut().for_each(|x| *x = 0.0);
-        householder_solve_stacked(qr, rows, nf, m, head, vnorm2, rhs);
-        for (c, &j) in self.free.iter().enumerate() {
-            f[j] = rhs[c];
         }
     }
 }
@@ -308,41 +309,101 @@ impl Engine for LinearEngine {
 impl LinearEngine {
     /// Redistribution of an `f` with a thruster outside `[lb, ub]`: fix those at their bound,
     /// re-solve the free ones for the rest of τ, until none is outside. Returns the rounds.
-    /// Out of line, so that the feasible path through [`Engine::solve`] stays small.
+    /// Out of line, so that the feasible path through [`Engine::solve`] stays small; the
+    /// common thruster counts run with k known at compile time.
     #[inline(never)]
     fn redistribute(&mut self, tau: &[f64], lb: &[f64], ub: &[f64], f: &mut [f64]) -> u32 {
-        let k = self.k;
+        match self.k {
+            4 => self.redistribute_k(4, tau, lb, ub, f),
+            8 => self.redistribute_k(8, tau, lb, ub, f),
+            k => self.redistribute_k(k, tau, lb, ub, f),
+        }
+    }
+
+    #[inline(always)]
+    fn redistribute_k(
+        &mut self,
+        k: usize,
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        f: &mut [f64],
+    ) -> u32 {
+        let m = self.m;
+        let (f, lb, ub) = (&mut f[..k], &lb[..k], &ub[..k]);
+        let fixed = &mut self.fixed[..k];
+        let fixed_thrust = &mut self.fixed_thrust[..k];
+        fixed.iter_mut().for_each(|x| *x = false);
+        fixed_thrust.iter_mut().for_each(|x| *x = 0.0);
+        let mut tau6 = [0.0; ROWS];
+        tau6[..m].copy_from_slice(&tau[..m]);
+        let all = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
+        // The fixed set as a bit mask too (the map cache's tag, k ≤ 63 when there is a cache).
+        let mut mask = 0u64;
         let mut rounds = 0;
-        self.fixed.iter_mut().for_each(|x| *x = false);
         loop {
             let mut newly = false;
-            let bounds = lb[..k].iter().zip(&ub[..k]);
-            for ((fi, fixed), (&lo, &hi)) in f.iter_mut().zip(self.fixed.iter_mut()).zip(bounds) {
+            let thrusters = f.iter_mut().zip(fixed.iter_mut()).zip(fixed_thrust.iter_mut());
+            for (j, (((fi, fixed), fx), (&lo, &hi))) in thrusters.zip(lb.iter().zip(ub)).enumerate() {
                 if !*fixed && (*fi > hi || *fi < lo) {
                     *fi = fi.max(lo).min(hi);
                     *fixed = true;
+                    *fx = *fi;
                     newly = true;
+                    mask |= 1u64.wrapping_shl(j as u32);
                 }
             }
-            if !newly || self.fixed.iter().all(|&x| x) {
+            if !newly || mask == all {
                 break;
             }
             rounds += 1;
-            // Re-solve the free thrusters for τ_r = τ − Σ_fixed tⱼ fⱼ (the weighted
-            // least-norm answer when T_F still spans τ_r).
-            self.free.clear();
-            self.free.extend((0..k).filter(|&j| !self.fixed[j]));
-            // In the same order as a sum over the fixed ones, without a branch per entry: a
-            // free thruster's term is tⱼ · 0.
-            let rows = self.b.chunks_exact(k).zip(self.residual.iter_mut());
-            for ((row, residual), &t) in rows.zip(tau) {
-                let mut s = t;
-                for ((&b, &fixed), &fj) in row.iter().zip(&self.fixed).zip(f.iter()) {
-                    s -= b * if fixed { fj } else { 0.0 };
+            // τ_r = τ − Σ_fixed tⱼ fⱼ (a free thruster's term is tⱼ · 0, no branch per entry).
+            let mut residual = tau6;
+            for (col, &x) in self.tcols.chunks_exact(ROWS).zip(fixed_thrust.iter()) {
+                let col: &[f64; ROWS] = col.try_into().expect("ROWS rows");
+                for (r, &t) in residual.iter_mut().zip(col) {
+                    *r -= t * x;
                 }
-                *residual = s;
             }
-            self.resolve_free(f);
+            let Some(cache) = self.cache.as_mut() else {
+                self.residual.copy_from_slice(&residual[..m]);
+                self.free.clear();
+                self.free.extend((0..k).filter(|&j| !fixed[j]));
+                // Without a map cache (more than 63 thrusters): the stacked least squares
+                // min ‖[T_F; √μ H_F^½] f_F − [τ_r; 0]‖ by QR, each round.
+                free_columns_least_squares(
+                    &self.b,
+                    m,
+                    k,
+                    &self.free,
+                    None,
+                    &self.damping,
+                    &self.residual,
+                    &mut self.work,
+                    |j, x| f[j] = x,
+                );
+                continue;
+            };
+            // f_F = X_F τ_r from the map of this fixed set, built the first time it is seen
+            // (the weighted least-norm answer when T_F still spans τ_r).
+            let slot = cache.slot(mask);
+            if cache.tags[slot] != mask {
+                self.free.clear();
+                self.free.extend((0..k).filter(|&j| !fixed[j]));
+                cache.build(&self.b, m, k, &self.free, &self.damping, slot);
+                cache.tags[slot] = mask;
+            }
+            let map = &cache.maps[slot * ROWS * k..(slot + 1) * ROWS * k];
+            let candidate = &mut self.candidate[..k];
+            candidate.iter_mut().for_each(|x| *x = 0.0);
+            for (col, &r) in map.chunks_exact(k).zip(&residual) {
+                for (c, &x) in candidate.iter_mut().zip(&col[..k]) {
+                    *c += x * r;
+                }
+            }
+            for ((fi, &c), &fixed) in f.iter_mut().zip(candidate.iter()).zip(fixed.iter()) {
+                *fi = if fixed { *fi } else { c };
+            }
         }
         rounds
     }
@@ -360,8 +421,17 @@ mod tests {
         LinearEngine::new(&p, &t, vec![1.0; 6], SaturationPolicy::Redistribute)
     }
 
+    /// Saturating wrenches for [`engine`]'s ±1 N limits.
+    fn wrench(x: usize) -> [f64; 3] {
+        [
+            (x as f64 * 0.37).sin() * 4.0,
+            (x as f64 * 0.91).cos() * 3.0,
+            (x as f64 * 0.13).sin() * 2.0,
+        ]
+    }
+
     #[test]
-    fn cached_redistribution_factors_give_the_uncached_answer_bit_for_bit() {
+    fn the_cached_maps_give_the_householder_least_squares_answer() {
         let mut cached = engine();
         let mut uncached = engine();
         uncached.cache = None;
@@ -369,16 +439,22 @@ mod tests {
         let mut rounds = 0;
         // Each wrench twice: the second time every round's fixed set is in the cache.
         for x in 0..40 {
-            let tau = [
-                (x as f64 * 0.37).sin() * 4.0,
-                (x as f64 * 0.91).cos() * 3.0,
-                (x as f64 * 0.13).sin() * 2.0,
-            ];
+            let tau = wrench(x);
             for _ in 0..2 {
                 let (mut f1, mut f2) = ([0.0; 6], [0.0; 6]);
                 let r1 = cached.solve(&tau, &lb, &ub, &mut f1).unwrap();
                 let r2 = uncached.solve(&tau, &lb, &ub, &mut f2).unwrap();
-                assert_eq!((r1, f1), (r2, f2), "tau {tau:?}");
+                assert_eq!(r1, r2, "rounds, tau {tau:?}");
+                // X_F τ_r and the QR solve round differently: by up to cond(T_F) ulps in f
+                // (about 1e-11 N here), and by ulps of |τ| in the achieved wrench T f.
+                for (a, b) in f1.iter().zip(&f2) {
+                    assert!((a - b).abs() <= 1e-9, "tau {tau:?}: {f1:?} vs {f2:?}");
+                }
+                for r in 0..3 {
+                    let achieved = |f: &[f64; 6]| (0..6).map(|j| cached.b[r * 6 + j] * f[j]).sum::<f64>();
+                    let (a1, a2) = (achieved(&f1), achieved(&f2));
+                    assert!((a1 - a2).abs() <= 1e-13 * (1.0 + tau[r].abs()), "row {r}: {a1} vs {a2}");
+                }
                 rounds += r1;
             }
         }
@@ -391,5 +467,18 @@ mod tests {
             .iter()
             .filter(|&&t| t != u64::MAX);
         assert!(filled.count() > 1);
+    }
+
+    #[test]
+    fn a_redistributed_answer_does_not_depend_on_the_wrenches_before_it() {
+        let mut warm = engine();
+        let (lb, ub) = ([-1.0; 6], [1.0; 6]);
+        for x in (0..40).rev() {
+            let tau = wrench(x);
+            let (mut f1, mut f2) = ([0.0; 6], [0.0; 6]);
+            let r1 = warm.solve(&tau, &lb, &ub, &mut f1).unwrap();
+            let r2 = engine().solve(&tau, &lb, &ub, &mut f2).unwrap();
+            assert_eq!((r1, f1), (r2, f2), "tau {tau:?}");
+        }
     }
 }
