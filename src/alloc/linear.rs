@@ -138,7 +138,15 @@ impl MapCache {
     /// `X_F` of the free columns `free` of the m × k row-major `b`, with damping `damping`,
     /// into the slot's map: the stacked block factored once, then solved for each unit vector
     /// eᵢ of the first m rows.
-    fn build(&mut self, b: &[f64], m: usize, k: usize, free: &[usize], damping: &[f64], slot: usize) {
+    fn build(
+        &mut self,
+        b: &[f64],
+        m: usize,
+        k: usize,
+        free: &[usize],
+        damping: &[f64],
+        slot: usize,
+    ) {
         let nf = free.len();
         let rows = m + nf;
         let qr = &mut self.qr[..rows * nf];
@@ -209,7 +217,13 @@ impl LinearEngine {
             p: (0..k * m).map(|x| p[(x % k, x / k)]).collect(),
             b: (0..m * k).map(|x| b[(x / k, x % k)]).collect(),
             tcols: (0..k * ROWS)
-                .map(|x| if x % ROWS < m { b[(x % ROWS, x / ROWS)] } else { 0.0 })
+                .map(|x| {
+                    if x % ROWS < m {
+                        b[(x % ROWS, x / ROWS)]
+                    } else {
+                        0.0
+                    }
+                })
                 .collect(),
             policy,
             damping,
@@ -343,8 +357,12 @@ impl LinearEngine {
         let mut rounds = 0;
         loop {
             let mut newly = false;
-            let thrusters = f.iter_mut().zip(fixed.iter_mut()).zip(fixed_thrust.iter_mut());
-            for (j, (((fi, fixed), fx), (&lo, &hi))) in thrusters.zip(lb.iter().zip(ub)).enumerate() {
+            let thrusters = f
+                .iter_mut()
+                .zip(fixed.iter_mut())
+                .zip(fixed_thrust.iter_mut());
+            for (j, (((fi, fixed), fx), (&lo, &hi))) in thrusters.zip(lb.iter().zip(ub)).enumerate()
+            {
                 if !*fixed && (*fi > hi || *fi < lo) {
                     *fi = fi.max(lo).min(hi);
                     *fixed = true;
@@ -451,9 +469,13 @@ mod tests {
                     assert!((a - b).abs() <= 1e-9, "tau {tau:?}: {f1:?} vs {f2:?}");
                 }
                 for r in 0..3 {
-                    let achieved = |f: &[f64; 6]| (0..6).map(|j| cached.b[r * 6 + j] * f[j]).sum::<f64>();
+                    let achieved =
+                        |f: &[f64; 6]| (0..6).map(|j| cached.b[r * 6 + j] * f[j]).sum::<f64>();
                     let (a1, a2) = (achieved(&f1), achieved(&f2));
-                    assert!((a1 - a2).abs() <= 1e-13 * (1.0 + tau[r].abs()), "row {r}: {a1} vs {a2}");
+                    assert!(
+                        (a1 - a2).abs() <= 1e-13 * (1.0 + tau[r].abs()),
+                        "row {r}: {a1} vs {a2}"
+                    );
                 }
                 rounds += r1;
             }

@@ -28,7 +28,9 @@
 //! ~κ²·eps·|residual|: about 0.01 N on the BlueROV2 Heavy far beyond its limits (the
 //! achieved wrench is not affected, and `qp` puts exactly 0 there).
 
-use super::dense::{free_columns_least_squares, StackedWork};
+use super::dense::{
+    free_columns_least_squares, householder_factor_stacked, householder_solve_stacked, StackedWork,
+};
 use super::engine::Engine;
 use super::status::{SolveFailure, ACHIEVED_TOLERANCE};
 
@@ -159,6 +161,156 @@ impl WlsProblem {
     }
 }
 
+/// The Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ over the free thrusters `free`, in place in
+/// `gram` (m × m, lower triangle); false when a pivot falls below [`RANGE_SPACE_MIN_PIVOT`] of
+/// G's largest diagonal entry.
+fn factor_range_space(
+    problem: &WlsProblem,
+    inv_h: &[f64],
+    free: &[usize],
+    gram: &mut [f64],
+) -> bool {
+    let (m, k) = (problem.m, problem.k);
+    let mut gmax: f64 = 0.0;
+    for r in 0..m {
+        for c in 0..=r {
+            let (tr, tc) = (
+                &problem.t[r * k..(r + 1) * k],
+                &problem.t[c * k..(c + 1) * k],
+            );
+            let mut acc = 0.0;
+            for &j in free {
+                acc += tr[j] * tc[j] * inv_h[j];
+            }
+            if r == c {
+                acc += 1.0 / problem.gamma[r];
+                gmax = gmax.max(acc);
+            }
+            gram[r * m + c] = acc;
+        }
+    }
+    for i in 0..m {
+        for j in 0..=i {
+            let mut acc = gram[i * m + j];
+            for p in 0..j {
+                acc -= gram[i * m + p] * gram[j * m + p];
+            }
+            if i == j {
+                if acc <= RANGE_SPACE_MIN_PIVOT * gmax {
+                    return false;
+                }
+                gram[i * m + i] = acc.sqrt();
+            } else {
+                gram[i * m + j] = acc / gram[j * m + j];
+            }
+        }
+    }
+    true
+}
+
+/// Slots of the range-space factor cache beyond 8 thrusters (up to 8, one per free set).
+const FACTOR_SLOTS_LARGE: usize = 32;
+
+/// The free-set step's factors per free set (bit j: thruster j free): the range-space
+/// Cholesky factor ([`WlsEngine::range_space_factor`]) and the QR step's Householder factors
+/// of `[Γ^½ T_F; H_F^½]`, both depending only on which thrusters are free. A free set seen
+/// before costs the solves, not the factorisations, with the same numbers bit for bit.
+/// Preallocated; filled on first use.
+#[derive(Clone, Debug)]
+struct StepCache {
+    /// Up to 8 thrusters: the free set is the slot; else a hash of it.
+    direct: bool,
+    /// Free set whose range-space factor each slot holds; `u64::MAX`: empty (never a free set,
+    /// k ≤ 63).
+    tags: Vec<u64>,
+    /// Per slot: the m × m factor, and whether G was well posed.
+    factors: Vec<f64>,
+    ok: Vec<bool>,
+    /// Free set whose QR factors each slot holds, and per slot the factored (m + k) × k
+    /// column-major block, `head` and `vnorm2` (k each).
+    qr_tags: Vec<u64>,
+    qr: Vec<f64>,
+    head: Vec<f64>,
+    vnorm2: Vec<f64>,
+    /// The QR step's right-hand side (m + k).
+    rhs: Vec<f64>,
+}
+
+impl StepCache {
+    fn new(m: usize, k: usize) -> Option<StepCache> {
+        if k == 0 || k > 63 {
+            return None;
+        }
+        let slots = if k <= 8 { 1 << k } else { FACTOR_SLOTS_LARGE };
+        Some(StepCache {
+            direct: k <= 8,
+            tags: vec![u64::MAX; slots],
+            factors: vec![0.0; slots * m * m],
+            ok: vec![false; slots],
+            qr_tags: vec![u64::MAX; slots],
+            qr: vec![0.0; slots * (m + k) * k],
+            head: vec![0.0; slots * k],
+            vnorm2: vec![0.0; slots * k],
+            rhs: vec![0.0; m + k],
+        })
+    }
+
+    /// The QR step `min ‖[S T_F; D_F] x − [S ρ; 0]‖` over the free columns (`mask`, `free`)
+    /// of the m × k row-major `t` (S = diag(row_scale), D = diag(diagonal)), calling
+    /// `out(j, xⱼ)`: what [`free_columns_least_squares`] computes, bit for bit, from factors
+    /// made the first time this free set is seen.
+    #[allow(clippy::too_many_arguments)]
+    fn least_squares(
+        &mut self,
+        t: &[f64],
+        m: usize,
+        k: usize,
+        mask: u64,
+        free: &[usize],
+        row_scale: &[f64],
+        diagonal: &[f64],
+        rho: &[f64],
+        mut out: impl FnMut(usize, f64),
+    ) {
+        let slot = self.slot(mask);
+        let nf = free.len();
+        let rows = m + nf;
+        let stride = (m + k) * k;
+        let qr = &mut self.qr[slot * stride..slot * stride + rows * nf];
+        let head = &mut self.head[slot * k..slot * k + nf];
+        let vnorm2 = &mut self.vnorm2[slot * k..slot * k + nf];
+        if self.qr_tags[slot] != mask {
+            // The block free_columns_least_squares builds.
+            qr.iter_mut().for_each(|x| *x = 0.0);
+            for (c, &j) in free.iter().enumerate() {
+                for r in 0..m {
+                    qr[c * rows + r] = row_scale[r] * t[r * k + j];
+                }
+                qr[c * rows + m + c] = diagonal[j];
+            }
+            householder_factor_stacked(qr, rows, nf, m, head, vnorm2);
+            self.qr_tags[slot] = mask;
+        }
+        let rhs = &mut self.rhs[..rows];
+        for r in 0..m {
+            rhs[r] = row_scale[r] * rho[r];
+        }
+        rhs[m..].iter_mut().for_each(|x| *x = 0.0);
+        householder_solve_stacked(qr, rows, nf, m, head, vnorm2, rhs);
+        for (c, &j) in free.iter().enumerate() {
+            out(j, rhs[c]);
+        }
+    }
+
+    fn slot(&self, mask: u64) -> usize {
+        if self.direct {
+            mask as usize
+        } else {
+            (mask.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 59) as usize % self.tags.len()
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct WlsEngine {
     problem: WlsProblem,
@@ -177,6 +329,7 @@ pub struct WlsEngine {
     target: Vec<f64>,
     free: Vec<usize>,
     work: StackedWork,
+    step_cache: Option<StepCache>,
     /// The unconstrained optimum map H⁻¹Tᵀ(Γ⁻¹ + T H⁻¹ Tᵀ)⁻¹ by columns (`[j * k + i]`), for
     /// the clipped cold start; and the candidate point and active set it gives.
     unconstrained: Vec<f64>,
@@ -201,6 +354,7 @@ impl WlsEngine {
             target: vec![0.0; k],
             free: Vec::with_capacity(k),
             work: StackedWork::new(m, k),
+            step_cache: StepCache::new(m, k),
             unconstrained: unconstrained_map(t, m, k, weights, &gamma_for(weights, priority)),
             cold_f: vec![0.0; k],
             cold_active: vec![0; k],
@@ -235,53 +389,9 @@ impl WlsEngine {
             }
             return true;
         }
-        // Range space: G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹, Cholesky in place (lower triangle). Fewer free
-        // thrusters than DOFs cannot span them: go straight to QR.
-        let mut well_posed = self.free.len() >= m;
-        let mut gmax: f64 = 0.0;
-        for r in 0..m {
-            if !well_posed {
-                break;
-            }
-            for c in 0..=r {
-                let (tr, tc) = (
-                    &self.problem.t[r * k..(r + 1) * k],
-                    &self.problem.t[c * k..(c + 1) * k],
-                );
-                let mut acc = 0.0;
-                for &j in &self.free {
-                    acc += tr[j] * tc[j] * self.inv_h[j];
-                }
-                if r == c {
-                    acc += 1.0 / self.problem.gamma[r];
-                    gmax = gmax.max(acc);
-                }
-                self.gram[r * m + c] = acc;
-            }
-        }
-        for i in 0..m {
-            if !well_posed {
-                break;
-            }
-            for j in 0..=i {
-                let mut acc = self.gram[i * m + j];
-                for p in 0..j {
-                    acc -= self.gram[i * m + p] * self.gram[j * m + p];
-                }
-                if i == j {
-                    if acc <= RANGE_SPACE_MIN_PIVOT * gmax {
-                        well_posed = false;
-                        break;
-                    }
-                    self.gram[i * m + i] = acc.sqrt();
-                } else {
-                    self.gram[i * m + j] = acc / self.gram[j * m + j];
-                }
-            }
-            if !well_posed {
-                break;
-            }
-        }
+        // Range space: the Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ (in `self.gram`). Fewer
+        // free thrusters than DOFs cannot span them: go straight to QR.
+        let well_posed = self.free.len() >= m && self.range_space_factor();
         if well_posed {
             // y = G⁻¹ ρ (in self.s), then f_F = H_F⁻¹ T_Fᵀ y. At this optimum Γ s = y exactly
             // (s = ρ − T_F f_F = Γ⁻¹ y), which gives the multipliers without cancellation.
@@ -292,23 +402,57 @@ impl WlsEngine {
         }
         // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
         let target = &mut self.target;
-        free_columns_least_squares(
-            &self.problem.t,
-            m,
-            k,
-            &self.free,
-            Some(&self.sqrt_gamma),
-            &self.sqrt_h,
-            &self.rho,
-            &mut self.work,
-            |j, x| target[j] = x,
-        );
+        match self.step_cache.as_mut() {
+            Some(cache) => cache.least_squares(
+                &self.problem.t,
+                m,
+                k,
+                self.free.iter().fold(0u64, |acc, &j| acc | (1u64 << j)),
+                &self.free,
+                &self.sqrt_gamma,
+                &self.sqrt_h,
+                &self.rho,
+                |j, x| target[j] = x,
+            ),
+            None => free_columns_least_squares(
+                &self.problem.t,
+                m,
+                k,
+                &self.free,
+                Some(&self.sqrt_gamma),
+                &self.sqrt_h,
+                &self.rho,
+                &mut self.work,
+                |j, x| target[j] = x,
+            ),
+        }
         for r in 0..m {
             let row = &self.problem.t[r * k..(r + 1) * k];
             let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
             self.s[r] = self.problem.gamma[r] * (self.rho[r] - tf);
         }
         false
+    }
+
+    /// The Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ for the free set `self.free` into
+    /// `self.gram` (lower triangle), or false when a pivot falls below
+    /// [`RANGE_SPACE_MIN_PIVOT`] (then the QR step answers). G depends only on which thrusters
+    /// are free, so a free set seen before copies its factor from the cache instead of forming
+    /// and factoring G: the same numbers, bit for bit.
+    fn range_space_factor(&mut self) -> bool {
+        let m = self.problem.m;
+        let Some(cache) = self.step_cache.as_mut() else {
+            return factor_range_space(&self.problem, &self.inv_h, &self.free, &mut self.gram);
+        };
+        let mask = self.free.iter().fold(0u64, |acc, &j| acc | (1u64 << j));
+        let slot = cache.slot(mask);
+        let factor = &mut cache.factors[slot * m * m..(slot + 1) * m * m];
+        if cache.tags[slot] != mask {
+            cache.ok[slot] = factor_range_space(&self.problem, &self.inv_h, &self.free, factor);
+            cache.tags[slot] = mask;
+        }
+        self.gram.copy_from_slice(factor);
+        cache.ok[slot]
     }
 
     /// f_F = H_F⁻¹ T_Fᵀ y into `self.target`, y in `self.s`.
@@ -788,5 +932,31 @@ mod tests {
         // f = 0, τ = 1: J = Γ · 1.
         assert_eq!(p.objective(&[1.0], &[0.0, 0.0]), 3e12);
         assert!(!p.meets(&[1.0], &[0.0, 0.0]));
+    }
+
+    #[test]
+    fn cached_step_factors_give_the_uncached_answers_bit_for_bit() {
+        // 3 DOFs, 6 thrusters with no structure and ±1 N limits: the wrenches below saturate,
+        // so both the range-space and the QR steps run, on many free sets, warm started.
+        let t: Vec<f64> = (0..18).map(|x| ((x * 7) % 11) as f64 / 5.0 - 1.0).collect();
+        let h = [1.0, 2.0, 1.0, 1.5, 1.0, 3.0];
+        let new = || WlsEngine::new(&t, 3, 6, &h, &[1.0, 2.0, 1.0]);
+        let (mut cached, mut uncached) = (new(), new());
+        uncached.step_cache = None;
+        let (lb, ub) = ([-1.0; 6], [1.0; 6]);
+        for x in 0..200 {
+            let tau = [
+                (x as f64 * 0.37).sin() * 4.0,
+                (x as f64 * 0.91).cos() * 3.0,
+                (x as f64 * 0.13).sin() * 2.0,
+            ];
+            let (f1, i1) = solve(&mut cached, &tau, &lb, &ub);
+            let (f2, i2) = solve(&mut uncached, &tau, &lb, &ub);
+            assert_eq!((f1, i1), (f2, i2), "tau {tau:?}");
+        }
+        let cache = cached.step_cache.as_ref().unwrap();
+        let filled = |tags: &[u64]| tags.iter().filter(|&&t| t != u64::MAX).count();
+        assert!(filled(&cache.tags) > 1, "range-space factors cached");
+        assert!(filled(&cache.qr_tags) > 1, "QR factors cached");
     }
 }
