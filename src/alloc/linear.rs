@@ -254,6 +254,33 @@ fn map_fixed<const K: usize>(p: &[f64], tau: &[f64], f: &mut [f64]) {
     f[..K].copy_from_slice(&acc);
 }
 
+/// Whether a thruster is outside its bounds: a branch-free test (no early exit), so that the
+/// common answer, none, costs one comparison pass.
+#[inline(always)]
+fn outside(f: &[f64], lb: &[f64], ub: &[f64]) -> bool {
+    f.iter()
+        .zip(lb.iter().zip(ub))
+        .fold(false, |out, (&fi, (&lo, &hi))| out | (fi > hi) | (fi < lo))
+}
+
+/// `scale`: f times the largest λ ∈ [0, 1] with λ f within bounds (bounds contain 0 unless a
+/// rate limit moved them; the output pass's clamp covers that case). Out of line, with its
+/// divisions, for the wrenches that need it.
+#[inline(never)]
+fn scale_into_bounds(f: &mut [f64], lb: &[f64], ub: &[f64]) {
+    let mut lambda: f64 = 1.0;
+    for ((&fi, &lo), &hi) in f.iter().zip(lb).zip(ub) {
+        if fi > hi && fi > 0.0 {
+            lambda = lambda.min((hi / fi).max(0.0));
+        } else if fi < lo && fi < 0.0 {
+            lambda = lambda.min((lo / fi).max(0.0));
+        }
+    }
+    if lambda < 1.0 {
+        f.iter_mut().for_each(|fi| *fi *= lambda);
+    }
+}
+
 impl Engine for LinearEngine {
     /// `f = P τ` made to respect `[lb, ub]` by the policy. Returns the redistribution rounds
     /// (0 for clip and scale); never fails. The answer is within the bounds except for `clip`
@@ -284,28 +311,13 @@ impl Engine for LinearEngine {
         match self.policy {
             SaturationPolicy::Clip => Ok(0),
             SaturationPolicy::Scale => {
-                // Largest λ ∈ [0, 1] with λ f within bounds (bounds contain 0 unless a rate
-                // limit moved them; the final clamp covers that case).
-                let mut lambda: f64 = 1.0;
-                for ((&fi, &lo), &hi) in f.iter().zip(lb).zip(ub) {
-                    if fi > hi && fi > 0.0 {
-                        lambda = lambda.min((hi / fi).max(0.0));
-                    } else if fi < lo && fi < 0.0 {
-                        lambda = lambda.min((lo / fi).max(0.0));
-                    }
-                }
-                if lambda < 1.0 {
-                    f.iter_mut().for_each(|fi| *fi *= lambda);
+                if outside(f, lb, ub) {
+                    scale_into_bounds(f, lb, ub);
                 }
                 Ok(0)
             }
             SaturationPolicy::Redistribute => {
-                // Branch-free test (no early exit): whether anything is outside the bounds.
-                let outside = f
-                    .iter()
-                    .zip(lb.iter().zip(ub))
-                    .fold(false, |out, (&fi, (&lo, &hi))| out | (fi > hi) | (fi < lo));
-                if !outside {
+                if !outside(f, lb, ub) {
                     return Ok(0);
                 }
                 Ok(self.redistribute(tau, lb, ub, f))
