@@ -86,9 +86,13 @@ const MAP_SLOTS_LARGE: usize = 32;
 /// The redistribution re-solve's solution maps, per set of fixed thrusters. The regularised
 /// least squares `min ‖T_F f_F − τ_r‖² + μ‖H_F^½ f_F‖²` of the free thrusters is linear in
 /// τ_r: `f_F = X_F τ_r`, with `X_F` depending only on which thrusters are fixed. A set seen
-/// before costs an nf × m product; a new one a Householder factorisation of
+/// before costs a k × 6 product (the map padded with zero rows for the fixed thrusters and
+/// zero columns for the DOFs past m); a new one a Householder factorisation of
 /// `[T_F; (μH_F)^½]` and m solves (the columns of `X_F`). The answer is always `X_F τ_r`,
 /// whether the map was cached or just built, so it does not depend on what came before.
+/// Applying the map rounds differently from solving with the factors: the achieved wrench
+/// agrees to 1e-12 relative, f by up to ~1e-9 N where a free set is nearly rank deficient
+/// (the part of f that only the tiny regularisation decides); the unit tests bound both.
 /// Preallocated; filled on first use (no allocation per call).
 #[derive(Clone, Debug)]
 struct MapCache {
@@ -207,6 +211,9 @@ impl LinearEngine {
         policy: SaturationPolicy,
     ) -> LinearEngine {
         let (k, m) = p.shape();
+        // The padded products hold every DOF; fixed sets are bit masks of a u64.
+        assert!(m <= ROWS, "{m} DOF rows: a wrench has {ROWS}");
+        assert!(k <= 64, "{k} thrusters: at most 64");
         let bmax = b.amax();
         let hmax = weights.iter().cloned().fold(f64::MIN_POSITIVE, f64::max);
         let mu = REDISTRIBUTE_REGULARISATION * bmax * bmax / hmax;
@@ -399,7 +406,7 @@ impl LinearEngine {
                 self.residual.copy_from_slice(&residual[..m]);
                 self.free.clear();
                 self.free.extend((0..k).filter(|&j| !fixed[j]));
-                // Without a map cache (more than 63 thrusters): the stacked least squares
+                // Without a map cache (k = 64, the most a configuration has): the stacked least squares
                 // min ‖[T_F; √μ H_F^½] f_F − [τ_r; 0]‖ by QR, each round.
                 free_columns_least_squares(
                     &self.b,
@@ -514,5 +521,68 @@ mod tests {
             let r2 = engine().solve(&tau, &lb, &ub, &mut f2).unwrap();
             assert_eq!((r1, f1), (r2, f2), "tau {tau:?}");
         }
+    }
+
+    /// Cached against uncached (QR each round) and warm against fresh on `t` (m × k, by rows)
+    /// with limits ±`limit`, over `wrenches`; returns the largest difference in f between the
+    /// cached and uncached answers, and the number of redistribution rounds.
+    fn compare(t: DMatrix<f64>, limit: f64, wrenches: &[Vec<f64>]) -> (f64, u32) {
+        let k = t.ncols();
+        let p = weighted_pseudoinverse(&t, &vec![1.0; k]);
+        let new = || LinearEngine::new(&p, &t, vec![1.0; k], SaturationPolicy::Redistribute);
+        let (mut cached, mut uncached) = (new(), new());
+        uncached.cache = None;
+        let (lb, ub) = (vec![-limit; k], vec![limit; k]);
+        let (mut worst, mut rounds) = (0.0f64, 0);
+        for tau in wrenches {
+            let (mut f1, mut f2, mut f3) = (vec![0.0; k], vec![0.0; k], vec![0.0; k]);
+            let r1 = cached.solve(tau, &lb, &ub, &mut f1).unwrap();
+            uncached.solve(tau, &lb, &ub, &mut f2).unwrap();
+            new().solve(tau, &lb, &ub, &mut f3).unwrap();
+            assert_eq!(f1, f3, "warm and fresh differ, tau {tau:?}");
+            for (a, b) in f1.iter().zip(&f2) {
+                worst = worst.max((a - b).abs());
+            }
+            for r in 0..t.nrows() {
+                let achieved = |f: &[f64]| (0..k).map(|j| t[(r, j)] * f[j]).sum::<f64>();
+                let (a1, a2) = (achieved(&f1), achieved(&f2));
+                let scale = 1.0 + tau[r].abs();
+                assert!(
+                    (a1 - a2).abs() <= 1e-12 * scale,
+                    "row {r}: {a1} vs {a2}, tau {tau:?}"
+                );
+            }
+            rounds += r1;
+        }
+        (worst, rounds)
+    }
+
+    #[test]
+    fn more_than_8_thrusters_use_the_hashed_slots_with_the_same_answers() {
+        // 3 × 10, unstructured, ±1 N: many fixed sets, more than the 32 hashed slots hold.
+        let t = DMatrix::from_fn(3, 10, |i, j| ((i * 10 + j) * 7 % 13) as f64 / 6.0 - 1.0);
+        let wrenches: Vec<Vec<f64>> = (0..300).map(|x| wrench(x).to_vec()).collect();
+        let (worst, rounds) = compare(t, 1.0, &wrenches);
+        assert!(rounds > 300, "the wrenches must saturate ({rounds} rounds)");
+        assert!(worst <= 1e-9, "f differs by {worst}");
+    }
+
+    #[test]
+    fn a_nearly_rank_deficient_free_set_keeps_the_achieved_wrench() {
+        // Sway thrusters 2 and 3 saturate first; surge thrusters 0 and 1 are left nearly
+        // parallel (cond ≈ 2e4), so X_F's entries are large and cancel in X_F τ_r.
+        let t = DMatrix::from_row_slice(2, 4, &[1.0, 1.0, 0.0, 0.0, 0.0, 1e-4, 1.0, 1.0]);
+        let wrenches: Vec<Vec<f64>> = (0..100)
+            .map(|x| {
+                vec![
+                    (x as f64 * 0.37).sin() * 30.0,
+                    (x as f64 * 0.91).cos() * 3.0,
+                ]
+            })
+            .collect();
+        let (worst, rounds) = compare(t, 10.0, &wrenches);
+        assert!(rounds > 50, "the wrenches must saturate ({rounds} rounds)");
+        // 1.3e-9 N seen (limits ±10 N): the near-null-space part, which μ alone decides.
+        assert!(worst <= 1e-8, "f differs by {worst}");
     }
 }

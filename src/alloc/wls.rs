@@ -208,7 +208,7 @@ fn factor_range_space(
     true
 }
 
-/// Slots of the range-space factor cache beyond 8 thrusters (up to 8, one per free set).
+/// Slots of each of [`StepCache`]'s two caches beyond 8 thrusters (up to 8, one per free set).
 const FACTOR_SLOTS_LARGE: usize = 32;
 
 /// The free-set step's factors per free set (bit j: thruster j free): the range-space
