@@ -91,6 +91,18 @@ fn unconstrained_map(t: &[f64], m: usize, k: usize, h: &[f64], gamma: &[f64]) ->
 
 /// Solves L Lᵀ x = b in place (`x` holds b), L the lower triangle of `l` (m × m, row-major).
 fn cholesky_solve(l: &[f64], m: usize, x: &mut [f64]) {
+    // The DOF count known at compile time for the common sizes (unrolled, no bounds checks).
+    match m {
+        3 => cholesky_solve_m(l, 3, x),
+        4 => cholesky_solve_m(l, 4, x),
+        6 => cholesky_solve_m(l, 6, x),
+        _ => cholesky_solve_m(l, m, x),
+    }
+}
+
+#[inline(always)]
+fn cholesky_solve_m(l: &[f64], m: usize, x: &mut [f64]) {
+    let (l, x) = (&l[..m * m], &mut x[..m]);
     for i in 0..m {
         let mut acc = x[i];
         for p in 0..i {
@@ -136,8 +148,19 @@ impl WlsProblem {
     /// J(f) = fᵀHf + (Tf − τ)ᵀΓ(Tf − τ), the objective `wls` and `qp` minimise; `f` holds the
     /// enabled thrusters (k).
     pub fn objective(&self, tau: &[f64], f: &[f64]) -> f64 {
-        let (m, k) = (self.m, self.k);
-        let mut j: f64 = (0..k).map(|i| self.h[i] * f[i] * f[i]).sum();
+        // The thruster count known at compile time for the common sizes.
+        match self.k {
+            4 => self.objective_k(4, tau, f),
+            8 => self.objective_k(8, tau, f),
+            k => self.objective_k(k, tau, f),
+        }
+    }
+
+    #[inline(always)]
+    fn objective_k(&self, k: usize, tau: &[f64], f: &[f64]) -> f64 {
+        let m = self.m;
+        let (f, h) = (&f[..k], &self.h[..k]);
+        let mut j: f64 = h.iter().zip(f).map(|(&h, &f)| h * f * f).sum();
         for (r, &tau_r) in tau.iter().enumerate().take(m) {
             let row = &self.t[r * k..(r + 1) * k];
             let e = row.iter().zip(f).map(|(x, y)| x * y).sum::<f64>() - tau_r;
@@ -330,6 +353,8 @@ pub struct WlsEngine {
     free: Vec<usize>,
     work: StackedWork,
     step_cache: Option<StepCache>,
+    /// T by columns (`t_cols[j * m + r]`), for f_F = H_F⁻¹ T_Fᵀ y.
+    t_cols: Vec<f64>,
     /// The unconstrained optimum map H⁻¹Tᵀ(Γ⁻¹ + T H⁻¹ Tᵀ)⁻¹ by columns (`[j * k + i]`), for
     /// the clipped cold start; and the candidate point and active set it gives.
     unconstrained: Vec<f64>,
@@ -355,6 +380,7 @@ impl WlsEngine {
             free: Vec::with_capacity(k),
             work: StackedWork::new(m, k),
             step_cache: StepCache::new(m, k),
+            t_cols: (0..k * m).map(|x| t[(x % m) * k + x / m]).collect(),
             unconstrained: unconstrained_map(t, m, k, weights, &gamma_for(weights, priority)),
             cold_f: vec![0.0; k],
             cold_active: vec![0; k],
@@ -457,11 +483,23 @@ impl WlsEngine {
 
     /// f_F = H_F⁻¹ T_Fᵀ y into `self.target`, y in `self.s`.
     fn free_from_y(&mut self) {
-        let (m, k) = (self.problem.m, self.problem.k);
+        match self.problem.m {
+            3 => self.free_from_y_m(3),
+            4 => self.free_from_y_m(4),
+            6 => self.free_from_y_m(6),
+            m => self.free_from_y_m(m),
+        }
+    }
+
+    #[inline(always)]
+    fn free_from_y_m(&mut self, m: usize) {
+        let y = &self.s[..m];
         for &j in &self.free {
+            // Column j of T (`t_cols`, contiguous), summed over the rows in order.
+            let col = &self.t_cols[j * m..(j + 1) * m];
             let mut acc = 0.0;
-            for r in 0..m {
-                acc += self.problem.t[r * k + j] * self.s[r];
+            for (&t, &y) in col.iter().zip(y) {
+                acc += t * y;
             }
             self.target[j] = acc * self.inv_h[j];
         }
