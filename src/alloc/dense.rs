@@ -1,6 +1,40 @@
 //! Small dense kernels on caller-owned buffers, so that the hot path does not allocate.
 //! Matrices are row-major slices unless a function says otherwise.
 
+/// Slots of a cache kept per set of thrusters, the set a u64 bit mask (bit j: thruster j in
+/// it): one slot per set for up to 8 thrusters (the set is the slot), else
+/// [`SetSlots::LARGE`] slots direct-mapped by a hash of the set. Only for k ≤ 63, so that
+/// `u64::MAX` is never a set and can mark an empty slot.
+#[derive(Clone, Copy, Debug)]
+pub struct SetSlots {
+    count: usize,
+    direct: bool,
+}
+
+impl SetSlots {
+    pub const LARGE: usize = 32;
+
+    pub fn new(k: usize) -> Option<SetSlots> {
+        (k > 0 && k <= 63).then(|| SetSlots {
+            count: if k <= 8 { 1 << k } else { SetSlots::LARGE },
+            direct: k <= 8,
+        })
+    }
+
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// The slot of the set `mask`.
+    pub fn of(&self, mask: u64) -> usize {
+        if self.direct {
+            mask as usize
+        } else {
+            (mask.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 59) as usize % self.count
+        }
+    }
+}
+
 /// Work buffers of [`free_columns_least_squares`] for an m × k matrix.
 #[derive(Clone, Debug)]
 pub struct StackedWork {

@@ -5,7 +5,8 @@
 use nalgebra::DMatrix;
 
 use super::dense::{
-    free_columns_least_squares, householder_factor_stacked, householder_solve_stacked, StackedWork,
+    free_columns_least_squares, householder_factor_stacked, householder_solve_stacked, SetSlots,
+    StackedWork,
 };
 use super::engine::Engine;
 use super::status::SolveFailure;
@@ -79,10 +80,6 @@ pub fn svd_inverse(t: &DMatrix<f64>, floor: f64) -> DMatrix<f64> {
 /// known at compile time (the rows of DOFs that are not configured are zero).
 const ROWS: usize = 6;
 
-/// Slots of the redistribution's map cache: one per fixed set for up to 8 thrusters (the
-/// fixed set is the slot), else this many, direct-mapped by a hash of the set.
-const MAP_SLOTS_LARGE: usize = 32;
-
 /// The redistribution re-solve's solution maps, per set of fixed thrusters. The regularised
 /// least squares `min ‖T_F f_F − τ_r‖² + μ‖H_F^½ f_F‖²` of the free thrusters is linear in
 /// τ_r: `f_F = X_F τ_r`, with `X_F` depending only on which thrusters are fixed. A set seen
@@ -96,9 +93,7 @@ const MAP_SLOTS_LARGE: usize = 32;
 /// Preallocated; filled on first use (no allocation per call).
 #[derive(Clone, Debug)]
 struct MapCache {
-    slots: usize,
-    /// Up to 8 thrusters: the fixed set is the slot; else a hash of it.
-    direct: bool,
+    slots: SetSlots,
     /// Fixed set (bit j: thruster j fixed) held by each slot; `u64::MAX`: empty.
     tags: Vec<u64>,
     /// Per slot (stride 6 k): `X_F` as a k × 6 map by columns, zero in the fixed thrusters'
@@ -114,16 +109,13 @@ struct MapCache {
 
 impl MapCache {
     fn new(m: usize, k: usize) -> Option<MapCache> {
-        // Fixed sets are bit masks of a u64, and all-fixed (u64::MAX for k = 64) never solves.
-        if k == 0 || k > 63 {
-            return None;
-        }
-        let slots = if k <= 8 { 1 << k } else { MAP_SLOTS_LARGE };
+        // Fixed sets are bit masks of a u64 (none for k = 64: there is no empty tag).
+        let slots = SetSlots::new(k)?;
+        let n = slots.count();
         Some(MapCache {
             slots,
-            direct: k <= 8,
-            tags: vec![u64::MAX; slots],
-            maps: vec![0.0; slots * ROWS * k],
+            tags: vec![u64::MAX; n],
+            maps: vec![0.0; n * ROWS * k],
             qr: vec![0.0; (m + k) * k],
             head: vec![0.0; k],
             vnorm2: vec![0.0; k],
@@ -132,11 +124,7 @@ impl MapCache {
     }
 
     fn slot(&self, mask: u64) -> usize {
-        if self.direct {
-            mask as usize
-        } else {
-            (mask.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 59) as usize % self.slots
-        }
+        self.slots.of(mask)
     }
 
     /// `X_F` of the free columns `free` of the m × k row-major `b`, with damping `damping`,

@@ -29,7 +29,8 @@
 //! achieved wrench is not affected, and `qp` puts exactly 0 there).
 
 use super::dense::{
-    free_columns_least_squares, householder_factor_stacked, householder_solve_stacked, StackedWork,
+    free_columns_least_squares, householder_factor_stacked, householder_solve_stacked, SetSlots,
+    StackedWork,
 };
 use super::engine::Engine;
 use super::status::{SolveFailure, ACHIEVED_TOLERANCE};
@@ -231,9 +232,6 @@ fn factor_range_space(
     true
 }
 
-/// Slots of each of [`StepCache`]'s two caches beyond 8 thrusters (up to 8, one per free set).
-const FACTOR_SLOTS_LARGE: usize = 32;
-
 /// The free-set step's factors per free set (bit j: thruster j free): the range-space
 /// Cholesky factor ([`WlsEngine::range_space_factor`]) and the QR step's Householder factors
 /// of `[Γ^½ T_F; H_F^½]`, both depending only on which thrusters are free. A free set seen
@@ -241,8 +239,7 @@ const FACTOR_SLOTS_LARGE: usize = 32;
 /// Preallocated; filled on first use.
 #[derive(Clone, Debug)]
 struct StepCache {
-    /// Up to 8 thrusters: the free set is the slot; else a hash of it.
-    direct: bool,
+    slots: SetSlots,
     /// Free set whose range-space factor each slot holds; `u64::MAX`: empty (never a free set,
     /// k ≤ 63).
     tags: Vec<u64>,
@@ -261,19 +258,17 @@ struct StepCache {
 
 impl StepCache {
     fn new(m: usize, k: usize) -> Option<StepCache> {
-        if k == 0 || k > 63 {
-            return None;
-        }
-        let slots = if k <= 8 { 1 << k } else { FACTOR_SLOTS_LARGE };
+        let slots = SetSlots::new(k)?;
+        let n = slots.count();
         Some(StepCache {
-            direct: k <= 8,
-            tags: vec![u64::MAX; slots],
-            factors: vec![0.0; slots * m * m],
-            ok: vec![false; slots],
-            qr_tags: vec![u64::MAX; slots],
-            qr: vec![0.0; slots * (m + k) * k],
-            head: vec![0.0; slots * k],
-            vnorm2: vec![0.0; slots * k],
+            slots,
+            tags: vec![u64::MAX; n],
+            factors: vec![0.0; n * m * m],
+            ok: vec![false; n],
+            qr_tags: vec![u64::MAX; n],
+            qr: vec![0.0; n * (m + k) * k],
+            head: vec![0.0; n * k],
+            vnorm2: vec![0.0; n * k],
             rhs: vec![0.0; m + k],
         })
     }
@@ -326,11 +321,7 @@ impl StepCache {
     }
 
     fn slot(&self, mask: u64) -> usize {
-        if self.direct {
-            mask as usize
-        } else {
-            (mask.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 59) as usize % self.tags.len()
-        }
+        self.slots.of(mask)
     }
 }
 
