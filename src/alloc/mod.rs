@@ -15,6 +15,7 @@
 pub mod attainable;
 pub mod dense;
 pub mod engine;
+mod free_set;
 pub mod linear;
 mod output;
 pub mod qp;

@@ -28,11 +28,10 @@
 //! ~κ²·eps·|residual|: about 0.01 N on the BlueROV2 Heavy far beyond its limits (the
 //! achieved wrench is not affected, and `qp` puts exactly 0 there).
 
-use super::dense::{
-    free_columns_least_squares, householder_factor_stacked, householder_solve_stacked, SetSlots,
-    StackedWork,
-};
+use super::dense::{free_columns_least_squares, StackedWork};
 use super::engine::Engine;
+pub use super::free_set::RANGE_SPACE_MIN_PIVOT;
+use super::free_set::{cholesky_solve, factor_range_space, StepCache};
 use super::status::{SolveFailure, ACHIEVED_TOLERANCE};
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
@@ -63,10 +62,6 @@ pub const EXACT_REFINEMENT_STEPS: usize = 2;
 /// added or released each time) before it declines.
 pub const POLISH_CORRECTIONS: usize = 3;
 
-/// The range-space step is used while the Cholesky pivots of `T_F H_F⁻¹ T_Fᵀ + Γ⁻¹` stay above
-/// this fraction of its largest diagonal entry; below it the QR step takes over.
-pub const RANGE_SPACE_MIN_PIVOT: f64 = 1e-6;
-
 /// Γ per DOF row: [`SLACK_PENALTY`] × max(H) × priority.
 fn gamma_for(weights: &[f64], priority: &[f64]) -> Vec<f64> {
     let hmax = weights.iter().cloned().fold(0.0, f64::max);
@@ -87,36 +82,6 @@ fn unconstrained_map(t: &[f64], m: usize, k: usize, h: &[f64], gamma: &[f64]) ->
             (0..m * k).map(|x| u[(x % k, x / k)]).collect()
         }
         None => vec![0.0; m * k],
-    }
-}
-
-/// Solves L Lᵀ x = b in place (`x` holds b), L the lower triangle of `l` (m × m, row-major).
-fn cholesky_solve(l: &[f64], m: usize, x: &mut [f64]) {
-    // The DOF count known at compile time for the common sizes (unrolled, no bounds checks).
-    match m {
-        3 => cholesky_solve_m(l, 3, x),
-        4 => cholesky_solve_m(l, 4, x),
-        6 => cholesky_solve_m(l, 6, x),
-        _ => cholesky_solve_m(l, m, x),
-    }
-}
-
-#[inline(always)]
-fn cholesky_solve_m(l: &[f64], m: usize, x: &mut [f64]) {
-    let (l, x) = (&l[..m * m], &mut x[..m]);
-    for i in 0..m {
-        let mut acc = x[i];
-        for p in 0..i {
-            acc -= l[i * m + p] * x[p];
-        }
-        x[i] = acc / l[i * m + i];
-    }
-    for i in (0..m).rev() {
-        let mut acc = x[i];
-        for p in i + 1..m {
-            acc -= l[p * m + i] * x[p];
-        }
-        x[i] = acc / l[i * m + i];
     }
 }
 
@@ -182,146 +147,6 @@ impl WlsProblem {
             scale = scale.max(tau_r.abs());
         }
         worst <= ACHIEVED_TOLERANCE * (1.0 + scale)
-    }
-}
-
-/// The Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ over the free thrusters `free`, in place in
-/// `gram` (m × m, lower triangle); false when a pivot falls below [`RANGE_SPACE_MIN_PIVOT`] of
-/// G's largest diagonal entry.
-fn factor_range_space(
-    problem: &WlsProblem,
-    inv_h: &[f64],
-    free: &[usize],
-    gram: &mut [f64],
-) -> bool {
-    let (m, k) = (problem.m, problem.k);
-    let mut gmax: f64 = 0.0;
-    for r in 0..m {
-        for c in 0..=r {
-            let (tr, tc) = (
-                &problem.t[r * k..(r + 1) * k],
-                &problem.t[c * k..(c + 1) * k],
-            );
-            let mut acc = 0.0;
-            for &j in free {
-                acc += tr[j] * tc[j] * inv_h[j];
-            }
-            if r == c {
-                acc += 1.0 / problem.gamma[r];
-                gmax = gmax.max(acc);
-            }
-            gram[r * m + c] = acc;
-        }
-    }
-    for i in 0..m {
-        for j in 0..=i {
-            let mut acc = gram[i * m + j];
-            for p in 0..j {
-                acc -= gram[i * m + p] * gram[j * m + p];
-            }
-            if i == j {
-                if acc <= RANGE_SPACE_MIN_PIVOT * gmax {
-                    return false;
-                }
-                gram[i * m + i] = acc.sqrt();
-            } else {
-                gram[i * m + j] = acc / gram[j * m + j];
-            }
-        }
-    }
-    true
-}
-
-/// The free-set step's factors per free set (bit j: thruster j free): the range-space
-/// Cholesky factor ([`WlsEngine::range_space_factor`]) and the QR step's Householder factors
-/// of `[Γ^½ T_F; H_F^½]`, both depending only on which thrusters are free. A free set seen
-/// before costs the solves, not the factorisations, with the same numbers bit for bit.
-/// Preallocated; filled on first use.
-#[derive(Clone, Debug)]
-struct StepCache {
-    slots: SetSlots,
-    /// Free set whose range-space factor each slot holds; `u64::MAX`: empty (never a free set,
-    /// k ≤ 63).
-    tags: Vec<u64>,
-    /// Per slot: the m × m factor, and whether G was well posed.
-    factors: Vec<f64>,
-    ok: Vec<bool>,
-    /// Free set whose QR factors each slot holds, and per slot the factored (m + k) × k
-    /// column-major block, `head` and `vnorm2` (k each).
-    qr_tags: Vec<u64>,
-    qr: Vec<f64>,
-    head: Vec<f64>,
-    vnorm2: Vec<f64>,
-    /// The QR step's right-hand side (m + k).
-    rhs: Vec<f64>,
-}
-
-impl StepCache {
-    fn new(m: usize, k: usize) -> Option<StepCache> {
-        let slots = SetSlots::new(k)?;
-        let n = slots.count();
-        Some(StepCache {
-            slots,
-            tags: vec![u64::MAX; n],
-            factors: vec![0.0; n * m * m],
-            ok: vec![false; n],
-            qr_tags: vec![u64::MAX; n],
-            qr: vec![0.0; n * (m + k) * k],
-            head: vec![0.0; n * k],
-            vnorm2: vec![0.0; n * k],
-            rhs: vec![0.0; m + k],
-        })
-    }
-
-    /// The QR step `min ‖[S T_F; D_F] x − [S ρ; 0]‖` over the free columns (`mask`, `free`)
-    /// of the m × k row-major `t` (S = diag(row_scale), D = diag(diagonal)), calling
-    /// `out(j, xⱼ)`: what [`free_columns_least_squares`] computes, bit for bit, from factors
-    /// made the first time this free set is seen.
-    #[allow(clippy::too_many_arguments)]
-    fn least_squares(
-        &mut self,
-        t: &[f64],
-        m: usize,
-        k: usize,
-        mask: u64,
-        free: &[usize],
-        row_scale: &[f64],
-        diagonal: &[f64],
-        rho: &[f64],
-        mut out: impl FnMut(usize, f64),
-    ) {
-        let slot = self.slot(mask);
-        let nf = free.len();
-        let rows = m + nf;
-        let stride = (m + k) * k;
-        let qr = &mut self.qr[slot * stride..slot * stride + rows * nf];
-        let head = &mut self.head[slot * k..slot * k + nf];
-        let vnorm2 = &mut self.vnorm2[slot * k..slot * k + nf];
-        if self.qr_tags[slot] != mask {
-            // The block free_columns_least_squares builds.
-            qr.iter_mut().for_each(|x| *x = 0.0);
-            for (c, &j) in free.iter().enumerate() {
-                for r in 0..m {
-                    qr[c * rows + r] = row_scale[r] * t[r * k + j];
-                }
-                qr[c * rows + m + c] = diagonal[j];
-            }
-            householder_factor_stacked(qr, rows, nf, m, head, vnorm2);
-            self.qr_tags[slot] = mask;
-        }
-        let rhs = &mut self.rhs[..rows];
-        for r in 0..m {
-            rhs[r] = row_scale[r] * rho[r];
-        }
-        rhs[m..].iter_mut().for_each(|x| *x = 0.0);
-        householder_solve_stacked(qr, rows, nf, m, head, vnorm2, rhs);
-        for (c, &j) in free.iter().enumerate() {
-            out(j, rhs[c]);
-        }
-    }
-
-    fn slot(&self, mask: u64) -> usize {
-        self.slots.of(mask)
     }
 }
 
@@ -459,13 +284,29 @@ impl WlsEngine {
     fn range_space_factor(&mut self) -> bool {
         let m = self.problem.m;
         let Some(cache) = self.step_cache.as_mut() else {
-            return factor_range_space(&self.problem, &self.inv_h, &self.free, &mut self.gram);
+            return factor_range_space(
+                &self.problem.t,
+                self.problem.m,
+                self.problem.k,
+                &self.problem.gamma,
+                &self.inv_h,
+                &self.free,
+                &mut self.gram,
+            );
         };
         let mask = self.free.iter().fold(0u64, |acc, &j| acc | (1u64 << j));
         let slot = cache.slot(mask);
         let factor = &mut cache.factors[slot * m * m..(slot + 1) * m * m];
         if cache.tags[slot] != mask {
-            cache.ok[slot] = factor_range_space(&self.problem, &self.inv_h, &self.free, factor);
+            cache.ok[slot] = factor_range_space(
+                &self.problem.t,
+                m,
+                self.problem.k,
+                &self.problem.gamma,
+                &self.inv_h,
+                &self.free,
+                factor,
+            );
             cache.tags[slot] = mask;
         }
         self.gram.copy_from_slice(factor);
@@ -795,197 +636,5 @@ impl Engine for WlsEngine {
 }
 
 #[cfg(test)]
-mod tests {
-    //! Small problems whose optimum is derived by hand. Γ = SLACK_PENALTY · max(H) · priority
-    //! is so large that an attainable wrench is met to ~1e-12, so the exact answers of the
-    //! equality-constrained problem are expected to 1e-9.
-
-    use super::*;
-
-    const LB: [f64; 3] = [-10.0, -10.0, -10.0];
-    const UB: [f64; 3] = [10.0, 10.0, 10.0];
-
-    fn solve(e: &mut WlsEngine, tau: &[f64], lb: &[f64], ub: &[f64]) -> (Vec<f64>, u32) {
-        let mut f = vec![f64::NAN; lb.len()];
-        let it = e.solve(tau, lb, ub, &mut f).expect("wls never fails");
-        (f, it)
-    }
-
-    fn assert_close(got: &[f64], want: &[f64]) {
-        for (g, w) in got.iter().zip(want) {
-            assert!((g - w).abs() < 1e-9, "got {got:?}, want {want:?}");
-        }
-    }
-
-    #[test]
-    fn two_equal_thrusters_share_one_dof_equally() {
-        // T = [1, 1], H = I, τ = 2: min f₁² + f₂² s.t. f₁ + f₂ = 2 gives f = [1, 1].
-        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
-        let (f, it) = solve(&mut e, &[2.0], &LB[..2], &UB[..2]);
-        assert_close(&f, &[1.0, 1.0]);
-        assert!(it >= 1);
-    }
-
-    #[test]
-    fn weights_split_the_wrench_inversely() {
-        // H = diag(1, 3): f = H⁻¹Tᵀy with f₁ + f₂ = y + y/3 = 4, so y = 3 and f = [3, 1].
-        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 3.0], &[1.0]);
-        let (f, _) = solve(&mut e, &[4.0], &LB[..2], &UB[..2]);
-        assert_close(&f, &[3.0, 1.0]);
-    }
-
-    #[test]
-    fn an_active_bound_leaves_the_rest_to_the_free_thruster() {
-        // τ = 3 with f₁ ≤ 1: the unconstrained [1.5, 1.5] breaks the bound, so f₁ = 1 and
-        // f₂ = 2. Its multiplier is λ₁ = t₁ᵀΓs − h₁f₁ = y − f₁ = 2 − 1 = 1 > 0 (y = f₂ = 2):
-        // the bound stays active. J = 1 + 4 = 5.
-        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
-        let (f, _) = solve(&mut e, &[3.0], &LB[..2], &[1.0, 10.0]);
-        assert_close(&f, &[1.0, 2.0]);
-        assert!((e.problem().objective(&[3.0], &f) - 5.0).abs() < 1e-6);
-    }
-
-    #[test]
-    fn an_unattainable_wrench_saturates_both_thrusters() {
-        // τ = 5 with |fᵢ| ≤ 1: both at +1, 3 N unallocated; J = 2 + Γ·3² with Γ = 1e12.
-        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
-        let (f, _) = solve(&mut e, &[5.0], &[-1.0, -1.0], &[1.0, 1.0]);
-        assert_close(&f, &[1.0, 1.0]);
-        let j = e.problem().objective(&[5.0], &f);
-        assert!((j - 9e12).abs() < 1e-3 * 9e12, "{j}");
-        assert!(!e.problem().meets(&[5.0], &f));
-    }
-
-    #[test]
-    fn minimum_norm_over_three_thrusters_for_two_dofs() {
-        // T = [[1, 0, 1], [0, 1, 1]], H = I, τ = [1, 1]: f = Tᵀ(TTᵀ)⁻¹τ with
-        // TTᵀ = [[2, 1], [1, 2]], (TTᵀ)⁻¹τ = [1/3, 1/3], so f = [1/3, 1/3, 2/3].
-        let t = [1.0, 0.0, 1.0, 0.0, 1.0, 1.0];
-        let mut e = WlsEngine::new(&t, 2, 3, &[1.0; 3], &[1.0, 1.0]);
-        let (f, _) = solve(&mut e, &[1.0, 1.0], &LB, &UB);
-        assert_close(&f, &[1.0 / 3.0, 1.0 / 3.0, 2.0 / 3.0]);
-        assert!(e.problem().meets(&[1.0, 1.0], &f));
-    }
-
-    #[test]
-    fn priorities_weigh_the_unallocated_dofs() {
-        // One thruster on two DOFs (T = [1; 1], the QR step: fewer free thrusters than DOFs),
-        // τ = [1, 3], priorities [3, 1]: J = f² + Γ₀(3(f − 1)² + (f − 3)²) is least at
-        // f(2 + 8Γ₀) = 12Γ₀, f = 1.5 − O(1/Γ₀).
-        let mut e = WlsEngine::new(&[1.0, 1.0], 2, 1, &[1.0], &[3.0, 1.0]);
-        let (f, _) = solve(&mut e, &[1.0, 3.0], &LB[..1], &UB[..1]);
-        assert_close(&f, &[1.5]);
-    }
-
-    #[test]
-    fn a_warm_start_and_a_reset_reach_the_same_optimum() {
-        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
-        let (lb, ub) = (&LB[..2], &[1.0, 10.0][..]);
-        let _ = solve(&mut e, &[3.0], lb, ub); // leaves f₁ active at its bound
-        let (warm, _) = solve(&mut e, &[2.0], lb, ub);
-        e.reset();
-        let (cold, _) = solve(&mut e, &[2.0], lb, ub);
-        assert_close(&warm, &[1.0, 1.0]);
-        assert_close(&cold, &[1.0, 1.0]);
-    }
-
-    /// T = [[1, 1], [1, 1 + δ]] with δ = 4e-3: σ_min² = λ_min(TTᵀ) ≈ δ²/4 = 4e-6, still the
-    /// range-space step (its last Cholesky pivot δ²/2 is 4e-6 of the largest entry). τ = T·[1,
-    /// −1] = [0, −δ] lies along the weak direction, where J's optimum keeps only λ/(λ + Γ⁻¹)
-    /// of the answer: [1, −1]·(1 − 2.5e-7).
-    fn poorly_conditioned() -> (WlsEngine, [f64; 2]) {
-        let d = 4e-3;
-        let e = WlsEngine::new(&[1.0, 1.0, 1.0, 1.0 + d], 2, 2, &[1.0, 1.0], &[1.0, 1.0]);
-        (e, [0.0, -d])
-    }
-
-    #[test]
-    fn a_poorly_conditioned_attainable_wrench_gets_the_exact_answer_not_js() {
-        let (mut e, tau) = poorly_conditioned();
-        let (f, _) = solve(&mut e, &tau, &LB[..2], &UB[..2]);
-        assert_close(&f, &[1.0, -1.0]);
-        // J's own optimum on the same (empty) active set, as the range-space step gives it.
-        e.free.clear();
-        e.free.extend([0, 1]);
-        e.active.iter_mut().for_each(|a| *a = 0);
-        assert!(e.free_optimum(&tau));
-        let bias = (e.target[0] - 1.0).abs();
-        assert!(bias > 1e-7 && bias < 1e-6, "J's optimum is off by {bias}");
-        // The exact-stage polish reaches the exact answer too.
-        let mut out = [f64::NAN; 2];
-        assert!(e.polish(&tau, &LB[..2], &UB[..2], &[0, 0], true, &mut out));
-        assert_close(&out, &[1.0, -1.0]);
-    }
-
-    #[test]
-    fn an_unattainable_wrench_is_left_to_j() {
-        // Same T, τ = [0, −3δ]: the exact answer [3, −3] breaks |f| ≤ 2, so the slack stays.
-        let (mut e, tau) = poorly_conditioned();
-        let tau = [3.0 * tau[0], 3.0 * tau[1]];
-        let (f, _) = solve(&mut e, &tau, &[-2.0, -2.0], &[2.0, 2.0]);
-        assert!(!e.problem().meets(&tau, &f), "{f:?}");
-        assert!(f.iter().all(|x| x.abs() <= 2.0), "{f:?}");
-    }
-
-    #[test]
-    fn polish_releases_a_bound_misread_as_active() {
-        // τ = 2, f₁ ≤ 1.5: the optimum [1, 1] is inside. Given f₁ at its bound: f = [1.5, 0.5],
-        // λ₁ = y − f₁ = 0.5 − 1.5 < 0, so the bound is released and [1, 1] passes.
-        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
-        for exact in [false, true] {
-            let mut out = [f64::NAN; 2];
-            assert!(e.polish(&[2.0], &LB[..2], &[1.5, 10.0], &[1, 0], exact, &mut out));
-            assert_close(&out, &[1.0, 1.0]);
-        }
-    }
-
-    #[test]
-    fn polish_adds_a_bound_misread_as_free() {
-        // τ = 3, f₁ ≤ 1: given both free, [1.5, 1.5] breaks f₁'s bound; with it active,
-        // [1, 2] has λ₁ = 2 − 1 = 1 ≥ 0 and passes.
-        let mut e = WlsEngine::new(&[1.0, 1.0], 1, 2, &[1.0, 1.0], &[1.0]);
-        for exact in [false, true] {
-            let mut out = [f64::NAN; 2];
-            assert!(e.polish(&[3.0], &LB[..2], &[1.0, 10.0], &[0, 0], exact, &mut out));
-            assert_close(&out, &[1.0, 2.0]);
-        }
-    }
-
-    #[test]
-    fn the_objective_by_hand() {
-        // T = [1, 1], H = diag(1, 3), priority 1: Γ = 1e12 · max H = 3e12.
-        let p = WlsProblem::new(&[1.0, 1.0], 1, 2, &[1.0, 3.0], &[1.0]);
-        // f = [1, 2], τ = 3: Tf = τ, J = 1·1 + 3·4 = 13.
-        assert_eq!(p.objective(&[3.0], &[1.0, 2.0]), 13.0);
-        assert!(p.meets(&[3.0], &[1.0, 2.0]));
-        // f = 0, τ = 1: J = Γ · 1.
-        assert_eq!(p.objective(&[1.0], &[0.0, 0.0]), 3e12);
-        assert!(!p.meets(&[1.0], &[0.0, 0.0]));
-    }
-
-    #[test]
-    fn cached_step_factors_give_the_uncached_answers_bit_for_bit() {
-        // 3 DOFs, 6 thrusters with no structure and ±1 N limits: the wrenches below saturate,
-        // so both the range-space and the QR steps run, on many free sets, warm started.
-        let t: Vec<f64> = (0..18).map(|x| ((x * 7) % 11) as f64 / 5.0 - 1.0).collect();
-        let h = [1.0, 2.0, 1.0, 1.5, 1.0, 3.0];
-        let new = || WlsEngine::new(&t, 3, 6, &h, &[1.0, 2.0, 1.0]);
-        let (mut cached, mut uncached) = (new(), new());
-        uncached.step_cache = None;
-        let (lb, ub) = ([-1.0; 6], [1.0; 6]);
-        for x in 0..200 {
-            let tau = [
-                (x as f64 * 0.37).sin() * 4.0,
-                (x as f64 * 0.91).cos() * 3.0,
-                (x as f64 * 0.13).sin() * 2.0,
-            ];
-            let (f1, i1) = solve(&mut cached, &tau, &lb, &ub);
-            let (f2, i2) = solve(&mut uncached, &tau, &lb, &ub);
-            assert_eq!((f1, i1), (f2, i2), "tau {tau:?}");
-        }
-        let cache = cached.step_cache.as_ref().unwrap();
-        let filled = |tags: &[u64]| tags.iter().filter(|&&t| t != u64::MAX).count();
-        assert!(filled(&cache.tags) > 1, "range-space factors cached");
-        assert!(filled(&cache.qr_tags) > 1, "QR factors cached");
-    }
-}
+#[path = "wls_tests.rs"]
+mod tests;

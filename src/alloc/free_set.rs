@@ -1,0 +1,180 @@
+//! The linear algebra of `wls`'s active-set step per set of free thrusters F: the
+//! range-space Cholesky factor of `T_F H_F⁻¹ T_Fᵀ + Γ⁻¹` and its triangular solves, and the
+//! cache of that factor and of the QR step's Householder factors per free set (see
+//! [`super::wls`] for the step itself).
+
+use super::dense::{householder_factor_stacked, householder_solve_stacked, SetSlots};
+
+/// The range-space step is used while the Cholesky pivots of `T_F H_F⁻¹ T_Fᵀ + Γ⁻¹` stay above
+/// this fraction of its largest diagonal entry; below it the QR step takes over.
+pub const RANGE_SPACE_MIN_PIVOT: f64 = 1e-6;
+
+/// Solves L Lᵀ x = b in place (`x` holds b), L the lower triangle of `l` (m × m, row-major).
+pub fn cholesky_solve(l: &[f64], m: usize, x: &mut [f64]) {
+    // The DOF count known at compile time for the common sizes (unrolled, no bounds checks).
+    match m {
+        3 => cholesky_solve_m(l, 3, x),
+        4 => cholesky_solve_m(l, 4, x),
+        6 => cholesky_solve_m(l, 6, x),
+        _ => cholesky_solve_m(l, m, x),
+    }
+}
+
+#[inline(always)]
+fn cholesky_solve_m(l: &[f64], m: usize, x: &mut [f64]) {
+    let (l, x) = (&l[..m * m], &mut x[..m]);
+    for i in 0..m {
+        let mut acc = x[i];
+        for p in 0..i {
+            acc -= l[i * m + p] * x[p];
+        }
+        x[i] = acc / l[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let mut acc = x[i];
+        for p in i + 1..m {
+            acc -= l[p * m + i] * x[p];
+        }
+        x[i] = acc / l[i * m + i];
+    }
+}
+
+/// The Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ over the free thrusters `free`, in place in
+/// `gram` (m × m, lower triangle); false when a pivot falls below [`RANGE_SPACE_MIN_PIVOT`] of
+/// G's largest diagonal entry.
+/// `t`: m × k row-major; `gamma`: Γ per row; `inv_h`: H⁻¹ per thruster.
+pub fn factor_range_space(
+    t: &[f64],
+    m: usize,
+    k: usize,
+    gamma: &[f64],
+    inv_h: &[f64],
+    free: &[usize],
+    gram: &mut [f64],
+) -> bool {
+    let mut gmax: f64 = 0.0;
+    for r in 0..m {
+        for c in 0..=r {
+            let (tr, tc) = (&t[r * k..(r + 1) * k], &t[c * k..(c + 1) * k]);
+            let mut acc = 0.0;
+            for &j in free {
+                acc += tr[j] * tc[j] * inv_h[j];
+            }
+            if r == c {
+                acc += 1.0 / gamma[r];
+                gmax = gmax.max(acc);
+            }
+            gram[r * m + c] = acc;
+        }
+    }
+    for i in 0..m {
+        for j in 0..=i {
+            let mut acc = gram[i * m + j];
+            for p in 0..j {
+                acc -= gram[i * m + p] * gram[j * m + p];
+            }
+            if i == j {
+                if acc <= RANGE_SPACE_MIN_PIVOT * gmax {
+                    return false;
+                }
+                gram[i * m + i] = acc.sqrt();
+            } else {
+                gram[i * m + j] = acc / gram[j * m + j];
+            }
+        }
+    }
+    true
+}
+
+/// The free-set step's factors per free set (bit j: thruster j free): the range-space
+/// Cholesky factor (`WlsEngine::range_space_factor`) and the QR step's Householder factors
+/// of `[Γ^½ T_F; H_F^½]`, both depending only on which thrusters are free. A free set seen
+/// before costs the solves, not the factorisations, with the same numbers bit for bit.
+/// Preallocated; filled on first use.
+#[derive(Clone, Debug)]
+pub struct StepCache {
+    slots: SetSlots,
+    /// Free set whose range-space factor each slot holds; `u64::MAX`: empty (never a free set,
+    /// k ≤ 63).
+    pub tags: Vec<u64>,
+    /// Per slot: the m × m factor, and whether G was well posed.
+    pub factors: Vec<f64>,
+    pub ok: Vec<bool>,
+    /// Free set whose QR factors each slot holds, and per slot the factored (m + k) × k
+    /// column-major block, `head` and `vnorm2` (k each).
+    pub qr_tags: Vec<u64>,
+    qr: Vec<f64>,
+    head: Vec<f64>,
+    vnorm2: Vec<f64>,
+    /// The QR step's right-hand side (m + k).
+    rhs: Vec<f64>,
+}
+
+impl StepCache {
+    pub fn new(m: usize, k: usize) -> Option<StepCache> {
+        let slots = SetSlots::new(k)?;
+        let n = slots.count();
+        Some(StepCache {
+            slots,
+            tags: vec![u64::MAX; n],
+            factors: vec![0.0; n * m * m],
+            ok: vec![false; n],
+            qr_tags: vec![u64::MAX; n],
+            qr: vec![0.0; n * (m + k) * k],
+            head: vec![0.0; n * k],
+            vnorm2: vec![0.0; n * k],
+            rhs: vec![0.0; m + k],
+        })
+    }
+
+    /// The QR step `min ‖[S T_F; D_F] x − [S ρ; 0]‖` over the free columns (`mask`, `free`)
+    /// of the m × k row-major `t` (S = diag(row_scale), D = diag(diagonal)), calling
+    /// `out(j, xⱼ)`: what [`super::dense::free_columns_least_squares`] computes, bit for bit, from factors
+    /// made the first time this free set is seen.
+    #[allow(clippy::too_many_arguments)]
+    pub fn least_squares(
+        &mut self,
+        t: &[f64],
+        m: usize,
+        k: usize,
+        mask: u64,
+        free: &[usize],
+        row_scale: &[f64],
+        diagonal: &[f64],
+        rho: &[f64],
+        mut out: impl FnMut(usize, f64),
+    ) {
+        let slot = self.slot(mask);
+        let nf = free.len();
+        let rows = m + nf;
+        let stride = (m + k) * k;
+        let qr = &mut self.qr[slot * stride..slot * stride + rows * nf];
+        let head = &mut self.head[slot * k..slot * k + nf];
+        let vnorm2 = &mut self.vnorm2[slot * k..slot * k + nf];
+        if self.qr_tags[slot] != mask {
+            // The block free_columns_least_squares builds.
+            qr.iter_mut().for_each(|x| *x = 0.0);
+            for (c, &j) in free.iter().enumerate() {
+                for r in 0..m {
+                    qr[c * rows + r] = row_scale[r] * t[r * k + j];
+                }
+                qr[c * rows + m + c] = diagonal[j];
+            }
+            householder_factor_stacked(qr, rows, nf, m, head, vnorm2);
+            self.qr_tags[slot] = mask;
+        }
+        let rhs = &mut self.rhs[..rows];
+        for r in 0..m {
+            rhs[r] = row_scale[r] * rho[r];
+        }
+        rhs[m..].iter_mut().for_each(|x| *x = 0.0);
+        householder_solve_stacked(qr, rows, nf, m, head, vnorm2, rhs);
+        for (c, &j) in free.iter().enumerate() {
+            out(j, rhs[c]);
+        }
+    }
+
+    pub fn slot(&self, mask: u64) -> usize {
+        self.slots.of(mask)
+    }
+}
