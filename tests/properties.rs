@@ -269,6 +269,12 @@ proptest! {
         let jw = wls.objective(&tau, &fw);
         let jq = wls.objective(&tau, &out_qp.thrust);
         prop_assert!((jw - jq).abs() <= 1e-6 * jw.abs().max(jq.abs()).max(1e-9), "J(wls) = {jw}, J(qp) = {jq}");
+        // J is blind to the thrust's null-space part when a wrench is far outside (its slack
+        // term is ~1e12 times larger): the thrust itself must agree too (one optimum).
+        let scale = fw.iter().chain(&out_qp.thrust).fold(1.0f64, |a, x| a.max(x.abs()));
+        for (a, b) in fw.iter().zip(&out_qp.thrust) {
+            prop_assert!((a - b).abs() <= 1e-9 * scale, "thrust: wls {fw:?}, qp {:?}", out_qp.thrust);
+        }
     }
 
     #[test]
@@ -388,6 +394,53 @@ fn a_fault_that_loses_a_dof_is_reported_and_the_rest_is_still_allocated() {
         }
         a.set_enabled("vert", true).unwrap();
         assert!(a.uncontrollable_dofs().is_empty());
+    }
+}
+
+/// The H-weighted component of `f` along the null space of T (restricted to the thrusters
+/// `keep`), relative to |f|: zero at the optimum of J, whose thrust is H⁻¹Tᵀ(Γ s).
+fn null_space_part(c: &Config, keep: &[usize], f: &[f64]) -> f64 {
+    let t = c.allocation_matrix();
+    let tk = nalgebra::DMatrix::from_fn(t.nrows(), keep.len(), |r, j| t[(r, keep[j])]);
+    let svd = tk.clone().svd(false, true);
+    let v_t = svd.v_t.unwrap();
+    let rank = svd.singular_values.iter().filter(|&&s| s > 1e-9).count();
+    let hf: Vec<f64> = keep.iter().map(|&j| c.thrusters[j].weight * f[j]).collect();
+    let size = keep.iter().fold(1.0f64, |a, &j| a.max(f[j].abs()));
+    (rank..keep.len())
+        .map(|n| (0..keep.len()).map(|j| v_t[(n, j)] * hf[j]).sum::<f64>().abs())
+        .fold(0.0, f64::max)
+        / size
+}
+
+#[test]
+fn far_outside_the_limits_the_thrust_has_no_null_space_part() {
+    // The parts of a saturated thrust that only fᵀHf decides (the null space of the free
+    // thrusters, 1e-12 below the slack term in J) are still J's optimum: wls's QR step is
+    // finished on the least-norm thrust with its wrench, and qp's slack stage is polished by it.
+    // Before: ukwial with `vert` lost, qp put 4.6 N per thruster there and wls 2e-4 N; the
+    // BlueROV2 Heavy at surge = 1000 N had wls's verticals at ±0.010 N.
+    let c = common::load("params/ukwial.yaml");
+    let mut answers = Vec::new();
+    for method in [Method::Wls, Method::Qp] {
+        let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
+        a.set_enabled("vert", false).unwrap();
+        let f = a.allocate(&[300.0, -50.0, 20.0, 10.0], None).unwrap().thrust.clone();
+        let part = null_space_part(&c, &[0, 1, 2, 3], &f);
+        assert!(part < 1e-12, "{method}: null-space part {part:e} of {f:?}");
+        answers.push(f);
+    }
+    for (w, q) in answers[0].iter().zip(&answers[1]) {
+        assert!((w - q).abs() < 1e-9, "wls {:?} vs qp {:?}", answers[0], answers[1]);
+    }
+    let c = common::load("params/bluerov2_heavy.yaml");
+    for method in [Method::Wls, Method::Qp] {
+        let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
+        let out = a.allocate(&[1000.0, 0.0, 0.0, 0.0, 0.0, 0.0], None).unwrap().clone();
+        assert!(matches!(out.status, Status::Saturated), "{method}: {:?}", out.status);
+        for (j, th) in c.thrusters.iter().enumerate().filter(|(_, t)| t.name.starts_with("vertical")) {
+            assert!(out.thrust[j].abs() < 1e-9, "{method}: {} at {} N", th.name, out.thrust[j]);
+        }
     }
 }
 

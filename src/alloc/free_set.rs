@@ -39,6 +39,139 @@ fn cholesky_solve_m(l: &[f64], m: usize, x: &mut [f64]) {
     }
 }
 
+/// Relative size (to G's largest diagonal entry) below which a pivot of the pivoted Cholesky
+/// factor of `T_F H_F⁻¹ T_Fᵀ` in [`least_norm_same_wrench`] counts as zero: the DOF rows left
+/// are combinations of those kept (a σ ratio of 1e-6), or rows the free thrusters do not reach.
+pub const LEAST_NORM_MIN_PIVOT: f64 = 1e-12;
+
+/// Work space of [`least_norm_same_wrench`]: m × m, and m for the right-hand side and the
+/// pivot order.
+#[derive(Clone, Debug)]
+pub struct LeastNormWork {
+    g: Vec<f64>,
+    y: Vec<f64>,
+    w: Vec<f64>,
+    perm: Vec<usize>,
+    /// The new thrust, k.
+    x: Vec<f64>,
+}
+
+impl LeastNormWork {
+    pub fn new(m: usize, k: usize) -> LeastNormWork {
+        LeastNormWork {
+            g: vec![0.0; m * m],
+            y: vec![0.0; m],
+            w: vec![0.0; m],
+            perm: vec![0; m],
+            x: vec![0.0; k],
+        }
+    }
+}
+
+/// Moves the free thrusters `free` of `x` to the least-H-norm thrust that gives the same
+/// wrench, `x_F ← H_F⁻¹ T_Fᵀ y` with `T_F H_F⁻¹ T_Fᵀ y = T_F x_F`, by a Cholesky factor with
+/// diagonal pivoting that stops at the first pivot below [`LEAST_NORM_MIN_PIVOT`] (the rows
+/// T_F does not span, whose part of the wrench the other rows already fix). J's optimum over
+/// F has this form exactly (its gradient condition is H_F f_F = T_Fᵀ Γ s), and so does the
+/// answer here, whatever null-space error x_F carried; the matrix has T_F's condition
+/// squared, not Γ's. Returns false, leaving `x` unchanged, when the new thrust does not give
+/// the old wrench to 1e-9 relative (a DOF dropped that mattered).
+#[allow(clippy::too_many_arguments, reason = "the free-set step's data, as in factor_range_space")]
+pub fn least_norm_same_wrench(
+    t: &[f64],
+    m: usize,
+    k: usize,
+    inv_h: &[f64],
+    free: &[usize],
+    x: &mut [f64],
+    work: &mut LeastNormWork,
+) -> bool {
+    let LeastNormWork { g, y, w, perm, x: xn } = work;
+    let mut gmax: f64 = 0.0;
+    for r in 0..m {
+        let tr = &t[r * k..(r + 1) * k];
+        w[r] = free.iter().map(|&j| tr[j] * x[j]).sum();
+        for c in 0..=r {
+            let tc = &t[c * k..(c + 1) * k];
+            let v: f64 = free.iter().map(|&j| tr[j] * inv_h[j] * tc[j]).sum();
+            g[r * m + c] = v;
+            g[c * m + r] = v;
+        }
+        gmax = gmax.max(g[r * m + r]);
+        perm[r] = r;
+    }
+    if gmax <= 0.0 {
+        return false;
+    }
+    // Right-looking Cholesky with symmetric pivoting on the full matrix (both triangles of the
+    // trailing block kept up to date, so rows and columns can be swapped).
+    let mut rank = m;
+    for p in 0..m {
+        let (mut best, mut d) = (p, g[p * m + p]);
+        for i in p + 1..m {
+            if g[i * m + i] > d {
+                (best, d) = (i, g[i * m + i]);
+            }
+        }
+        if d <= LEAST_NORM_MIN_PIVOT * gmax {
+            rank = p;
+            break;
+        }
+        if best != p {
+            perm.swap(p, best);
+            for c in 0..m {
+                g.swap(p * m + c, best * m + c);
+            }
+            for r in 0..m {
+                g.swap(r * m + p, r * m + best);
+            }
+        }
+        let l = d.sqrt();
+        g[p * m + p] = l;
+        for q in p + 1..m {
+            g[q * m + p] /= l;
+        }
+        for q in p + 1..m {
+            for r in p + 1..m {
+                g[q * m + r] -= g[q * m + p] * g[r * m + p];
+            }
+        }
+    }
+    // L z = w_perm, Lᵀ y_perm = z on the kept rows; y = 0 on the others.
+    for i in 0..rank {
+        let mut acc = w[perm[i]];
+        for q in 0..i {
+            acc -= g[i * m + q] * y[q];
+        }
+        y[i] = acc / g[i * m + i];
+    }
+    for i in (0..rank).rev() {
+        let mut acc = y[i];
+        for q in i + 1..rank {
+            acc -= g[q * m + i] * y[q];
+        }
+        y[i] = acc / g[i * m + i];
+    }
+    // x_F = H_F⁻¹ T_Fᵀ y, checked against the wrench before it replaces x_F.
+    for &j in free {
+        xn[j] = (0..rank).map(|i| t[perm[i] * k + j] * y[i]).sum::<f64>() * inv_h[j];
+    }
+    let size = w.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    for r in 0..m {
+        let tr = &t[r * k..(r + 1) * k];
+        let got: f64 = free.iter().map(|&j| tr[j] * xn[j]).sum();
+        // Written so that a NaN fails it.
+        let close = (got - w[r]).abs() <= 1e-9 * (1.0 + size);
+        if !close {
+            return false;
+        }
+    }
+    for &j in free {
+        x[j] = xn[j];
+    }
+    true
+}
+
 /// The Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ over the free thrusters `free`, in place in
 /// `gram` (m × m, lower triangle); false when a pivot falls below [`RANGE_SPACE_MIN_PIVOT`] of
 /// G's largest diagonal entry.

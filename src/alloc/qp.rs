@@ -29,9 +29,11 @@
 //! failed check corrects the active set by one bound and checks again, a few times. A point
 //! that passes is the optimum (both problems are strictly convex) and is the answer, else
 //! Clarabel's is, with the thrusters of its active set placed exactly on their bounds (it
-//! stops a few µN inside them, which would leave a thruster at its limit unflagged). In the slack stage the polish is used only when the free thrusters span the
-//! DOFs: otherwise its QR step is less precise in the null space than Clarabel (`wls` module
-//! doc).
+//! stops a few µN inside them, which would leave a thruster at its limit unflagged). The
+//! polish also applies when the free thrusters do not span the DOFs (a lost DOF, or far beyond
+//! the limits): its QR step is finished on the least-norm thrust with its wrench (`wls` module
+//! doc), where Clarabel's answer, whose fᵀHf term is below its tolerance, was seen 4.6 N per
+//! thruster off in the null space (ukwial with `vert` lost).
 //!
 //! Both solvers are built once per configuration; each call only updates the right-hand side
 //! `b` (τ and the bounds). Any status other than Solved / AlmostSolved from the stage that

@@ -25,13 +25,17 @@
 //! `min ‖[Γ^½ T_F; H_F^½] f_F − [Γ^½ ρ; 0]‖` solved by Householder QR. That step is backward
 //! stable, but its residual is large (the wrench is not met) and its condition ~Γ^½, so the part
 //! of f_F that only the small H term decides — the null space of T_F — carries an error of
-//! ~κ²·eps·|residual|: about 0.01 N on the BlueROV2 Heavy far beyond its limits (the
-//! achieved wrench is not affected, and `qp` puts exactly 0 there).
+//! ~κ²·eps·|residual| (0.01 N was seen on the BlueROV2 Heavy far beyond its limits). So the
+//! answer of a QR step is finished on the least-H-norm thrust with the same wrench
+//! ([`least_norm_same_wrench`]: J's optimum has exactly that form, and that matrix has T_F's
+//! condition, not Γ's), which takes the null-space part to rounding.
 
 use super::dense::{free_columns_least_squares, StackedWork};
 use super::engine::Engine;
 pub use super::free_set::RANGE_SPACE_MIN_PIVOT;
-use super::free_set::{cholesky_solve, factor_range_space, StepCache};
+use super::free_set::{
+    cholesky_solve, factor_range_space, least_norm_same_wrench, LeastNormWork, StepCache,
+};
 use super::status::{SolveFailure, ACHIEVED_TOLERANCE};
 
 /// Γ / max(H): how much more one unit of unallocated wrench costs than one unit of thrust.
@@ -169,6 +173,8 @@ pub struct WlsEngine {
     free: Vec<usize>,
     work: StackedWork,
     step_cache: Option<StepCache>,
+    /// For the null-space finish of the QR step ([`least_norm_same_wrench`]).
+    least_norm: LeastNormWork,
     /// T by columns (`t_cols[j * m + r]`), for f_F = H_F⁻¹ T_Fᵀ y.
     t_cols: Vec<f64>,
     /// The unconstrained optimum map H⁻¹Tᵀ(Γ⁻¹ + T H⁻¹ Tᵀ)⁻¹ by columns (`[j * k + i]`), for
@@ -196,6 +202,7 @@ impl WlsEngine {
             free: Vec::with_capacity(k),
             work: StackedWork::new(m, k),
             step_cache: StepCache::new(m, k),
+            least_norm: LeastNormWork::new(m, k),
             t_cols: (0..k * m).map(|x| t[(x % m) * k + x / m]).collect(),
             unconstrained: unconstrained_map(t, m, k, weights, &gamma_for(weights, priority)),
             cold_f: vec![0.0; k],
@@ -210,8 +217,8 @@ impl WlsEngine {
 
     /// The optimum over the free thrusters with the active ones fixed, into `self.target`;
     /// leaves Γ s (s = the slack at that optimum) in `self.s`. Returns false when it took the
-    /// QR step, whose null-space part is less precise (module doc); true for the range-space
-    /// step and when no thruster is free.
+    /// QR step (no range-space factor in `self.gram` then); true for the range-space step and
+    /// when no thruster is free.
     fn free_optimum(&mut self, tau: &[f64]) -> bool {
         let (m, k) = (self.problem.m, self.problem.k);
         // ρ = τ − T_A f_A
@@ -411,10 +418,6 @@ impl WlsEngine {
     /// is what makes a point the optimum, not the way its active set was found. If no active
     /// set passes, `out` is left alone and the result is false. The last point tried becomes
     /// the warm start either way.
-    ///
-    /// Without `exact` (J, `qp`'s slack stage) the polish also declines when the free thrusters
-    /// needed the QR step: its null-space part carries an error ~κ²·eps·|residual| (module
-    /// doc), which for a large unallocated wrench is more than an interior-point answer's.
     pub fn polish(
         &mut self,
         tau: &[f64],
@@ -441,12 +444,15 @@ impl WlsEngine {
         for _ in 0..=POLISH_CORRECTIONS {
             self.free.clear();
             self.free.extend((0..k).filter(|&i| self.active[i] == 0));
+            // A range-space step leaves its factor for the exact problem's refinement; the QR
+            // step (free thrusters that do not span the DOFs) is finished on the least-norm
+            // thrust with its wrench before its bounds are checked.
             if self.free_optimum(tau) {
                 if exact {
                     self.refine_exact();
                 }
-            } else if !exact {
-                return false;
+            } else {
+                self.least_norm_target();
             }
             // The free thruster furthest outside its bounds (relative to 1 + |bound|).
             let mut outside: Option<(usize, i8, f64)> = None;
@@ -484,6 +490,46 @@ impl WlsEngine {
             }
         }
         false
+    }
+
+    /// Moves the free thrusters of `self.target` to the least-norm thrust with the same wrench:
+    /// the QR step's null-space part carries an error ~κ²·eps·|residual| (module doc), J's
+    /// optimum has none ([`least_norm_same_wrench`]). The wrench, so Γ s and the multipliers,
+    /// stay as they were.
+    fn least_norm_target(&mut self) -> bool {
+        least_norm_same_wrench(
+            &self.problem.t,
+            self.problem.m,
+            self.problem.k,
+            &self.inv_h,
+            &self.free,
+            &mut self.target,
+            &mut self.least_norm,
+        )
+    }
+
+    /// The active-set method has found J's optimum on its active set by a QR step (the free
+    /// thrusters do not span the DOFs): takes the current point to the least-norm thrust with
+    /// its wrench ([`Self::least_norm_target`]) if that stays within the bounds (to
+    /// [`POLISH_BOUND_TOLERANCE`], then clamped), else keeps it. Once per solve, not per step:
+    /// the steps before only lead to this active set.
+    fn least_norm_finish(&mut self, lb: &[f64], ub: &[f64]) {
+        for &j in &self.free {
+            self.target[j] = self.f[j];
+        }
+        if !self.least_norm_target() {
+            return;
+        }
+        for &j in &self.free {
+            let x = self.target[j];
+            let slack = POLISH_BOUND_TOLERANCE * (1.0 + lb[j].abs().max(ub[j].abs()));
+            if !(x >= lb[j] - slack && x <= ub[j] + slack) {
+                return;
+            }
+        }
+        for &j in &self.free {
+            self.f[j] = self.target[j].max(lb[j]).min(ub[j]);
+        }
     }
 
     /// The active-set method has found J's optimum on its active set by a range-space step. If
@@ -605,6 +651,8 @@ impl WlsEngine {
                 _ => {
                     if range_space {
                         self.exact_finish(tau, lb, ub);
+                    } else {
+                        self.least_norm_finish(lb, ub);
                     }
                     break;
                 }

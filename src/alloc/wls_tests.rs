@@ -190,3 +190,32 @@ fn cached_step_factors_give_the_uncached_answers_bit_for_bit() {
     assert!(filled(&cache.tags) > 1, "range-space factors cached");
     assert!(filled(&cache.qr_tags) > 1, "QR factors cached");
 }
+
+#[test]
+fn the_least_norm_finish_removes_a_null_space_part_and_keeps_the_wrench() {
+    use super::super::free_set::{least_norm_same_wrench, LeastNormWork};
+    // T = [[1, 1, 0], [0, 0, 0]]: the second DOF is reached by no thruster (zero pivot), the
+    // first by two; H = diag(1, 1, 2). x = [3, 1, 5] gives the wrench [4, 0]; the least-H-norm
+    // thrust with it is [2, 2, 0].
+    let t = [1.0, 1.0, 0.0, 0.0, 0.0, 0.0];
+    let inv_h = [1.0, 1.0, 0.5];
+    let mut work = LeastNormWork::new(2, 3);
+    let mut x = [3.0, 1.0, 5.0];
+    assert!(least_norm_same_wrench(&t, 2, 3, &inv_h, &[0, 1, 2], &mut x, &mut work));
+    for (got, want) in x.iter().zip([2.0, 2.0, 0.0]) {
+        assert!((got - want).abs() < 1e-12, "{x:?}");
+    }
+    // Dependent rows, T = [[1, 2], [2, 4]], H = diag(1, 4): w = T [4, 0] = [4, 8]; the least
+    // H-norm thrust on f₁ + 2f₂ = 4 is H⁻¹Tᵀy ∝ [1, 1/2]: [2, 1]. Only free thrusters move.
+    let t = [1.0, 2.0, 7.0, 2.0, 4.0, 0.0];
+    let inv_h = [1.0, 0.25, 1.0];
+    let mut x = [4.0, 0.0, 9.0];
+    assert!(least_norm_same_wrench(&t, 2, 3, &inv_h, &[0, 1], &mut x, &mut work));
+    for (got, want) in x.iter().zip([2.0, 1.0, 9.0]) {
+        assert!((got - want).abs() < 1e-12, "{x:?}");
+    }
+    // No thruster reaches any DOF: nothing to do, x unchanged.
+    let mut x = [1.0, 2.0, 3.0];
+    assert!(!least_norm_same_wrench(&[0.0; 6], 2, 3, &inv_h, &[0, 1, 2], &mut x, &mut work));
+    assert_eq!(x, [1.0, 2.0, 3.0]);
+}
