@@ -408,7 +408,12 @@ fn null_space_part(c: &Config, keep: &[usize], f: &[f64]) -> f64 {
     let hf: Vec<f64> = keep.iter().map(|&j| c.thrusters[j].weight * f[j]).collect();
     let size = keep.iter().fold(1.0f64, |a, &j| a.max(f[j].abs()));
     (rank..keep.len())
-        .map(|n| (0..keep.len()).map(|j| v_t[(n, j)] * hf[j]).sum::<f64>().abs())
+        .map(|n| {
+            (0..keep.len())
+                .map(|j| v_t[(n, j)] * hf[j])
+                .sum::<f64>()
+                .abs()
+        })
         .fold(0.0, f64::max)
         / size
 }
@@ -425,21 +430,47 @@ fn far_outside_the_limits_the_thrust_has_no_null_space_part() {
     for method in [Method::Wls, Method::Qp] {
         let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
         a.set_enabled("vert", false).unwrap();
-        let f = a.allocate(&[300.0, -50.0, 20.0, 10.0], None).unwrap().thrust.clone();
+        let f = a
+            .allocate(&[300.0, -50.0, 20.0, 10.0], None)
+            .unwrap()
+            .thrust
+            .clone();
         let part = null_space_part(&c, &[0, 1, 2, 3], &f);
         assert!(part < 1e-12, "{method}: null-space part {part:e} of {f:?}");
         answers.push(f);
     }
     for (w, q) in answers[0].iter().zip(&answers[1]) {
-        assert!((w - q).abs() < 1e-9, "wls {:?} vs qp {:?}", answers[0], answers[1]);
+        assert!(
+            (w - q).abs() < 1e-9,
+            "wls {:?} vs qp {:?}",
+            answers[0],
+            answers[1]
+        );
     }
     let c = common::load("params/bluerov2_heavy.yaml");
     for method in [Method::Wls, Method::Qp] {
         let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
-        let out = a.allocate(&[1000.0, 0.0, 0.0, 0.0, 0.0, 0.0], None).unwrap().clone();
-        assert!(matches!(out.status, Status::Saturated), "{method}: {:?}", out.status);
-        for (j, th) in c.thrusters.iter().enumerate().filter(|(_, t)| t.name.starts_with("vertical")) {
-            assert!(out.thrust[j].abs() < 1e-9, "{method}: {} at {} N", th.name, out.thrust[j]);
+        let out = a
+            .allocate(&[1000.0, 0.0, 0.0, 0.0, 0.0, 0.0], None)
+            .unwrap()
+            .clone();
+        assert!(
+            matches!(out.status, Status::Saturated),
+            "{method}: {:?}",
+            out.status
+        );
+        for (j, th) in c
+            .thrusters
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.name.starts_with("vertical"))
+        {
+            assert!(
+                out.thrust[j].abs() < 1e-9,
+                "{method}: {} at {} N",
+                th.name,
+                out.thrust[j]
+            );
         }
     }
 }

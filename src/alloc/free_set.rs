@@ -76,7 +76,10 @@ impl LeastNormWork {
 /// answer here, whatever null-space error x_F carried; the matrix has T_F's condition
 /// squared, not Γ's. Returns false, leaving `x` unchanged, when the new thrust does not give
 /// the old wrench to 1e-9 relative (a DOF dropped that mattered).
-#[allow(clippy::too_many_arguments, reason = "the free-set step's data, as in factor_range_space")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the free-set step's data, as in factor_range_space"
+)]
 pub fn least_norm_same_wrench(
     t: &[f64],
     m: usize,
@@ -86,7 +89,13 @@ pub fn least_norm_same_wrench(
     x: &mut [f64],
     work: &mut LeastNormWork,
 ) -> bool {
-    let LeastNormWork { g, y, w, perm, x: xn } = work;
+    let LeastNormWork {
+        g,
+        y,
+        w,
+        perm,
+        x: xn,
+    } = work;
     let mut gmax: f64 = 0.0;
     for r in 0..m {
         let tr = &t[r * k..(r + 1) * k];

@@ -6,8 +6,12 @@
 //!    an attainable wrench.
 //! 2. **Slack stage**, only when stage 1 is infeasible (τ outside the attainable set):
 //!    `min fᵀHf + sᵀΓs  s.t.  T f + s = τ,  lb ≤ f ≤ ub`, with Γ = [`SLACK_PENALTY`] · max(H) ·
-//!    diag(DOF priorities), the same objective as [`super::wls`]. It is solved scaled by 1/Γ₀
-//!    (Γ₀ = SLACK_PENALTY · max H) so the solver sees numbers of order one.
+//!    diag(DOF priorities), the same objective as [`super::wls`]. It is solved condensed, the
+//!    slack eliminated (s = τ − T f): `min ½fᵀPf + qᵀf  s.t.  lb ≤ f ≤ ub` with
+//!    P = 2(H/Γ₀ + TᵀΠT) and q = −2TᵀΠτ (Π = diag of the priorities), scaled by 1/Γ₀
+//!    (Γ₀ = SLACK_PENALTY · max H) so the solver sees numbers of order one. The same problem,
+//!    with k variables and 2k rows instead of k + m and m + 2k: 0.78 of the instructions of
+//!    the slack form on saturating 6 × 8 wrenches (README, issue 11 §3).
 //!
 //! Which stage runs is decided by a cheap probe: the active-set method of [`super::wls`]
 //! (≈1 µs) tells whether τ is attainable. Attainable: the exact stage (and the slack stage
@@ -35,14 +39,21 @@
 //! doc), where Clarabel's answer, whose fᵀHf term is below its tolerance, was seen 4.6 N per
 //! thruster off in the null space (ukwial with `vert` lost).
 //!
-//! Both solvers are built once per configuration; each call only updates the right-hand side
-//! `b` (τ and the bounds). Any status other than Solved / AlmostSolved from the stage that
-//! decides is a failure, which the allocator answers with its documented fallback.
+//! In the slack stage the polish is tried on Clarabel's last iterate whatever its status (the
+//! check certifies the answer, not the status): seen to rescue a MaxIterations on a random
+//! 6 × 8 layout far outside its limits.
 //!
-//! The constraint rows and cones are those of [`super::sparse`].
+//! Both solvers are built once per configuration; each call only updates `b` (τ and the
+//! bounds; in the slack stage the bounds, and q from τ). Any status other than Solved /
+//! AlmostSolved from the stage that decides, with no polished answer, is a failure, which the
+//! allocator answers with its documented fallback.
+//!
+//! The exact stage's constraint rows and cones are those of [`super::sparse`]; the slack
+//! stage has only its bound rows.
 
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolution, DefaultSolver, IPSolver, SolverStatus,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolution, DefaultSolver, IPSolver,
+    SolverStatus, SupportedConeT,
 };
 
 use super::engine::Engine;
@@ -76,8 +87,12 @@ pub struct QpEngine {
     slack: DefaultSolver<f64>,
     /// b of the exact stage: [τ; ub; −lb].
     b_exact: Vec<f64>,
-    /// b of the slack stage: [τ; ub; −lb] (same layout).
+    /// b of the condensed slack stage: [ub; −lb].
     b_slack: Vec<f64>,
+    /// q of the condensed slack stage: −2TᵀΠτ.
+    q_slack: Vec<f64>,
+    /// −2TᵀΠ, k × m row-major: q = q_of_tau · τ.
+    q_of_tau: Vec<f64>,
     /// The active-set method: attainability probe, and the fallback.
     wls: WlsEngine,
     probe_f: Vec<f64>,
@@ -160,21 +175,39 @@ impl QpEngine {
         )
         .map_err(|e| format!("clarabel setup (exact stage): {e}"))?;
 
-        // Stage 2: x = [f; s], objective (fᵀHf + sᵀΓs)/Γ₀.
-        let mut p_slack: Vec<(usize, usize, f64)> =
-            (0..k).map(|j| (j, j, 2.0 * weights[j] / gamma0)).collect();
-        p_slack.extend((0..m).map(|r| (k + r, k + r, 2.0 * priority[r])));
-        let mut a_slack = a_exact;
-        a_slack.extend((0..m).map(|r| (r, k + r, 1.0)));
+        // Stage 2, condensed: the slack s = τ − T f eliminated, x = f alone, objective
+        // (fᵀHf + (τ − Tf)ᵀΓ(τ − Tf))/Γ₀ = fᵀ(H/Γ₀ + TᵀΠT)f − 2τᵀΠTf + const (Π = diag of the
+        // priorities), i.e. P = 2(H/Γ₀ + TᵀΠT), q = −2TᵀΠτ, and only the bound rows.
+        let mut p_slack = Vec::with_capacity(k * (k + 1) / 2);
+        for j in 0..k {
+            for i in 0..=j {
+                let ttpt: f64 = (0..m)
+                    .map(|r| priority[r] * t[r * k + i] * t[r * k + j])
+                    .sum();
+                let v = 2.0 * (ttpt + if i == j { weights[j] / gamma0 } else { 0.0 });
+                if v != 0.0 {
+                    p_slack.push((i, j, v));
+                }
+            }
+        }
+        let bound_rows: Vec<(usize, usize, f64)> = (0..k)
+            .flat_map(|j| [(j, j, 1.0), (k + j, j, -1.0)])
+            .collect();
         let slack = DefaultSolver::new(
-            &csc(k + m, k + m, p_slack),
-            &vec![0.0; k + m],
-            &csc(rows, k + m, a_slack),
-            &b0,
-            &cones,
+            &csc(k, k, p_slack),
+            &vec![0.0; k],
+            &csc(2 * k, k, bound_rows),
+            &vec![0.0; 2 * k],
+            &[SupportedConeT::NonnegativeConeT(2 * k)],
             settings(SLACK_TOLERANCE)?,
         )
         .map_err(|e| format!("clarabel setup (slack stage): {e}"))?;
+        let mut tpt = vec![0.0; k * m];
+        for j in 0..k {
+            for r in 0..m {
+                tpt[j * m + r] = -2.0 * priority[r] * t[r * k + j];
+            }
+        }
 
         Ok(QpEngine {
             m,
@@ -182,7 +215,9 @@ impl QpEngine {
             exact,
             slack,
             b_exact: b0.clone(),
-            b_slack: b0,
+            b_slack: vec![0.0; 2 * k],
+            q_slack: vec![0.0; k],
+            q_of_tau: tpt,
             wls: WlsEngine::new(t, m, k, weights, priority),
             probe_f: vec![0.0; k],
             active: vec![0; k],
@@ -203,13 +238,18 @@ impl Engine for QpEngine {
         let (m, k) = (self.m, self.k);
         let (tau, lb, ub) = (&tau[..m], &lb[..k], &ub[..k]);
         bounded_thrust_b(&mut self.b_exact, tau, lb, ub);
-        bounded_thrust_b(&mut self.b_slack, tau, lb, ub);
+        for j in 0..k {
+            self.b_slack[j] = ub[j];
+            self.b_slack[k + j] = -lb[j];
+            self.q_slack[j] = (0..m).map(|r| self.q_of_tau[j * m + r] * tau[r]).sum();
+        }
         let usable =
             |s: SolverStatus| matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved);
 
         // Data updates cannot fail here: presolve is off and the structure never changes.
         if self.exact.update_b(&self.b_exact).is_err()
             || self.slack.update_b(&self.b_slack).is_err()
+            || self.slack.update_q(&self.q_slack).is_err()
         {
             return Err(SolveFailure {
                 stage: 0,
@@ -232,17 +272,20 @@ impl Engine for QpEngine {
         }
         self.slack.solve();
         iterations += self.slack.info.iterations;
-        if usable(self.slack.solution.status) {
-            active_set_of(&self.slack.solution, m, k, &mut self.active);
-            if !self.wls.polish(tau, lb, ub, &self.active, false, out) {
-                on_active_bounds(&self.slack.solution.x, &self.active, lb, ub, out);
-            }
+        // The polish's check, not Clarabel's status, certifies an answer: the active set of an
+        // iterate Clarabel stopped on without calling it solved (seen: MaxIterations on a
+        // random 6 × 8 layout far outside its limits) is tried too. Only a usable status lets
+        // Clarabel's own answer stand when the polish declines.
+        let status = self.slack.solution.status;
+        active_set_of(&self.slack.solution, 0, k, &mut self.active);
+        if self.wls.polish(tau, lb, ub, &self.active, false, out) {
             return Ok(iterations);
         }
-        Err(SolveFailure {
-            stage: 2,
-            status: self.slack.solution.status,
-        })
+        if usable(status) {
+            on_active_bounds(&self.slack.solution.x, &self.active, lb, ub, out);
+            return Ok(iterations);
+        }
+        Err(SolveFailure { stage: 2, status })
     }
 
     /// Forgets the warm start of the active-set probe.

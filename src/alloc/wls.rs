@@ -63,8 +63,9 @@ pub const POLISH_BOUND_TOLERANCE: f64 = 1e-9;
 pub const EXACT_REFINEMENT_STEPS: usize = 2;
 
 /// How many times [`WlsEngine::polish`] may correct the active set it was given (one bound
-/// added or released each time) before it declines.
-pub const POLISH_CORRECTIONS: usize = 3;
+/// added or released each time) before it declines. 3 was enough for the slack form of `qp`'s
+/// slack stage; its condensed form (issue 11 §3) left a random 3-DOF layout 4 bounds off.
+pub const POLISH_CORRECTIONS: usize = 8;
 
 /// Γ per DOF row: [`SLACK_PENALTY`] × max(H) × priority.
 fn gamma_for(weights: &[f64], priority: &[f64]) -> Vec<f64> {

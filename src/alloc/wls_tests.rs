@@ -201,7 +201,15 @@ fn the_least_norm_finish_removes_a_null_space_part_and_keeps_the_wrench() {
     let inv_h = [1.0, 1.0, 0.5];
     let mut work = LeastNormWork::new(2, 3);
     let mut x = [3.0, 1.0, 5.0];
-    assert!(least_norm_same_wrench(&t, 2, 3, &inv_h, &[0, 1, 2], &mut x, &mut work));
+    assert!(least_norm_same_wrench(
+        &t,
+        2,
+        3,
+        &inv_h,
+        &[0, 1, 2],
+        &mut x,
+        &mut work
+    ));
     for (got, want) in x.iter().zip([2.0, 2.0, 0.0]) {
         assert!((got - want).abs() < 1e-12, "{x:?}");
     }
@@ -210,12 +218,28 @@ fn the_least_norm_finish_removes_a_null_space_part_and_keeps_the_wrench() {
     let t = [1.0, 2.0, 7.0, 2.0, 4.0, 0.0];
     let inv_h = [1.0, 0.25, 1.0];
     let mut x = [4.0, 0.0, 9.0];
-    assert!(least_norm_same_wrench(&t, 2, 3, &inv_h, &[0, 1], &mut x, &mut work));
+    assert!(least_norm_same_wrench(
+        &t,
+        2,
+        3,
+        &inv_h,
+        &[0, 1],
+        &mut x,
+        &mut work
+    ));
     for (got, want) in x.iter().zip([2.0, 1.0, 9.0]) {
         assert!((got - want).abs() < 1e-12, "{x:?}");
     }
     // No thruster reaches any DOF: nothing to do, x unchanged.
     let mut x = [1.0, 2.0, 3.0];
-    assert!(!least_norm_same_wrench(&[0.0; 6], 2, 3, &inv_h, &[0, 1, 2], &mut x, &mut work));
+    assert!(!least_norm_same_wrench(
+        &[0.0; 6],
+        2,
+        3,
+        &inv_h,
+        &[0, 1, 2],
+        &mut x,
+        &mut work
+    ));
     assert_eq!(x, [1.0, 2.0, 3.0]);
 }
