@@ -45,7 +45,8 @@ fn cholesky_solve_m(l: &[f64], m: usize, x: &mut [f64]) {
 pub const LEAST_NORM_MIN_PIVOT: f64 = 1e-12;
 
 /// Work space of [`least_norm_same_wrench`]: m × m, and m for the right-hand side and the
-/// pivot order.
+/// pivot order; and per free set (the slots of [`SetSlots`]) whether T_F has a null space at
+/// all, so that a free set whose thrust has none to correct costs nothing the next time.
 #[derive(Clone, Debug)]
 pub struct LeastNormWork {
     g: Vec<f64>,
@@ -54,16 +55,48 @@ pub struct LeastNormWork {
     perm: Vec<usize>,
     /// The new thrust, k.
     x: Vec<f64>,
+    /// The rank of T_F found by the last factorisation.
+    rank: usize,
+    slots: Option<SetSlots>,
+    /// Free set each slot describes (`u64::MAX`: none), and whether its T_F has full column
+    /// rank (no null space).
+    tags: Vec<u64>,
+    full_column_rank: Vec<bool>,
 }
 
 impl LeastNormWork {
     pub fn new(m: usize, k: usize) -> LeastNormWork {
+        let slots = SetSlots::new(k);
+        let n = slots.map_or(0, |s| s.count());
         LeastNormWork {
             g: vec![0.0; m * m],
             y: vec![0.0; m],
             w: vec![0.0; m],
             perm: vec![0; m],
             x: vec![0.0; k],
+            rank: 0,
+            slots,
+            tags: vec![u64::MAX; n],
+            full_column_rank: vec![false; n],
+        }
+    }
+
+    /// Whether the free set `mask` is known to have a T_F of full column rank: its least-norm
+    /// thrust is then the only thrust with its wrench, and there is nothing to correct.
+    pub fn known_full_column_rank(&self, mask: u64) -> bool {
+        self.slots.is_some_and(|s| {
+            let slot = s.of(mask);
+            self.tags[slot] == mask && self.full_column_rank[slot]
+        })
+    }
+
+    /// Records what the last [`least_norm_same_wrench`] found of T_F for the free set `mask`
+    /// (`free` thrusters).
+    pub fn record(&mut self, mask: u64, free: usize) {
+        if let Some(s) = self.slots {
+            let slot = s.of(mask);
+            self.tags[slot] = mask;
+            self.full_column_rank[slot] = self.rank == free;
         }
     }
 }
@@ -95,7 +128,10 @@ pub fn least_norm_same_wrench(
         w,
         perm,
         x: xn,
+        rank: found_rank,
+        ..
     } = work;
+    *found_rank = 0;
     let mut gmax: f64 = 0.0;
     for r in 0..m {
         let tr = &t[r * k..(r + 1) * k];
@@ -146,6 +182,7 @@ pub fn least_norm_same_wrench(
             }
         }
     }
+    *found_rank = rank;
     // L z = w_perm, Lᵀ y_perm = z on the kept rows; y = 0 on the others.
     for i in 0..rank {
         let mut acc = w[perm[i]];

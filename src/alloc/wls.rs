@@ -498,7 +498,15 @@ impl WlsEngine {
     /// optimum has none ([`least_norm_same_wrench`]). The wrench, so Γ s and the multipliers,
     /// stay as they were.
     fn least_norm_target(&mut self) -> bool {
-        least_norm_same_wrench(
+        let mask = self
+            .free
+            .iter()
+            .fold(0u64, |acc, &j| acc | (1u64 << (j % 64)));
+        if self.least_norm.known_full_column_rank(mask) {
+            // No null space: the QR step's thrust is the only one with its wrench.
+            return true;
+        }
+        let done = least_norm_same_wrench(
             &self.problem.t,
             self.problem.m,
             self.problem.k,
@@ -506,7 +514,9 @@ impl WlsEngine {
             &self.free,
             &mut self.target,
             &mut self.least_norm,
-        )
+        );
+        self.least_norm.record(mask, self.free.len());
+        done
     }
 
     /// The active-set method has found J's optimum on its active set by a QR step (the free

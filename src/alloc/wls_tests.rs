@@ -243,3 +243,41 @@ fn the_least_norm_finish_removes_a_null_space_part_and_keeps_the_wrench() {
     ));
     assert_eq!(x, [1.0, 2.0, 3.0]);
 }
+
+#[test]
+fn a_free_set_without_null_space_is_remembered_and_one_with_is_not() {
+    use super::super::free_set::{least_norm_same_wrench, LeastNormWork};
+    // T = [[1, 1, 0], [0, 0, 1]]: {0, 2} has full column rank (nothing to correct), {0, 1, 2}
+    // a null space (f₀ − f₁), which must be corrected every time.
+    let t = [1.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let inv_h = [1.0; 3];
+    let mut work = LeastNormWork::new(2, 3);
+    let mut x = [2.0, 0.0, 1.0];
+    assert!(least_norm_same_wrench(
+        &t,
+        2,
+        3,
+        &inv_h,
+        &[0, 2],
+        &mut x,
+        &mut work
+    ));
+    work.record(0b101, 2);
+    assert!(work.known_full_column_rank(0b101));
+    let mut x = [3.0, 1.0, 1.0];
+    assert!(least_norm_same_wrench(
+        &t,
+        2,
+        3,
+        &inv_h,
+        &[0, 1, 2],
+        &mut x,
+        &mut work
+    ));
+    work.record(0b111, 3);
+    assert!(!work.known_full_column_rank(0b111));
+    assert!(!work.known_full_column_rank(0b011), "never seen");
+    for (got, want) in x.iter().zip([2.0, 2.0, 1.0]) {
+        assert!((got - want).abs() < 1e-12, "{x:?}");
+    }
+}
