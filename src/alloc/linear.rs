@@ -258,6 +258,30 @@ fn outside(f: &[f64], lb: &[f64], ub: &[f64]) -> bool {
         .fold(false, |out, (&fi, (&lo, &hi))| out | (fi > hi) | (fi < lo))
 }
 
+/// [`outside`] with the thruster count known at compile time (compared as arrays: vectorised).
+#[inline(always)]
+fn outside_k(f: &[f64], lb: &[f64], ub: &[f64]) -> bool {
+    match f.len() {
+        4 => outside_fixed::<4>(f, lb, ub),
+        8 => outside_fixed::<8>(f, lb, ub),
+        _ => outside(f, lb, ub),
+    }
+}
+
+#[inline(always)]
+fn outside_fixed<const K: usize>(f: &[f64], lb: &[f64], ub: &[f64]) -> bool {
+    let (f, lb, ub): (&[f64; K], &[f64; K], &[f64; K]) = (
+        f[..K].try_into().expect("K thrusters"),
+        lb[..K].try_into().expect("K thrusters"),
+        ub[..K].try_into().expect("K thrusters"),
+    );
+    let mut out = [false; K];
+    for ((o, &x), (&lo, &hi)) in out.iter_mut().zip(f).zip(lb.iter().zip(ub)) {
+        *o = (x > hi) | (x < lo);
+    }
+    out.iter().fold(false, |a, &o| a | o)
+}
+
 /// `scale`: f times the largest λ ∈ [0, 1] with λ f within bounds (bounds contain 0 unless a
 /// rate limit moved them; the output pass's clamp covers that case). Out of line, with its
 /// divisions, for the wrenches that need it.
@@ -306,13 +330,13 @@ impl Engine for LinearEngine {
         match self.policy {
             SaturationPolicy::Clip => Ok(0),
             SaturationPolicy::Scale => {
-                if outside(f, lb, ub) {
+                if outside_k(f, lb, ub) {
                     scale_into_bounds(f, lb, ub);
                 }
                 Ok(0)
             }
             SaturationPolicy::Redistribute => {
-                if !outside(f, lb, ub) {
+                if !outside_k(f, lb, ub) {
                     return Ok(0);
                 }
                 Ok(self.redistribute(tau, lb, ub, f))
