@@ -22,20 +22,27 @@ pub fn cholesky_solve(l: &[f64], m: usize, x: &mut [f64]) {
 
 #[inline(always)]
 fn cholesky_solve_m(l: &[f64], m: usize, x: &mut [f64]) {
-    let (l, x) = (&l[..m * m], &mut x[..m]);
-    for i in 0..m {
+    cholesky_solve_leading(&l[..m * m], m, m, x);
+}
+
+/// Solves L Lᵀ x = b in place for the leading n × n block of the lower triangle of `l`
+/// (row-major, row stride `stride` ≥ n); `x` holds b (n).
+#[inline(always)]
+fn cholesky_solve_leading(l: &[f64], stride: usize, n: usize, x: &mut [f64]) {
+    let x = &mut x[..n];
+    for i in 0..n {
         let mut acc = x[i];
         for p in 0..i {
-            acc -= l[i * m + p] * x[p];
+            acc -= l[i * stride + p] * x[p];
         }
-        x[i] = acc / l[i * m + i];
+        x[i] = acc / l[i * stride + i];
     }
-    for i in (0..m).rev() {
+    for i in (0..n).rev() {
         let mut acc = x[i];
-        for p in i + 1..m {
-            acc -= l[p * m + i] * x[p];
+        for p in i + 1..n {
+            acc -= l[p * stride + i] * x[p];
         }
-        x[i] = acc / l[i * m + i];
+        x[i] = acc / l[i * stride + i];
     }
 }
 
@@ -183,21 +190,11 @@ pub fn least_norm_same_wrench(
         }
     }
     *found_rank = rank;
-    // L z = w_perm, Lᵀ y_perm = z on the kept rows; y = 0 on the others.
+    // L Lᵀ y_perm = w_perm on the kept rows; y = 0 on the others.
     for i in 0..rank {
-        let mut acc = w[perm[i]];
-        for q in 0..i {
-            acc -= g[i * m + q] * y[q];
-        }
-        y[i] = acc / g[i * m + i];
+        y[i] = w[perm[i]];
     }
-    for i in (0..rank).rev() {
-        let mut acc = y[i];
-        for q in i + 1..rank {
-            acc -= g[q * m + i] * y[q];
-        }
-        y[i] = acc / g[i * m + i];
-    }
+    cholesky_solve_leading(g, m, rank, y);
     // x_F = H_F⁻¹ T_Fᵀ y, checked against the wrench before it replaces x_F.
     for &j in free {
         xn[j] = (0..rank).map(|i| t[perm[i] * k + j] * y[i]).sum::<f64>() * inv_h[j];

@@ -2,6 +2,7 @@
 //! is so large that an attainable wrench is met to ~1e-12, so the exact answers of the
 //! equality-constrained problem are expected to 1e-9.
 
+use super::super::free_set::{least_norm_same_wrench, LeastNormWork};
 use super::*;
 
 const LB: [f64; 3] = [-10.0, -10.0, -10.0];
@@ -191,51 +192,44 @@ fn cached_step_factors_give_the_uncached_answers_bit_for_bit() {
     assert!(filled(&cache.qr_tags) > 1, "QR factors cached");
 }
 
+/// [`least_norm_same_wrench`] on a 2-DOF, 3-thruster problem; whether it replaced `x`.
+fn least_norm_2x3(
+    t: &[f64; 6],
+    inv_h: &[f64; 3],
+    free: &[usize],
+    x: &mut [f64; 3],
+    work: &mut LeastNormWork,
+) -> bool {
+    least_norm_same_wrench(t, 2, 3, inv_h, free, x, work)
+}
+
 #[test]
 fn the_least_norm_finish_removes_a_null_space_part_and_keeps_the_wrench() {
-    use super::super::free_set::{least_norm_same_wrench, LeastNormWork};
     // T = [[1, 1, 0], [0, 0, 0]]: the second DOF is reached by no thruster (zero pivot), the
     // first by two; H = diag(1, 1, 2). x = [3, 1, 5] gives the wrench [4, 0]; the least-H-norm
     // thrust with it is [2, 2, 0].
     let t = [1.0, 1.0, 0.0, 0.0, 0.0, 0.0];
-    let inv_h = [1.0, 1.0, 0.5];
     let mut work = LeastNormWork::new(2, 3);
     let mut x = [3.0, 1.0, 5.0];
-    assert!(least_norm_same_wrench(
+    assert!(least_norm_2x3(
         &t,
-        2,
-        3,
-        &inv_h,
+        &[1.0, 1.0, 0.5],
         &[0, 1, 2],
         &mut x,
         &mut work
     ));
-    for (got, want) in x.iter().zip([2.0, 2.0, 0.0]) {
-        assert!((got - want).abs() < 1e-12, "{x:?}");
-    }
+    assert_close(&x, &[2.0, 2.0, 0.0]);
     // Dependent rows, T = [[1, 2], [2, 4]], H = diag(1, 4): w = T [4, 0] = [4, 8]; the least
     // H-norm thrust on f₁ + 2f₂ = 4 is H⁻¹Tᵀy ∝ [1, 1/2]: [2, 1]. Only free thrusters move.
     let t = [1.0, 2.0, 7.0, 2.0, 4.0, 0.0];
     let inv_h = [1.0, 0.25, 1.0];
     let mut x = [4.0, 0.0, 9.0];
-    assert!(least_norm_same_wrench(
-        &t,
-        2,
-        3,
-        &inv_h,
-        &[0, 1],
-        &mut x,
-        &mut work
-    ));
-    for (got, want) in x.iter().zip([2.0, 1.0, 9.0]) {
-        assert!((got - want).abs() < 1e-12, "{x:?}");
-    }
+    assert!(least_norm_2x3(&t, &inv_h, &[0, 1], &mut x, &mut work));
+    assert_close(&x, &[2.0, 1.0, 9.0]);
     // No thruster reaches any DOF: nothing to do, x unchanged.
     let mut x = [1.0, 2.0, 3.0];
-    assert!(!least_norm_same_wrench(
+    assert!(!least_norm_2x3(
         &[0.0; 6],
-        2,
-        3,
         &inv_h,
         &[0, 1, 2],
         &mut x,
@@ -246,38 +240,24 @@ fn the_least_norm_finish_removes_a_null_space_part_and_keeps_the_wrench() {
 
 #[test]
 fn a_free_set_without_null_space_is_remembered_and_one_with_is_not() {
-    use super::super::free_set::{least_norm_same_wrench, LeastNormWork};
     // T = [[1, 1, 0], [0, 0, 1]]: {0, 2} has full column rank (nothing to correct), {0, 1, 2}
     // a null space (f₀ − f₁), which must be corrected every time.
     let t = [1.0, 1.0, 0.0, 0.0, 0.0, 1.0];
     let inv_h = [1.0; 3];
     let mut work = LeastNormWork::new(2, 3);
-    let mut x = [2.0, 0.0, 1.0];
-    assert!(least_norm_same_wrench(
+    assert!(least_norm_2x3(
         &t,
-        2,
-        3,
         &inv_h,
         &[0, 2],
-        &mut x,
+        &mut [2.0, 0.0, 1.0],
         &mut work
     ));
     work.record(0b101, 2);
     assert!(work.known_full_column_rank(0b101));
     let mut x = [3.0, 1.0, 1.0];
-    assert!(least_norm_same_wrench(
-        &t,
-        2,
-        3,
-        &inv_h,
-        &[0, 1, 2],
-        &mut x,
-        &mut work
-    ));
+    assert!(least_norm_2x3(&t, &inv_h, &[0, 1, 2], &mut x, &mut work));
     work.record(0b111, 3);
     assert!(!work.known_full_column_rank(0b111));
     assert!(!work.known_full_column_rank(0b011), "never seen");
-    for (got, want) in x.iter().zip([2.0, 2.0, 1.0]) {
-        assert!((got - want).abs() < 1e-12, "{x:?}");
-    }
+    assert_close(&x, &[2.0, 2.0, 1.0]);
 }
