@@ -114,8 +114,11 @@ impl LeastNormWork {
 /// T_F does not span, whose part of the wrench the other rows already fix). J's optimum over
 /// F has this form exactly (its gradient condition is H_F f_F = T_Fᵀ Γ s), and so does the
 /// answer here, whatever null-space error x_F carried; the matrix has T_F's condition
-/// squared, not Γ's. Returns false, leaving `x` unchanged, when the new thrust does not give
-/// the old wrench to 1e-9 relative (a DOF dropped that mattered).
+/// squared, not Γ's. Returns false, leaving `x` unchanged, when no free thruster reaches any
+/// DOF (G = 0), when the new thrust does not give the old wrench to 1e-9 relative (a DOF
+/// dropped that mattered), or when its H-norm is not below the old one's (the least-norm
+/// thrust cannot be larger: if it is, rounding on an ill-conditioned T_F, whose squared
+/// condition this matrix carries, made it worse than what it replaces).
 #[allow(
     clippy::too_many_arguments,
     reason = "the free-set step's data, as in factor_range_space"
@@ -208,6 +211,13 @@ pub fn least_norm_same_wrench(
         if !close {
             return false;
         }
+    }
+    let h_norm = |v: &[f64]| free.iter().map(|&j| v[j] * v[j] / inv_h[j]).sum::<f64>();
+    let (before, after) = (h_norm(x), h_norm(xn));
+    // Written so that a NaN fails it.
+    let smaller = after <= before * (1.0 + 1e-12) + f64::MIN_POSITIVE;
+    if !smaller {
+        return false;
     }
     for &j in free {
         x[j] = xn[j];

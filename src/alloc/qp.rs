@@ -100,8 +100,9 @@ pub struct QpEngine {
     active: Vec<i8>,
 }
 
-/// The active set of a Clarabel answer to either stage (rows `[T f (+ s) = τ; f ≤ ub; −f ≤
-/// −lb]`): a bound is active where its dual exceeds its slack, i.e. on the side of the
+/// The active set of a Clarabel answer to either stage, whose rows are `m` equalities (the
+/// exact stage's `T f = τ`; none in the condensed slack stage) then `f ≤ ub` and `−f ≤ −lb`:
+/// a bound is active where its dual exceeds its slack, i.e. on the side of the
 /// complementarity pair (slack · dual → 0) that went to zero.
 fn active_set_of(solution: &DefaultSolution<f64>, m: usize, k: usize, active: &mut [i8]) {
     let (s, z) = (&solution.s, &solution.z);
@@ -157,7 +158,7 @@ impl QpEngine {
     ) -> Result<QpEngine, String> {
         let hmax = weights.iter().cloned().fold(0.0, f64::max);
         let gamma0 = SLACK_PENALTY * hmax;
-        // Constraint rows shared by both stages: [T f (+ s) = τ] then [f ≤ ub] then [−f ≤ −lb].
+        // The exact stage's constraint rows: [T f = τ] then [f ≤ ub] then [−f ≤ −lb].
         let a_exact = bounded_thrust_rows(t, m, k);
         let rows = m + 2 * k;
         let cones = bounded_thrust_cones(m, k);
@@ -168,7 +169,7 @@ impl QpEngine {
         let exact = DefaultSolver::new(
             &p_exact,
             &vec![0.0; k],
-            &csc(rows, k, a_exact.clone()),
+            &csc(rows, k, a_exact),
             &b0,
             &cones,
             settings(TOLERANCE)?,

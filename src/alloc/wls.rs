@@ -448,6 +448,8 @@ impl WlsEngine {
             // A range-space step leaves its factor for the exact problem's refinement; the QR
             // step (free thrusters that do not span the DOFs) is finished on the least-norm
             // thrust with its wrench before its bounds are checked.
+            // If the finish declines (see least_norm_same_wrench), the QR point stays and is
+            // checked as it is.
             if self.free_optimum(tau) {
                 if exact {
                     self.refine_exact();
