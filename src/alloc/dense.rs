@@ -25,6 +25,11 @@ impl SetSlots {
         self.count
     }
 
+    /// The bit mask of the set of thrusters `set` (indices < 64).
+    pub fn mask(set: &[usize]) -> u64 {
+        set.iter().fold(0u64, |acc, &j| acc | (1u64 << j))
+    }
+
     /// The slot of the set `mask`.
     pub fn of(&self, mask: u64) -> usize {
         if self.direct {

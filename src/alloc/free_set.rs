@@ -88,22 +88,24 @@ impl LeastNormWork {
         }
     }
 
-    /// Whether the free set `mask` is known to have a T_F of full column rank: its least-norm
-    /// thrust is then the only thrust with its wrench, and there is nothing to correct.
-    pub fn known_full_column_rank(&self, mask: u64) -> bool {
+    /// Whether the free set `free` is known to have a T_F of full column rank: its
+    /// least-norm thrust is then the only thrust with its wrench, and there is nothing to
+    /// correct.
+    pub fn known_full_column_rank(&self, free: &[usize]) -> bool {
         self.slots.is_some_and(|s| {
+            let mask = SetSlots::mask(free);
             let slot = s.of(mask);
             self.tags[slot] == mask && self.full_column_rank[slot]
         })
     }
 
-    /// Records what the last [`least_norm_same_wrench`] found of T_F for the free set `mask`
-    /// (`free` thrusters).
-    pub fn record(&mut self, mask: u64, free: usize) {
+    /// Records what the last [`least_norm_same_wrench`] found of T_F for the free set `free`.
+    pub fn record(&mut self, free: &[usize]) {
         if let Some(s) = self.slots {
+            let mask = SetSlots::mask(free);
             let slot = s.of(mask);
             self.tags[slot] = mask;
-            self.full_column_rank[slot] = self.rank == free;
+            self.full_column_rank[slot] = self.rank == free.len();
         }
     }
 }
@@ -142,15 +144,13 @@ pub fn least_norm_same_wrench(
         ..
     } = work;
     *found_rank = 0;
+    free_gram(t, m, k, inv_h, free, g);
     let mut gmax: f64 = 0.0;
     for r in 0..m {
         let tr = &t[r * k..(r + 1) * k];
         w[r] = free.iter().map(|&j| tr[j] * x[j]).sum();
-        for c in 0..=r {
-            let tc = &t[c * k..(c + 1) * k];
-            let v: f64 = free.iter().map(|&j| tr[j] * inv_h[j] * tc[j]).sum();
-            g[r * m + c] = v;
-            g[c * m + r] = v;
+        for c in 0..r {
+            g[c * m + r] = g[r * m + c];
         }
         gmax = gmax.max(g[r * m + r]);
         perm[r] = r;
@@ -225,6 +225,21 @@ pub fn least_norm_same_wrench(
     true
 }
 
+/// The lower triangle of T_F H_F⁻¹ T_Fᵀ (m × m, row-major) over the free thrusters `free`
+/// of the m × k row-major `t`, into `gram`.
+fn free_gram(t: &[f64], m: usize, k: usize, inv_h: &[f64], free: &[usize], gram: &mut [f64]) {
+    for r in 0..m {
+        for c in 0..=r {
+            let (tr, tc) = (&t[r * k..(r + 1) * k], &t[c * k..(c + 1) * k]);
+            let mut acc = 0.0;
+            for &j in free {
+                acc += tr[j] * tc[j] * inv_h[j];
+            }
+            gram[r * m + c] = acc;
+        }
+    }
+}
+
 /// The Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ over the free thrusters `free`, in place in
 /// `gram` (m × m, lower triangle); false when a pivot falls below [`RANGE_SPACE_MIN_PIVOT`] of
 /// G's largest diagonal entry.
@@ -238,20 +253,11 @@ pub fn factor_range_space(
     free: &[usize],
     gram: &mut [f64],
 ) -> bool {
+    free_gram(t, m, k, inv_h, free, gram);
     let mut gmax: f64 = 0.0;
     for r in 0..m {
-        for c in 0..=r {
-            let (tr, tc) = (&t[r * k..(r + 1) * k], &t[c * k..(c + 1) * k]);
-            let mut acc = 0.0;
-            for &j in free {
-                acc += tr[j] * tc[j] * inv_h[j];
-            }
-            if r == c {
-                acc += 1.0 / gamma[r];
-                gmax = gmax.max(acc);
-            }
-            gram[r * m + c] = acc;
-        }
+        gram[r * m + r] += 1.0 / gamma[r];
+        gmax = gmax.max(gram[r * m + r]);
     }
     for i in 0..m {
         for j in 0..=i {

@@ -87,7 +87,8 @@ pub struct QpEngine {
     slack: DefaultSolver<f64>,
     /// b of the exact stage: [τ; ub; −lb].
     b_exact: Vec<f64>,
-    /// b of the condensed slack stage: [ub; −lb].
+    /// b of the condensed slack stage: the bound part `[m..]` of `b_exact`, copied (Clarabel's
+    /// `update_b` takes a sized type, not a slice).
     b_slack: Vec<f64>,
     /// q of the condensed slack stage: −2TᵀΠτ.
     q_slack: Vec<f64>,
@@ -191,13 +192,11 @@ impl QpEngine {
                 }
             }
         }
-        let bound_rows: Vec<(usize, usize, f64)> = (0..k)
-            .flat_map(|j| [(j, j, 1.0), (k + j, j, -1.0)])
-            .collect();
         let slack = DefaultSolver::new(
             &csc(k, k, p_slack),
             &vec![0.0; k],
-            &csc(2 * k, k, bound_rows),
+            // The bound rows alone: no equality rows.
+            &csc(2 * k, k, bounded_thrust_rows(t, 0, k)),
             &vec![0.0; 2 * k],
             &[SupportedConeT::NonnegativeConeT(2 * k)],
             settings(SLACK_TOLERANCE)?,
@@ -215,7 +214,7 @@ impl QpEngine {
             k,
             exact,
             slack,
-            b_exact: b0.clone(),
+            b_exact: b0,
             b_slack: vec![0.0; 2 * k],
             q_slack: vec![0.0; k],
             q_of_tau: tpt,
@@ -239,28 +238,21 @@ impl Engine for QpEngine {
         let (m, k) = (self.m, self.k);
         let (tau, lb, ub) = (&tau[..m], &lb[..k], &ub[..k]);
         bounded_thrust_b(&mut self.b_exact, tau, lb, ub);
-        for j in 0..k {
-            self.b_slack[j] = ub[j];
-            self.b_slack[k + j] = -lb[j];
-            self.q_slack[j] = (0..m).map(|r| self.q_of_tau[j * m + r] * tau[r]).sum();
-        }
         let usable =
             |s: SolverStatus| matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved);
-
-        // Data updates cannot fail here: presolve is off and the structure never changes.
-        if self.exact.update_b(&self.b_exact).is_err()
-            || self.slack.update_b(&self.b_slack).is_err()
-            || self.slack.update_q(&self.q_slack).is_err()
-        {
-            return Err(SolveFailure {
-                stage: 0,
-                status: SolverStatus::NumericalError,
-            });
-        }
+        // Data updates cannot fail here: presolve is off and the structure never changes. Each
+        // stage's data is updated only when that stage runs.
+        let data_error = SolveFailure {
+            stage: 0,
+            status: SolverStatus::NumericalError,
+        };
         // The probe never fails.
         let _ = self.wls.solve(tau, lb, ub, &mut self.probe_f);
         let mut iterations = 0;
         if self.wls.problem().meets(tau, &self.probe_f) {
+            if self.exact.update_b(&self.b_exact).is_err() {
+                return Err(data_error);
+            }
             self.exact.solve();
             iterations += self.exact.info.iterations;
             if usable(self.exact.solution.status) {
@@ -270,6 +262,15 @@ impl Engine for QpEngine {
                 }
                 return Ok(iterations);
             }
+        }
+        for (j, q) in self.q_slack.iter_mut().enumerate() {
+            *q = (0..m).map(|r| self.q_of_tau[j * m + r] * tau[r]).sum();
+        }
+        self.b_slack.copy_from_slice(&self.b_exact[m..]);
+        if self.slack.update_b(&self.b_slack).is_err()
+            || self.slack.update_q(&self.q_slack).is_err()
+        {
+            return Err(data_error);
         }
         self.slack.solve();
         iterations += self.slack.info.iterations;

@@ -30,7 +30,7 @@
 //! ([`least_norm_same_wrench`]: J's optimum has exactly that form, and that matrix has T_F's
 //! condition, not Γ's), which takes the null-space part to rounding.
 
-use super::dense::{free_columns_least_squares, StackedWork};
+use super::dense::{free_columns_least_squares, SetSlots, StackedWork};
 use super::engine::Engine;
 pub use super::free_set::RANGE_SPACE_MIN_PIVOT;
 use super::free_set::{
@@ -257,7 +257,7 @@ impl WlsEngine {
                 &self.problem.t,
                 m,
                 k,
-                self.free.iter().fold(0u64, |acc, &j| acc | (1u64 << j)),
+                SetSlots::mask(&self.free),
                 &self.free,
                 &self.sqrt_gamma,
                 &self.sqrt_h,
@@ -302,7 +302,7 @@ impl WlsEngine {
                 &mut self.gram,
             );
         };
-        let mask = self.free.iter().fold(0u64, |acc, &j| acc | (1u64 << j));
+        let mask = SetSlots::mask(&self.free);
         let slot = cache.slot(mask);
         let factor = &mut cache.factors[slot * m * m..(slot + 1) * m * m];
         if cache.tags[slot] != mask {
@@ -500,11 +500,7 @@ impl WlsEngine {
     /// optimum has none ([`least_norm_same_wrench`]). The wrench, so Γ s and the multipliers,
     /// stay as they were.
     fn least_norm_target(&mut self) -> bool {
-        let mask = self
-            .free
-            .iter()
-            .fold(0u64, |acc, &j| acc | (1u64 << (j % 64)));
-        if self.least_norm.known_full_column_rank(mask) {
+        if self.least_norm.known_full_column_rank(&self.free) {
             // No null space: the QR step's thrust is the only one with its wrench.
             return true;
         }
@@ -517,7 +513,7 @@ impl WlsEngine {
             &mut self.target,
             &mut self.least_norm,
         );
-        self.least_norm.record(mask, self.free.len());
+        self.least_norm.record(&self.free);
         done
     }
 

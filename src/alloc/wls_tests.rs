@@ -252,12 +252,12 @@ fn a_free_set_without_null_space_is_remembered_and_one_with_is_not() {
         &mut [2.0, 0.0, 1.0],
         &mut work
     ));
-    work.record(0b101, 2);
-    assert!(work.known_full_column_rank(0b101));
+    work.record(&[0, 2]);
+    assert!(work.known_full_column_rank(&[0, 2]));
     let mut x = [3.0, 1.0, 1.0];
     assert!(least_norm_2x3(&t, &inv_h, &[0, 1, 2], &mut x, &mut work));
-    work.record(0b111, 3);
-    assert!(!work.known_full_column_rank(0b111));
-    assert!(!work.known_full_column_rank(0b011), "never seen");
+    work.record(&[0, 1, 2]);
+    assert!(!work.known_full_column_rank(&[0, 1, 2]));
+    assert!(!work.known_full_column_rank(&[0, 1]), "never seen");
     assert_close(&x, &[2.0, 2.0, 1.0]);
 }
