@@ -623,3 +623,94 @@ proptest! {
         }
     }
 }
+
+/// A random square layout (6 DOFs, 6 thrusters) with σ_min(T) = 1.1e-3, whose
+/// T H⁻¹ Tᵀ the range-space step declines (pivot below 1e-6 of its largest), on a wrench every
+/// thruster meets well inside its limits: the answer is T⁻¹τ. `wls` and `qp` (its polish)
+/// answered J's optimum from the QR step, 6e-6 N off along T's weakest direction, which
+/// `all_methods_agree_when_feasible` found (its regression seed a33af6f0).
+#[test]
+fn an_attainable_wrench_on_a_poorly_conditioned_square_layout_is_met_exactly() {
+    let v = Vehicle {
+        dofs: Dof::ALL.to_vec(),
+        thrusters: vec![
+            (
+                [0.33658, 0.14418, 0.48635],
+                [0.04352, 0.01183, 0.23904],
+                -5.0,
+                25.06,
+                1.0,
+            ),
+            (
+                [0.29245, -0.15752, 0.29371],
+                [0.0, -0.79351, -0.74769],
+                -5.0,
+                49.68,
+                1.0,
+            ),
+            (
+                [-0.44359, 0.43397, -0.16781],
+                [-0.44445, 0.67944, -0.18017],
+                -5.0,
+                77.24,
+                1.0,
+            ),
+            (
+                [0.43501, 0.41937, -0.19368],
+                [0.77820, 0.78844, -0.09387],
+                -82.22,
+                5.0,
+                1.0,
+            ),
+            (
+                [-0.26010, 0.05155, 0.08864],
+                [0.69010, -0.38472, -0.79372],
+                -5.0,
+                5.0,
+                1.0,
+            ),
+            (
+                [-0.43912, -0.09710, -0.44938],
+                [0.86095, -0.27629, 0.13041],
+                -5.0,
+                77.80,
+                1.0,
+            ),
+        ],
+        max_rate: None,
+    };
+    let c = config(&v, Method::Wls, SaturationPolicy::Redistribute).unwrap();
+    let t = c.allocation_matrix();
+    let sigma = t.clone().svd(false, false).singular_values;
+    let sigma_min = sigma.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!(
+        sigma_min < 2e-3,
+        "the layout is no longer poorly conditioned: σ_min = {sigma_min}"
+    );
+    let tau = vec![-3.5936, -1.3270, -4.5157, 4.3049, -2.7355, -3.5397];
+    let exact = t
+        .clone()
+        .lu()
+        .solve(&nalgebra::DVector::from_vec(tau.clone()))
+        .unwrap();
+    let inside = c
+        .thrusters
+        .iter()
+        .zip(exact.iter())
+        .all(|(th, f)| *f > th.min_thrust * 0.999 && *f < th.max_thrust * 0.999);
+    assert!(inside, "T⁻¹τ = {exact:?} is not inside the limits");
+    let scale = exact.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+    for method in [Method::Wls, Method::Qp] {
+        let mut a = Allocator::new(&common::with_method(&c, method)).unwrap();
+        let out = a.allocate(&tau, None).unwrap();
+        assert_eq!(out.status, Status::Ok, "{method}");
+        assert_eq!(out.method_used, method);
+        for (f, x) in out.thrust.iter().zip(exact.iter()) {
+            assert!(
+                (f - x).abs() <= 1e-9 * scale,
+                "{method}: {:?}, T⁻¹τ {exact:?}",
+                out.thrust
+            );
+        }
+    }
+}

@@ -499,12 +499,12 @@ mod tests {
                 for (a, b) in f1.iter().zip(&f2) {
                     assert!((a - b).abs() <= 1e-9, "tau {tau:?}: {f1:?} vs {f2:?}");
                 }
-                for r in 0..3 {
+                for (r, tau_r) in tau.iter().enumerate() {
                     let achieved =
                         |f: &[f64; 6]| (0..6).map(|j| cached.b[r * 6 + j] * f[j]).sum::<f64>();
                     let (a1, a2) = (achieved(&f1), achieved(&f2));
                     assert!(
-                        (a1 - a2).abs() <= 1e-13 * (1.0 + tau[r].abs()),
+                        (a1 - a2).abs() <= 1e-13 * (1.0 + tau_r.abs()),
                         "row {r}: {a1} vs {a2}"
                     );
                 }

@@ -171,6 +171,8 @@ pub struct WlsEngine {
     s: Vec<f64>,
     gram: Vec<f64>,
     target: Vec<f64>,
+    /// ρ − T_F f_F, for the proximal steps of [`Self::refine_exact_qr`].
+    miss: Vec<f64>,
     free: Vec<usize>,
     work: StackedWork,
     step_cache: Option<StepCache>,
@@ -200,6 +202,7 @@ impl WlsEngine {
             s: vec![0.0; m],
             gram: vec![0.0; m * m],
             target: vec![0.0; k],
+            miss: vec![0.0; m],
             free: Vec::with_capacity(k),
             work: StackedWork::new(m, k),
             step_cache: StepCache::new(m, k),
@@ -251,7 +254,34 @@ impl WlsEngine {
             return true;
         }
         // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
-        let target = &mut self.target;
+        self.stacked_step(false);
+        for r in 0..m {
+            let row = &self.problem.t[r * k..(r + 1) * k];
+            let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
+            self.s[r] = self.problem.gamma[r] * (self.rho[r] - tf);
+        }
+        false
+    }
+
+    /// The QR step's stacked least squares over the free thrusters,
+    /// `min ‖Γ^½(T_F x − r)‖² + ‖H_F^½ x‖²`: with `correction` false, r = ρ and x is written to
+    /// `self.target`; with it, r = `self.miss` and x is added to `self.target` (a proximal
+    /// step of [`Self::refine_exact_qr`]). The factors of a free set seen before come from the
+    /// cache.
+    fn stacked_step(&mut self, correction: bool) {
+        let (m, k) = (self.problem.m, self.problem.k);
+        let (rhs, target) = if correction {
+            (&self.miss, &mut self.target)
+        } else {
+            (&self.rho, &mut self.target)
+        };
+        let mut write = |j: usize, x: f64| {
+            if correction {
+                target[j] += x;
+            } else {
+                target[j] = x;
+            }
+        };
         match self.step_cache.as_mut() {
             Some(cache) => cache.least_squares(
                 &self.problem.t,
@@ -261,8 +291,8 @@ impl WlsEngine {
                 &self.free,
                 &self.sqrt_gamma,
                 &self.sqrt_h,
-                &self.rho,
-                |j, x| target[j] = x,
+                rhs,
+                &mut write,
             ),
             None => free_columns_least_squares(
                 &self.problem.t,
@@ -271,17 +301,43 @@ impl WlsEngine {
                 &self.free,
                 Some(&self.sqrt_gamma),
                 &self.sqrt_h,
-                &self.rho,
+                rhs,
                 &mut self.work,
-                |j, x| target[j] = x,
+                &mut write,
             ),
         }
-        for r in 0..m {
-            let row = &self.problem.t[r * k..(r + 1) * k];
-            let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
-            self.s[r] = self.problem.gamma[r] * (self.rho[r] - tf);
+    }
+
+    /// After a QR step of [`Self::free_optimum`] on a wrench it meets: moves f_F
+    /// (`self.target`) from J's optimum to a solution of the exact problem's constraint
+    /// T_F f_F = ρ, as [`Self::refine_exact`] does after a range-space step. J's answer misses ρ
+    /// by ~ρ·H/(Γ σ²) along T_F's weakest direction: 6e-6 N on a random square 6 × 6 layout
+    /// with σ_min = 1.1e-3 (whose G the range-space step declines), where the pseudo-inverse
+    /// is exact. Each proximal step `f_F ← f_F + argmin ‖Γ^½(T_F Δ − (ρ − T_F f_F))‖² +
+    /// ‖H_F^½ Δ‖²` (the same factors, another right-hand side) multiplies that error by
+    /// H/(Γ σ² + H) < 1; [`EXACT_REFINEMENT_STEPS`] of them take it to rounding. The
+    /// null-space part is left to [`Self::least_norm_target`], and Γ s (the multipliers) stays
+    /// J's: recomputed from the refined point it would be Γ times a residual at rounding.
+    fn refine_exact_qr(&mut self) {
+        let (m, k) = (self.problem.m, self.problem.k);
+        for _ in 0..EXACT_REFINEMENT_STEPS {
+            for r in 0..m {
+                let row = &self.problem.t[r * k..(r + 1) * k];
+                let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
+                self.miss[r] = self.rho[r] - tf;
+            }
+            self.stacked_step(true);
         }
-        false
+    }
+
+    /// Whether J's optimum on the current active set meets τ: its slack Γ⁻¹y (`self.s` holds
+    /// Γ s = y) within the [`ACHIEVED_TOLERANCE`] of [`WlsProblem::meets`].
+    fn meets_on_active_set(&self, tau: &[f64]) -> bool {
+        let m = self.problem.m;
+        let scale = tau.iter().take(m).fold(0.0f64, |a, t| a.max(t.abs()));
+        (0..m).all(|r| {
+            (self.s[r] / self.problem.gamma[r]).abs() <= ACHIEVED_TOLERANCE * (1.0 + scale)
+        })
     }
 
     /// The Cholesky factor of G = T_F H_F⁻¹ T_Fᵀ + Γ⁻¹ for the free set `self.free` into
@@ -455,6 +511,9 @@ impl WlsEngine {
                     self.refine_exact();
                 }
             } else {
+                if exact && self.meets_on_active_set(tau) {
+                    self.refine_exact_qr();
+                }
                 self.least_norm_target();
             }
             // The free thruster furthest outside its bounds (relative to 1 + |bound|).
@@ -518,15 +577,21 @@ impl WlsEngine {
     }
 
     /// The active-set method has found J's optimum on its active set by a QR step (the free
-    /// thrusters do not span the DOFs): takes the current point to the least-norm thrust with
-    /// its wrench ([`Self::least_norm_target`]) if that stays within the bounds (to
-    /// [`POLISH_BOUND_TOLERANCE`], then clamped), else keeps it. Once per solve, not per step:
-    /// the steps before only lead to this active set.
-    fn least_norm_finish(&mut self, lb: &[f64], ub: &[f64]) {
+    /// thrusters do not span the DOFs, or span them too poorly for the range-space step):
+    /// when that point meets τ, moves it onto T_F f_F = ρ ([`Self::refine_exact_qr`]), then
+    /// takes it to the least-norm thrust with its wrench ([`Self::least_norm_target`]), and
+    /// keeps the result if it stays within the bounds (to [`POLISH_BOUND_TOLERANCE`], then
+    /// clamped), else J's point. Once per solve, not per step: the steps before only lead to
+    /// this active set.
+    fn least_norm_finish(&mut self, tau: &[f64], lb: &[f64], ub: &[f64]) {
         for &j in &self.free {
             self.target[j] = self.f[j];
         }
-        if !self.least_norm_target() {
+        let refined = self.meets_on_active_set(tau);
+        if refined {
+            self.refine_exact_qr();
+        }
+        if !self.least_norm_target() && !refined {
             return;
         }
         for &j in &self.free {
@@ -548,12 +613,7 @@ impl WlsEngine {
     /// to ~|τ|/(Γ σ_min²), which a poorly conditioned T needs to meet the 1e-6 promise. An
     /// unattainable wrench is left to J, and so is a refined point that fails the check.
     fn exact_finish(&mut self, tau: &[f64], lb: &[f64], ub: &[f64]) {
-        let m = self.problem.m;
-        let scale = tau.iter().take(m).fold(0.0f64, |a, t| a.max(t.abs()));
-        let attainable = (0..m).all(|r| {
-            (self.s[r] / self.problem.gamma[r]).abs() <= ACHIEVED_TOLERANCE * (1.0 + scale)
-        });
-        if !attainable {
+        if !self.meets_on_active_set(tau) {
             return;
         }
         self.refine_exact();
@@ -661,7 +721,7 @@ impl WlsEngine {
                     if range_space {
                         self.exact_finish(tau, lb, ub);
                     } else {
-                        self.least_norm_finish(lb, ub);
+                        self.least_norm_finish(tau, lb, ub);
                     }
                     break;
                 }
