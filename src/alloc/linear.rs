@@ -237,10 +237,13 @@ impl LinearEngine {
 }
 
 /// `f = P τ` for P by columns (`p[j * K + i]`), with the thruster count K known at compile
-/// time so that the K accumulations are unrolled and vectorised.
-fn map_fixed<const K: usize>(p: &[f64], tau: &[f64], f: &mut [f64]) {
+/// time so that the K accumulations are unrolled and vectorised, and the DOF count M too when
+/// M > 0 (then the loop over the columns unrolls as well).
+#[inline(always)]
+fn map_fixed<const M: usize, const K: usize>(p: &[f64], tau: &[f64], f: &mut [f64]) {
+    let m = if M > 0 { M } else { tau.len() };
     let mut acc = [0.0; K];
-    for (col, &t) in p.chunks_exact(K).zip(tau) {
+    for (col, &t) in p[..m * K].chunks_exact(K).zip(&tau[..m]) {
         let col: &[f64; K] = col.try_into().expect("chunks of K");
         for (a, &p) in acc.iter_mut().zip(col) {
             *a += p * t;
@@ -314,9 +317,11 @@ impl Engine for LinearEngine {
         let (m, k) = (self.m, self.k);
         let f = &mut f[..k];
         let tau = &tau[..m];
-        match k {
-            4 => map_fixed::<4>(&self.p, tau, f),
-            8 => map_fixed::<8>(&self.p, tau, f),
+        match (m, k) {
+            (3, 4) => map_fixed::<3, 4>(&self.p, tau, f),
+            (_, 4) => map_fixed::<0, 4>(&self.p, tau, f),
+            (6, 8) => map_fixed::<6, 8>(&self.p, tau, f),
+            (_, 8) => map_fixed::<0, 8>(&self.p, tau, f),
             _ => {
                 f.iter_mut().for_each(|x| *x = 0.0);
                 for (j, &t) in tau.iter().enumerate() {

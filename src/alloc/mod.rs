@@ -350,15 +350,22 @@ impl Allocator {
                 got: tau.len(),
             });
         }
-        for (i, &v) in tau.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(AllocError::NonFinite {
-                    dof: self.config.dofs[i],
-                    value: v,
-                });
-            }
+        let finite = match tau.len() {
+            3 => copy_if_finite::<3>(tau, &mut self.tau),
+            6 => copy_if_finite::<6>(tau, &mut self.tau),
+            _ => copy_if_finite::<0>(tau, &mut self.tau),
+        };
+        if !finite {
+            let (i, &v) = tau
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !v.is_finite())
+                .expect("a non-finite component");
+            return Err(AllocError::NonFinite {
+                dof: self.config.dofs[i],
+                value: v,
+            });
         }
-        self.tau.copy_from_slice(tau);
         self.run(dt)
     }
 
@@ -460,6 +467,20 @@ impl Allocator {
         let f: Vec<f64> = self.pass.enabled.iter().map(|&i| thrust[i]).collect();
         self.problem.objective(tau, &f)
     }
+}
+
+/// Copies `src` into `dst` (the same length) if every entry is finite; false, and `dst`
+/// untouched, if not. With `N` > 0 the length is known at compile time (the common DOF counts):
+/// one pass of comparisons without a branch each, and the copy as a few moves.
+#[inline(always)]
+fn copy_if_finite<const N: usize>(src: &[f64], dst: &mut [f64]) -> bool {
+    let n = if N > 0 { N } else { src.len() };
+    let (src, dst) = (&src[..n], &mut dst[..n]);
+    if !src.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        return false;
+    }
+    dst.copy_from_slice(src);
+    true
 }
 
 #[cfg(test)]

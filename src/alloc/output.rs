@@ -53,6 +53,7 @@ impl OutputPass {
     /// Publishes the engine's answer `f` (k, clamped here to `[lb, ub]`) for `tau` into `out`:
     /// thrust in file order, saturation flags, T·f, unallocated, status. The common sizes run
     /// with the thruster count known at compile time (unrolled loops, no bounds checks).
+    #[inline(always)]
     pub fn publish(
         &self,
         f: &mut [f64],
@@ -62,14 +63,17 @@ impl OutputPass {
         answer: Answer,
         out: &mut Allocation,
     ) {
-        match f.len() {
-            4 => self.publish_fixed::<4>(f, tau, lb, ub, answer, out),
-            8 => self.publish_fixed::<8>(f, tau, lb, ub, answer, out),
-            _ => self.publish_any(f, tau, lb, ub, answer, out),
+        match (self.dof_rows.len(), f.len()) {
+            (3, 4) => self.publish_fixed::<3, 4>(f, tau, lb, ub, answer, out),
+            (_, 4) => self.publish_fixed::<0, 4>(f, tau, lb, ub, answer, out),
+            (6, 8) => self.publish_fixed::<6, 8>(f, tau, lb, ub, answer, out),
+            (_, 8) => self.publish_fixed::<0, 8>(f, tau, lb, ub, answer, out),
+            _ => self.publish_any(self.dof_rows.len(), f, tau, lb, ub, answer, out),
         }
     }
 
-    fn publish_fixed<const K: usize>(
+    /// K thrusters, and M DOFs when M > 0 (else as many as configured).
+    fn publish_fixed<const M: usize, const K: usize>(
         &self,
         f: &mut [f64],
         tau: &[f64],
@@ -81,12 +85,19 @@ impl OutputPass {
         let f: &mut [f64; K] = f.try_into().expect("K thrusters");
         let lb: &[f64; K] = lb[..K].try_into().expect("K bounds");
         let ub: &[f64; K] = ub[..K].try_into().expect("K bounds");
-        self.publish_any(f, tau, lb, ub, answer, out)
+        let m = if M > 0 { M } else { self.dof_rows.len() };
+        self.publish_any(m, f, tau, lb, ub, answer, out)
     }
 
+    /// `m`: the number of configured DOFs (a constant where [`Self::publish_fixed`] knows it).
     #[inline(always)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the DOF count is passed so that it is a constant after inlining"
+    )]
     fn publish_any(
         &self,
+        m: usize,
         f: &mut [f64],
         tau: &[f64],
         lb: &[f64],
@@ -109,7 +120,8 @@ impl OutputPass {
             *f = if v < hi { v } else { hi };
         }
         let mut achieved = [0.0; 6];
-        for (col, &f) in self.full_enabled.chunks_exact(6).zip(f.iter()) {
+        // Sliced to 6 k entries: with k known, so is the number of columns (no per-column check).
+        for (col, &f) in self.full_enabled[..6 * k].chunks_exact(6).zip(f.iter()) {
             let col: &[f64; 6] = col.try_into().expect("6 rows");
             for (a, &t) in achieved.iter_mut().zip(col) {
                 *a += t * f;
@@ -118,13 +130,12 @@ impl OutputPass {
         out.achieved6 = achieved;
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;
-        let m = self.dof_rows.len();
         let (desired, got, unallocated) = (
             &mut out.desired[..m],
             &mut out.achieved[..m],
             &mut out.unallocated[..m],
         );
-        let rows = self.dof_rows.iter().zip(&tau[..m]);
+        let rows = self.dof_rows[..m].iter().zip(&tau[..m]);
         let outs = desired
             .iter_mut()
             .zip(got.iter_mut())
