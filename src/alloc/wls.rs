@@ -29,6 +29,11 @@
 //! answer of a QR step is finished on the least-H-norm thrust with the same wrench
 //! ([`least_norm_same_wrench`]: J's optimum has exactly that form, and that matrix has T_F's
 //! condition, not Γ's), which takes the null-space part to rounding.
+//!
+//! J's optimum meets an attainable wrench only to ~|τ|/(Γ σ²) along T_F's weakest direction;
+//! either step's answer to a wrench it meets is therefore refined onto the exact problem's
+//! T_F f_F = ρ by two proximal steps on the step's own factors, and kept if it passes the
+//! optimality check ([`WlsEngine::refine_exact`], [`WlsEngine::refine_exact_qr`]).
 
 use super::dense::{free_columns_least_squares, SetSlots, StackedWork};
 use super::engine::Engine;
@@ -66,6 +71,24 @@ pub const EXACT_REFINEMENT_STEPS: usize = 2;
 /// added or released each time) before it declines. 3 was enough for the slack form of `qp`'s
 /// slack stage; its condensed form (issue 11 §3) left a random 3-DOF layout 4 bounds off.
 pub const POLISH_CORRECTIONS: usize = 8;
+
+/// ρ − T_F f_F, row by row (`rho.len()` rows of the row-major m × k `t`), for the free
+/// thrusters `free` of `target`, handed to `out(row, miss)`.
+#[inline(always)]
+fn free_miss(
+    t: &[f64],
+    k: usize,
+    free: &[usize],
+    target: &[f64],
+    rho: &[f64],
+    mut out: impl FnMut(usize, f64),
+) {
+    for (r, &rho_r) in rho.iter().enumerate() {
+        let row = &t[r * k..(r + 1) * k];
+        let tf: f64 = free.iter().map(|&j| row[j] * target[j]).sum();
+        out(r, rho_r - tf);
+    }
+}
 
 /// Γ per DOF row: [`SLACK_PENALTY`] × max(H) × priority.
 fn gamma_for(weights: &[f64], priority: &[f64]) -> Vec<f64> {
@@ -173,6 +196,9 @@ pub struct WlsEngine {
     target: Vec<f64>,
     /// ρ − T_F f_F, for the proximal steps of [`Self::refine_exact_qr`].
     miss: Vec<f64>,
+    /// J's free thrust and multipliers, put back if [`Self::refine_exact_qr`] does not help.
+    refine_from: Vec<f64>,
+    refine_y: Vec<f64>,
     free: Vec<usize>,
     work: StackedWork,
     step_cache: Option<StepCache>,
@@ -203,6 +229,8 @@ impl WlsEngine {
             gram: vec![0.0; m * m],
             target: vec![0.0; k],
             miss: vec![0.0; m],
+            refine_from: vec![0.0; k],
+            refine_y: vec![0.0; m],
             free: Vec::with_capacity(k),
             work: StackedWork::new(m, k),
             step_cache: StepCache::new(m, k),
@@ -255,11 +283,15 @@ impl WlsEngine {
         }
         // Null space reached: stacked least squares by QR, rows [Γ^½ T_F; H_F^½].
         self.stacked_step(false);
-        for r in 0..m {
-            let row = &self.problem.t[r * k..(r + 1) * k];
-            let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
-            self.s[r] = self.problem.gamma[r] * (self.rho[r] - tf);
-        }
+        let (gamma, s) = (&self.problem.gamma, &mut self.s);
+        free_miss(
+            &self.problem.t,
+            k,
+            &self.free,
+            &self.target,
+            &self.rho,
+            |r, x| s[r] = gamma[r] * x,
+        );
         false
     }
 
@@ -316,17 +348,74 @@ impl WlsEngine {
     /// is exact. Each proximal step `f_F ← f_F + argmin ‖Γ^½(T_F Δ − (ρ − T_F f_F))‖² +
     /// ‖H_F^½ Δ‖²` (the same factors, another right-hand side) multiplies that error by
     /// H/(Γ σ² + H) < 1; [`EXACT_REFINEMENT_STEPS`] of them take it to rounding. The
-    /// null-space part is left to [`Self::least_norm_target`], and Γ s (the multipliers) stays
-    /// J's: recomputed from the refined point it would be Γ times a residual at rounding.
-    fn refine_exact_qr(&mut self) {
-        let (m, k) = (self.problem.m, self.problem.k);
-        for _ in 0..EXACT_REFINEMENT_STEPS {
-            for r in 0..m {
-                let row = &self.problem.t[r * k..(r + 1) * k];
-                let tf: f64 = self.free.iter().map(|&j| row[j] * self.target[j]).sum();
-                self.miss[r] = self.rho[r] - tf;
+    /// null-space part is left to [`Self::least_norm_target`].
+    ///
+    /// The multipliers follow: a step has H Δ = T_Fᵀ Γ r' (r' the miss after it), so
+    /// y ← y + Γ r' after each step, from J's y = Γ s (`self.s`), which the optimality checks
+    /// then read. If the refined point does not miss ρ by less than J's did (a T_F so poorly
+    /// conditioned that the steps are themselves rounding), J's point and multipliers are put
+    /// back and the result is false.
+    fn refine_exact_qr(&mut self) -> bool {
+        let m = self.problem.m;
+        let miss_of_j = (0..m)
+            .map(|r| (self.s[r] / self.problem.gamma[r]).abs())
+            .fold(0.0f64, f64::max);
+        for &j in &self.free {
+            self.refine_from[j] = self.target[j];
+        }
+        self.refine_y.copy_from_slice(&self.s[..m]);
+        for step in 0..=EXACT_REFINEMENT_STEPS {
+            let miss = &mut self.miss;
+            free_miss(
+                &self.problem.t,
+                self.problem.k,
+                &self.free,
+                &self.target,
+                &self.rho,
+                |r, x| miss[r] = x,
+            );
+            if step > 0 {
+                for r in 0..m {
+                    self.s[r] += self.problem.gamma[r] * self.miss[r];
+                }
             }
-            self.stacked_step(true);
+            if step < EXACT_REFINEMENT_STEPS {
+                self.stacked_step(true);
+            }
+        }
+        let miss = self.miss.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        if miss <= miss_of_j {
+            return true;
+        }
+        for &j in &self.free {
+            self.target[j] = self.refine_from[j];
+        }
+        self.s[..m].copy_from_slice(&self.refine_y);
+        false
+    }
+
+    /// Whether every free thruster of `self.target` is within its bounds (to
+    /// [`POLISH_BOUND_TOLERANCE`]).
+    fn target_within(&self, lb: &[f64], ub: &[f64]) -> bool {
+        self.free.iter().all(|&j| {
+            let x = self.target[j];
+            let slack = POLISH_BOUND_TOLERANCE * (1.0 + lb[j].abs().max(ub[j].abs()));
+            x >= lb[j] - slack && x <= ub[j] + slack
+        })
+    }
+
+    /// Whether no active bound's multiplier (from `self.s`) is below the tolerance.
+    fn multipliers_hold(&self, lb: &[f64], ub: &[f64]) -> bool {
+        match self.worst_multiplier(lb, ub, false) {
+            Some((_, l, scale)) => l >= -MULTIPLIER_TOLERANCE * scale,
+            None => true,
+        }
+    }
+
+    /// The free thrusters take `self.target`, clamped to their bounds.
+    fn commit_target(&mut self, lb: &[f64], ub: &[f64]) {
+        for &j in &self.free {
+            self.f[j] = self.target[j].max(lb[j]).min(ub[j]);
         }
     }
 
@@ -501,10 +590,11 @@ impl WlsEngine {
         for _ in 0..=POLISH_CORRECTIONS {
             self.free.clear();
             self.free.extend((0..k).filter(|&i| self.active[i] == 0));
-            // A range-space step leaves its factor for the exact problem's refinement; the QR
-            // step (free thrusters that do not span the DOFs) is finished on the least-norm
-            // thrust with its wrench before its bounds are checked.
-            // If the finish declines (see least_norm_same_wrench), the QR point stays and is
+            // For the exact problem either step's answer is refined onto T_F f_F = ρ (the
+            // range-space step with its factor; the QR step with its factors, if the point
+            // meets ρ), so the checks below read the exact problem's point and multipliers.
+            // The QR step's answer is then finished on the least-norm thrust with its wrench;
+            // if that finish declines (see least_norm_same_wrench), the QR point stays and is
             // checked as it is.
             if self.free_optimum(tau) {
                 if exact {
@@ -581,28 +671,18 @@ impl WlsEngine {
     /// when that point meets τ, moves it onto T_F f_F = ρ ([`Self::refine_exact_qr`]), then
     /// takes it to the least-norm thrust with its wrench ([`Self::least_norm_target`]), and
     /// keeps the result if it stays within the bounds (to [`POLISH_BOUND_TOLERANCE`], then
-    /// clamped), else J's point. Once per solve, not per step: the steps before only lead to
-    /// this active set.
+    /// clamped) and, when refined, its multipliers hold; else J's point. Once per solve, not
+    /// per step: the steps before only lead to this active set.
     fn least_norm_finish(&mut self, tau: &[f64], lb: &[f64], ub: &[f64]) {
         for &j in &self.free {
             self.target[j] = self.f[j];
         }
-        let refined = self.meets_on_active_set(tau);
-        if refined {
-            self.refine_exact_qr();
-        }
+        let refined = self.meets_on_active_set(tau) && self.refine_exact_qr();
         if !self.least_norm_target() && !refined {
             return;
         }
-        for &j in &self.free {
-            let x = self.target[j];
-            let slack = POLISH_BOUND_TOLERANCE * (1.0 + lb[j].abs().max(ub[j].abs()));
-            if !(x >= lb[j] - slack && x <= ub[j] + slack) {
-                return;
-            }
-        }
-        for &j in &self.free {
-            self.f[j] = self.target[j].max(lb[j]).min(ub[j]);
+        if self.target_within(lb, ub) && (!refined || self.multipliers_hold(lb, ub)) {
+            self.commit_target(lb, ub);
         }
     }
 
@@ -617,20 +697,8 @@ impl WlsEngine {
             return;
         }
         self.refine_exact();
-        for &j in &self.free {
-            let x = self.target[j];
-            let slack = POLISH_BOUND_TOLERANCE * (1.0 + lb[j].abs().max(ub[j].abs()));
-            if !(x >= lb[j] - slack && x <= ub[j] + slack) {
-                return;
-            }
-        }
-        if let Some((_, l, scale)) = self.worst_multiplier(lb, ub, false) {
-            if l < -MULTIPLIER_TOLERANCE * scale {
-                return;
-            }
-        }
-        for &j in &self.free {
-            self.f[j] = self.target[j].max(lb[j]).min(ub[j]);
+        if self.target_within(lb, ub) && self.multipliers_hold(lb, ub) {
+            self.commit_target(lb, ub);
         }
     }
 
