@@ -27,6 +27,8 @@ latency = sys.argv[1:2] == ["--latency"]
 args = sys.argv[2:] if latency else sys.argv[1:]
 base, head = args[0], args[1]
 rounds = int(args[2]) if len(args) > 2 else 2
+if latency and len(args) > 3:
+    sys.exit("ab.py: --latency takes no Criterion filter (it runs none)")
 filt = ["no benchmark has this name"] if latency else args[3:4]
 root = os.path.join("target", "criterion")
 UNIT = {"ns": 1.0, "µs": 1e3, "ms": 1e6, "s": 1e9}
@@ -37,13 +39,17 @@ for r in range(rounds):
         t0 = time.time()
         run = subprocess.run([binary, "--bench"] + filt, capture_output=True, text=True, check=True)
         if latency:
+            found = 0
             for line in run.stdout.splitlines():
                 m = ROW.match(line)
                 if m:
+                    found += 1
                     key = " ".join(m.group(1, 2, 3))
                     p50 = float(m.group(4)) * UNIT[m.group(5)]
                     p99 = float(m.group(6)) * UNIT[m.group(7)]
                     res.setdefault(key, {}).setdefault(name, []).append((p50, p99))
+            if not found:
+                sys.exit(f"ab.py: no per-call latency row in the output of {binary}")
             continue
         for p in glob.glob(os.path.join(root, "**", "new", "estimates.json"), recursive=True):
             if os.path.getmtime(p) < t0:
@@ -68,7 +74,8 @@ if latency:
     print("|---|---|---|---|---|---|---|")
     for k in sorted(res):
         b, h = res[k].get("base", []), res[k].get("head", [])
-        if not b or not h:
+        if len(b) != rounds or len(h) != rounds:
+            print(f"| {k} | rows in {len(b)} base and {len(h)} head runs of {rounds}: not compared |")
             continue
         cols = []
         for q in (0, 1):
