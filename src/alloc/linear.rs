@@ -252,6 +252,22 @@ fn map_fixed<const M: usize, const K: usize>(p: &[f64], tau: &[f64], f: &mut [f6
     f[..K].copy_from_slice(&acc);
 }
 
+/// `f = P τ` for any thruster count (P by columns, `p[j * k + i]`). Out of line, so that the
+/// common sizes' path through [`LinearEngine::solve`] keeps few registers to save.
+#[inline(never)]
+fn map_any(p: &[f64], tau: &[f64], f: &mut [f64]) {
+    let k = f.len();
+    f.iter_mut().for_each(|x| *x = 0.0);
+    if k == 0 {
+        return;
+    }
+    for (col, &t) in p.chunks_exact(k).zip(tau) {
+        for (fi, &pij) in f.iter_mut().zip(col) {
+            *fi += pij * t;
+        }
+    }
+}
+
 /// Whether a thruster is outside its bounds: a branch-free test (no early exit), so that the
 /// common answer, none, costs one comparison pass.
 #[inline(always)]
@@ -322,15 +338,7 @@ impl Engine for LinearEngine {
             (_, 4) => map_fixed::<0, 4>(&self.p, tau, f),
             (6, 8) => map_fixed::<6, 8>(&self.p, tau, f),
             (_, 8) => map_fixed::<0, 8>(&self.p, tau, f),
-            _ => {
-                f.iter_mut().for_each(|x| *x = 0.0);
-                for (j, &t) in tau.iter().enumerate() {
-                    let col = &self.p[j * k..(j + 1) * k];
-                    for (fi, &pij) in f.iter_mut().zip(col) {
-                        *fi += pij * t;
-                    }
-                }
-            }
+            _ => map_any(&self.p, tau, f),
         }
         match self.policy {
             SaturationPolicy::Clip => Ok(0),
