@@ -72,7 +72,10 @@ impl OutputPass {
         }
     }
 
-    /// K thrusters, and M DOFs when M > 0 (else as many as configured).
+    /// K thrusters, and M DOFs when M > 0 (else as many as configured). Inlined, as
+    /// [`Self::publish`] is, into the allocator's run: the compiler's own choice varied with
+    /// unrelated code (3 × 4 `clip` 510 or 557 instructions per call).
+    #[inline(always)]
     fn publish_fixed<const M: usize, const K: usize>(
         &self,
         f: &mut [f64],
