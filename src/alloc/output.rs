@@ -53,7 +53,10 @@ impl OutputPass {
     /// Publishes the engine's answer `f` (k, clamped here to `[lb, ub]`) for `tau` into `out`:
     /// thrust in file order, saturation flags, T·f, unallocated, status. The common sizes run
     /// with the thruster count known at compile time (unrolled loops, no bounds checks).
-    #[inline(always)]
+    /// Out of line, with its fixed-size variants inlined in it: inlined into the allocator's
+    /// run as well, Criterion measured redistribution on saturating 6 × 8 wrenches at 164 ns
+    /// against 108 ns (same instructions, give or take 3 %).
+    #[inline(never)]
     pub fn publish(
         &self,
         f: &mut [f64],
@@ -72,9 +75,9 @@ impl OutputPass {
         }
     }
 
-    /// K thrusters, and M DOFs when M > 0 (else as many as configured). Inlined, as
-    /// [`Self::publish`] is, into the allocator's run: the compiler's own choice varied with
-    /// unrelated code (3 × 4 `clip` 510 or 557 instructions per call).
+    /// K thrusters, and M DOFs when M > 0 (else as many as configured). Always inlined into
+    /// [`Self::publish`]: the compiler's own choice varied with unrelated code (3 × 4 `clip`
+    /// 510 or 557 instructions per call).
     #[inline(always)]
     fn publish_fixed<const M: usize, const K: usize>(
         &self,
