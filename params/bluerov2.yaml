@@ -18,20 +18,27 @@
       heave: 2.0
       roll: 2.0
       yaw: 1.0
+    supply_voltage: 16.0                # V: where the T200 curves are evaluated until a battery_state message says otherwise; default 16.0
+    # max_current: 60.0                 # A: budget for the total thruster current (battery/tether fuse); default 0.0 = off
+    deadband: ignore                    # ignore | nullspace: a thrust inside a T200's dead band gives 0 N and the achieved wrench says so; default ignore
+    battery_timeout: 5.0                # s: battery_state is stale after this long (the last good voltage stays in use); default 5.0
+    voltage_filter: 2.0                 # s: low-pass time constant of the battery voltage; default 2.0
     thruster_names: [front_starboard, front_port, rear_starboard, rear_port, vertical_starboard, vertical_port]
     curves:
-      t200:                             # Blue Robotics T200 at 16 V, thrust -> ESC pulse width
-        type: table                     # monotone lookup, linear interpolation
-        unit: us                        # PWM microseconds; 1500 us = stop
-        deadband: 0.2                   # N: |thrust| below this commands 1500 us
-        thrust:  [-40.0, -30.0, -20.0, -10.0, -2.0, 0.0, 2.0, 10.0, 20.0, 30.0, 40.0, 51.5]   # N
-        command: [1100.0, 1160.0, 1240.0, 1330.0, 1430.0, 1500.0, 1570.0, 1660.0, 1740.0, 1800.0, 1850.0, 1900.0]   # us
+      t200:                             # Blue Robotics T200, measured at 10-20 V (data/t200/README.md: where the data come from)
+        type: measured                  # tables of (pulse width, force, current) per supply voltage
+        unit: us                        # PWM microseconds; neutral is the middle of the zero-force rows (1500 us)
+        tables:                         # relative paths: against this file's directory
+          v10: {voltage: 10.0, file: ../data/t200/t200_10V.csv}
+          v12: {voltage: 12.0, file: ../data/t200/t200_12V.csv}
+          v14: {voltage: 14.0, file: ../data/t200/t200_14V.csv}
+          v16: {voltage: 16.0, file: ../data/t200/t200_16V.csv}
+          v18: {voltage: 18.0, file: ../data/t200/t200_18V.csv}
+          v20: {voltage: 20.0, file: ../data/t200/t200_20V.csv}
     thrusters:
       front_starboard:                 # horizontal, 45 deg, pushes forward-left
         position: [0.14, -0.10, 0.0]    # m, body frame (FLU), from the centre of gravity
         direction: [1.0, 1.0, 0.0]          # normalised on load
-        min_thrust: -40.0               # N (T200 reverse at 16 V)
-        max_thrust: 51.5                # N (T200 forward at 16 V)
         weight: 1.0                     # diagonal of H (larger = used less); default 1.0
         curve: t200                     # curves.<name> block; "" (default) = command is the thrust in N
         enabled: true                   # false = faulted, gets 0 N; default true
@@ -39,35 +46,25 @@
       front_port:                      # horizontal, -45 deg, pushes forward-right
         position: [0.14, 0.10, 0.0]
         direction: [1.0, -1.0, 0.0]          # normalised on load
-        min_thrust: -40.0               # N (T200 reverse at 16 V)
-        max_thrust: 51.5                # N (T200 forward at 16 V)
         weight: 1.0
         curve: t200
       rear_starboard:                  # horizontal, 135 deg, pushes back-left
         position: [-0.14, -0.10, 0.0]
         direction: [-1.0, 1.0, 0.0]          # normalised on load
-        min_thrust: -40.0               # N (T200 reverse at 16 V)
-        max_thrust: 51.5                # N (T200 forward at 16 V)
         weight: 1.0
         curve: t200
       rear_port:                       # horizontal, -135 deg, pushes back-right
         position: [-0.14, 0.10, 0.0]
         direction: [-1.0, -1.0, 0.0]          # normalised on load
-        min_thrust: -40.0               # N (T200 reverse at 16 V)
-        max_thrust: 51.5                # N (T200 forward at 16 V)
         weight: 1.0
         curve: t200
       vertical_starboard:              # vertical, pushes up
         position: [0.0, -0.11, 0.0]
         direction: [0.0, 0.0, 1.0]          # normalised on load
-        min_thrust: -40.0               # N (T200 reverse at 16 V)
-        max_thrust: 51.5                # N (T200 forward at 16 V)
         weight: 1.0
         curve: t200
       vertical_port:                   # vertical, pushes up
         position: [0.0, 0.11, 0.0]
         direction: [0.0, 0.0, 1.0]          # normalised on load
-        min_thrust: -40.0               # N (T200 reverse at 16 V)
-        max_thrust: 51.5                # N (T200 forward at 16 V)
         weight: 1.0
         curve: t200

@@ -1,7 +1,7 @@
 # BlueROV2 Heavy with the geometry from its URDF (urdf/bluerov2_heavy.urdf): the same vehicle
 # as bluerov2_heavy.yaml, whose T it equals column for column. The URDF gives which joints are
 # thrusters (its gz-sim Thruster plugins) and each one's position and axis in base_link;
-# this file gives the limits, once for all eight thrusters in thruster_defaults.
+# this file gives the curve (and with it the limits at the supply voltage), once for all eight thrusters in thruster_defaults.
 # Without thruster_names the thrusters are the joints sorted by name (thruster_manager's order):
 # front_port, front_starboard, rear_port, rear_starboard, vertical_front_port, ...
 /**:
@@ -22,16 +22,23 @@
       roll: 2.0
       pitch: 2.0
       yaw: 1.0
+    supply_voltage: 16.0                # V: where the T200 curves are evaluated until a battery_state message says otherwise; default 16.0
+    # max_current: 60.0                 # A: budget for the total thruster current (battery/tether fuse); default 0.0 = off
+    deadband: ignore                    # ignore | nullspace: a thrust inside a T200's dead band gives 0 N and the achieved wrench says so; default ignore
+    battery_timeout: 5.0                # s: battery_state is stale after this long (the last good voltage stays in use); default 5.0
+    voltage_filter: 2.0                 # s: low-pass time constant of the battery voltage; default 2.0
     curves:
-      t200:                             # Blue Robotics T200 at 16 V, thrust -> ESC pulse width
-        type: table
-        unit: us
-        deadband: 0.2
-        thrust:  [-40.0, -30.0, -20.0, -10.0, -2.0, 0.0, 2.0, 10.0, 20.0, 30.0, 40.0, 51.5]   # N
-        command: [1100.0, 1160.0, 1240.0, 1330.0, 1430.0, 1500.0, 1570.0, 1660.0, 1740.0, 1800.0, 1850.0, 1900.0]   # us
+      t200:                             # Blue Robotics T200, measured at 10-20 V (data/t200/README.md: where the data come from)
+        type: measured                  # tables of (pulse width, force, current) per supply voltage
+        unit: us                        # PWM microseconds; neutral is the middle of the zero-force rows (1500 us)
+        tables:                         # relative paths: against this file's directory
+          v10: {voltage: 10.0, file: ../data/t200/t200_10V.csv}
+          v12: {voltage: 12.0, file: ../data/t200/t200_12V.csv}
+          v14: {voltage: 14.0, file: ../data/t200/t200_14V.csv}
+          v16: {voltage: 16.0, file: ../data/t200/t200_16V.csv}
+          v18: {voltage: 18.0, file: ../data/t200/t200_18V.csv}
+          v20: {voltage: 20.0, file: ../data/t200/t200_20V.csv}
     thruster_defaults:                  # every thruster, unless thrusters.<name>.<key> says otherwise
-      min_thrust: -40.0                 # N (T200 reverse at 16 V)
-      max_thrust: 51.5                  # N (T200 forward at 16 V)
       weight: 1.0
       curve: t200
     # thrusters:                        # per-thruster overrides, by joint name, e.g.:

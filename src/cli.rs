@@ -105,6 +105,9 @@ pub struct FileArgs {
     /// Print one JSON object instead of tables.
     #[arg(long)]
     pub json: bool,
+    /// Supply voltage, V: sets `supply_voltage`, where measured thrust curves are evaluated.
+    #[arg(long, value_name = "V", allow_hyphen_values = true)]
+    pub voltage: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -248,13 +251,20 @@ fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Confi
             map.insert((*key).to_string(), ParamValue::String((*v).clone()));
         }
     }
+    if let Some(v) = files.voltage {
+        map.insert("supply_voltage".into(), ParamValue::Double(v));
+    }
     // Say where the error came from: a flag that overrides the file, or the file.
     let from = |e: config::ConfigError| {
-        if let Some(key) = e
-            .key()
-            .filter(|k| overrides.iter().any(|(o, v)| o == k && v.is_some()))
-        {
-            let flag = if key == "urdf_file" { "urdf" } else { key };
+        if let Some(key) = e.key().filter(|k| {
+            overrides.iter().any(|(o, v)| o == k && v.is_some())
+                || (*k == "supply_voltage" && files.voltage.is_some())
+        }) {
+            let flag = match key {
+                "urdf_file" => "urdf",
+                "supply_voltage" => "voltage",
+                k => k,
+            };
             return format!("--{flag}: {e}");
         }
         match files.params_file.as_slice() {
@@ -329,19 +339,17 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
     let wrench = parse_wrench(&args.wrench, &config.dofs)?;
     let mut allocator = Allocator::new(&config).map_err(|e| e.to_string())?;
     let units = allocator.command_units().to_vec();
-    let a = allocator
+    allocator
         .allocate_wrench(&wrench, None)
-        .map_err(|e| e.to_string())?
-        .clone();
+        .map_err(|e| e.to_string())?;
     let commands = allocator.commands().to_vec();
+    let a = allocator.currents().clone();
+    let measured = allocator
+        .curves_at()
+        .iter()
+        .any(|c| c.as_ref().is_some_and(|c| c.current(0.0).is_some()));
     let names: Vec<&str> = config.thrusters.iter().map(|t| t.name.as_str()).collect();
-    let status_text = match &a.status {
-        Status::Fallback { reason } => allocator
-            .degraded_reason()
-            .map_or_else(|| reason.to_string(), str::to_string),
-        Status::Saturated => "the desired wrench exceeds the thrust limits; see unallocated".into(),
-        Status::Ok => "desired wrench achieved".into(),
-    };
+    let status_text = crate::replay::report::status_text(&allocator);
 
     if args.files.json {
         let v = crate::replay::report::allocation_json(&config, &mut allocator);
@@ -367,11 +375,33 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
     if let Status::Fallback { .. } = &a.status {
         let _ = writeln!(s, "fallback: {status_text}");
     }
+    if measured {
+        let clamped = if allocator.voltage_clamped() {
+            " (outside a curve's tables: the nearest table is used)"
+        } else {
+            ""
+        };
+        let budget = if config.max_current > 0.0 {
+            format!(" of max_current {} A", config.max_current)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            s,
+            "supply voltage: {} V{clamped}   total current: {:.2} A{budget}",
+            allocator.voltage(),
+            a.total_current
+        );
+    }
+    if matches!(a.status, Status::CurrentLimited | Status::DeadBand) {
+        let _ = writeln!(s, "{status_text}");
+    }
     let _ = writeln!(s);
     let w = names.iter().map(|n| n.len()).max().unwrap_or(0).max(8);
+    let current_head = if measured { "  current [A]" } else { "" };
     let _ = writeln!(
         s,
-        "{:<w$} {:>12} {:>14}  {:<6} saturated",
+        "{:<w$} {:>12} {:>14}  {:<6}{current_head} saturated",
         "thruster", "thrust [N]", "command", "unit"
     );
     for (i, name) in names.iter().enumerate() {
@@ -386,9 +416,14 @@ pub fn allocate(args: &AllocateArgs) -> Result<String, String> {
         } else {
             "no"
         };
+        let current = if measured {
+            format!("  {:>11.2}", a.current[i])
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
-            "{:<w$} {:>12.3} {:>14}  {:<6} {}",
+            "{:<w$} {:>12.3} {:>14}  {:<6}{current} {}",
             name,
             shown(a.thrust[i]),
             cmd,

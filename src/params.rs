@@ -468,12 +468,22 @@ pub fn parse_params_bytes(
 /// The parameters whose value is a file path. A relative path in a params file is resolved
 /// against that file's directory (so a vehicle's params file can name the URDF beside it);
 /// one given elsewhere (`-p`, the CLI) is relative to the working directory.
+/// The measured tables' `curves.<curve>.tables.<table>.file` are paths too.
 pub const PATH_PARAMETERS: &[&str] = &["urdf_file"];
+
+/// Whether `key` names a file path (see [`PATH_PARAMETERS`]).
+pub fn is_path_parameter(key: &str) -> bool {
+    PATH_PARAMETERS.contains(&key)
+        || (key.starts_with("curves.") && key.contains(".tables.") && key.ends_with(".file"))
+}
 
 fn resolve_paths(mut map: ParamMap, file: &std::path::Path) -> ParamMap {
     let dir = file.parent().unwrap_or(std::path::Path::new(""));
-    for key in PATH_PARAMETERS {
-        if let Some(ParamValue::String(p)) = map.get_mut(*key) {
+    for (key, value) in map.iter_mut() {
+        if !is_path_parameter(key) {
+            continue;
+        }
+        if let ParamValue::String(p) = value {
             if !p.is_empty() && std::path::Path::new(p.as_str()).is_relative() {
                 *p = dir.join(p.as_str()).to_string_lossy().into_owned();
             }

@@ -17,13 +17,14 @@ pub fn attainable_range(config: &Config) -> Result<Vec<(Dof, f64, f64)>, String>
     let (m, k) = t.shape();
     let t_rows: Vec<f64> = (0..m * k).map(|x| t[(x / k, x % k)]).collect();
     let enabled = config.enabled_indices();
+    // The limits at the supply voltage (a measured curve's there, narrowed by the params).
     let lb: Vec<f64> = enabled
         .iter()
-        .map(|&i| config.thrusters[i].min_thrust)
+        .map(|&i| config.limits_at(i, config.supply_voltage).0)
         .collect();
     let ub: Vec<f64> = enabled
         .iter()
-        .map(|&i| config.thrusters[i].max_thrust)
+        .map(|&i| config.limits_at(i, config.supply_voltage).1)
         .collect();
     // x = [f; t]; rows: T f − eᵢ t = 0 (m), f ≤ ub (k), −f ≤ −lb (k).
     let mut b = vec![0.0; m + 2 * k];
@@ -163,13 +164,14 @@ pub fn attainable_slice(
     let t = config.allocation_matrix();
     let k = t.ncols();
     let enabled = config.enabled_indices();
+    // The limits at the supply voltage (a measured curve's there, narrowed by the params).
     let lb: Vec<f64> = enabled
         .iter()
-        .map(|&i| config.thrusters[i].min_thrust)
+        .map(|&i| config.limits_at(i, config.supply_voltage).0)
         .collect();
     let ub: Vec<f64> = enabled
         .iter()
-        .map(|&i| config.thrusters[i].max_thrust)
+        .map(|&i| config.limits_at(i, config.supply_voltage).1)
         .collect();
     let h = held_rows.len();
     let th: Vec<f64> = held_rows

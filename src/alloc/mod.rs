@@ -22,6 +22,7 @@ pub mod qp;
 pub mod screen;
 pub mod sparse;
 pub mod status;
+pub mod thrusters;
 pub mod walsh;
 pub mod wls;
 
@@ -31,6 +32,7 @@ use crate::geometry;
 use linear::LinearEngine;
 use output::{Answer, OutputPass};
 use qp::QpEngine;
+use thrusters::Models;
 use wls::{WlsEngine, WlsProblem};
 
 pub use engine::Engine;
@@ -59,7 +61,8 @@ pub struct Allocator {
     pass: OutputPass,
     uncontrollable: Vec<Dof>,
     units: Vec<String>,
-    curves: Vec<Option<crate::thruster::Curve>>,
+    /// The curves at the supply voltage: dead bands, currents, the budget.
+    models: Models,
     commands: Vec<f64>,
     /// Rate limits of the enabled thrusters.
     rate: Vec<Option<f64>>,
@@ -194,10 +197,10 @@ impl Allocator {
             engine,
             fallback_scaled,
             problem: WlsProblem::new(&t_rows, m, k, &weights, &priority),
-            pass: OutputPass::new(config),
+            pass: OutputPass::new(config, config.supply_voltage),
             uncontrollable,
             units,
-            curves: (0..n).map(|i| config.curve_of(i).cloned()).collect(),
+            models: Models::new(config, config.supply_voltage),
             commands: vec![0.0; n],
             has_rate: rate.iter().any(|r| r.is_some()),
             rate,
@@ -214,6 +217,8 @@ impl Allocator {
                 unallocated: vec![0.0; m],
                 achieved6: [0.0; 6],
                 saturated: vec![false; n],
+                current: vec![0.0; n],
+                total_current: 0.0,
                 status: Status::Ok,
                 method_used,
                 iterations: 0,
@@ -246,12 +251,48 @@ impl Allocator {
     pub fn commands(&mut self) -> &[f64] {
         for (i, c) in self.commands.iter_mut().enumerate() {
             let f = self.out.thrust[i];
-            *c = match &self.curves[i] {
+            *c = match &self.models.at[i] {
                 Some(curve) => curve.command(f),
                 None => f,
             };
         }
         &self.commands
+    }
+
+    /// The current of each thruster for the last output (A, file order; 0 without current
+    /// data) and their total, filled into [`Allocation::current`] and
+    /// [`Allocation::total_current`]. Computed by every call when `max_current` is set.
+    pub fn currents(&mut self) -> &Allocation {
+        self.out.total_current = self.models.currents(&self.out.thrust, &mut self.out.current);
+        &self.out
+    }
+
+    /// V: the supply voltage the curves are evaluated at, as set.
+    pub fn voltage(&self) -> f64 {
+        self.models.voltage
+    }
+
+    /// Whether the voltage lies outside some measured curve's tables (the nearest is used).
+    pub fn voltage_clamped(&self) -> bool {
+        self.models.clamped()
+    }
+
+    /// Each thruster's curve at the supply voltage (file order), where it has one.
+    pub fn curves_at(&self) -> &[Option<crate::thruster::CurveAt>] {
+        &self.models.at
+    }
+
+    /// The limits in force of each enabled thruster (engine order) at the supply voltage, N.
+    pub fn limits(&self) -> (&[f64], &[f64]) {
+        (&self.pass.min, &self.pass.max)
+    }
+
+    /// Evaluates the curves at supply voltage `voltage` (V, finite and > 0): the thrust
+    /// limits, dead bands and currents follow from the next call on. Allocates (the curves at
+    /// the new voltage); not for every tick.
+    pub fn set_voltage(&mut self, voltage: f64) {
+        self.models = Models::new(&self.config, voltage);
+        self.pass = OutputPass::new(&self.config, voltage);
     }
 
     /// Unit of each thruster's command: "N" without a curve.
@@ -449,6 +490,17 @@ impl Allocator {
             }
         }
 
+        // What the thrusters really give: the dead band, then the current budget.
+        let models = &mut self.models;
+        let (mut zeroed, mut limited) = (false, false);
+        if models.has_band || models.max_current > 0.0 {
+            for ((f, &lo), &hi) in self.f.iter_mut().zip(lb).zip(ub) {
+                let v = if f.is_nan() { 0.0 } else { *f };
+                *f = v.max(lo).min(hi);
+            }
+            zeroed = models.has_band && models.apply_deadband(&mut self.f);
+            limited = models.limit_current(&mut self.f);
+        }
         let answer = Answer {
             fallback,
             method_used,
@@ -456,6 +508,17 @@ impl Allocator {
         };
         self.pass
             .publish(&mut self.f, &self.tau, lb, ub, answer, &mut self.out);
+        if !matches!(self.out.status, Status::Fallback { .. } | Status::Ok) {
+            if limited {
+                self.out.status = Status::CurrentLimited;
+            } else if zeroed && !self.out.saturated.iter().any(|&s| s) {
+                self.out.status = Status::DeadBand;
+            }
+        }
+        if self.models.max_current > 0.0 {
+            self.out.total_current =
+                self.models.currents(&self.out.thrust, &mut self.out.current);
+        }
         // The next rate-limit origin is this output's thrust (read there, not copied).
         self.prev_is_last = true;
         Ok(&self.out)

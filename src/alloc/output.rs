@@ -28,23 +28,25 @@ pub struct Answer {
 }
 
 impl OutputPass {
-    pub fn new(config: &Config) -> OutputPass {
+    /// The limits are those at supply voltage `voltage` (V): see [`Config::limits_at`].
+    pub fn new(config: &Config, voltage: f64) -> OutputPass {
         let enabled = config.enabled_indices();
         let full_m = config.full_matrix();
         let full_enabled: Vec<f64> = (0..6 * enabled.len())
             .map(|x| full_m[(x % 6, enabled[x / 6])])
             .collect();
-        let th = |f: fn(&crate::config::ThrusterConfig) -> f64| {
-            enabled
-                .iter()
-                .map(|&i| f(&config.thrusters[i]))
-                .collect::<Vec<f64>>()
-        };
+        let limits: Vec<(f64, f64)> = enabled
+            .iter()
+            .map(|&i| config.limits_at(i, voltage))
+            .collect();
         OutputPass {
             dof_rows: config.dofs.iter().map(|d| d.index()).collect(),
-            min: th(|t| t.min_thrust),
-            max: th(|t| t.max_thrust),
-            saturation_tol: th(|t| SATURATION_TOLERANCE * (t.max_thrust - t.min_thrust)),
+            min: limits.iter().map(|l| l.0).collect(),
+            max: limits.iter().map(|l| l.1).collect(),
+            saturation_tol: limits
+                .iter()
+                .map(|(lo, hi)| SATURATION_TOLERANCE * (hi - lo))
+                .collect(),
             full_enabled,
             enabled,
         }

@@ -27,6 +27,12 @@ pub enum Status {
     Saturated,
     /// The configured method could not answer; `method_used` produced the output.
     Fallback { reason: FallbackReason },
+    /// `max_current` bounds the thrust: the total current is at the budget and the desired
+    /// wrench is not achieved.
+    CurrentLimited,
+    /// Thrusts inside their thrusters' dead bands are not produced, and the wrench is missed
+    /// by what they would have given (no thruster at a limit).
+    DeadBand,
 }
 
 /// Why a fallback method produced the output.
@@ -64,6 +70,8 @@ impl Status {
             Status::Ok => "ok",
             Status::Saturated => "saturated",
             Status::Fallback { .. } => "fallback",
+            Status::CurrentLimited => "current_limited",
+            Status::DeadBand => "dead_band",
         }
     }
 }
@@ -94,6 +102,11 @@ pub struct Allocation {
     /// The full 6-DOF body wrench of the commanded thrust, `[Fx, Fy, Fz, Mx, My, Mz]`.
     pub achieved6: [f64; 6],
     pub saturated: Vec<bool>,
+    /// A per thruster, file order, when [`crate::alloc::Allocator::max_current`] is set (the
+    /// budget needs them); else 0 until [`crate::alloc::Allocator::currents`] fills them in.
+    pub current: Vec<f64>,
+    /// A: the sum of `current`.
+    pub total_current: f64,
     pub status: Status,
     pub method_used: Method,
     /// Active-set or interior-point iterations, redistribution rounds; 0 for plain closed forms.

@@ -173,6 +173,12 @@ pub const WRENCH_TIMEOUT: ParamDoc = doc(
 pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
 pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: stamp the node's own messages (diagnostics, idle and watchdog commands) with /clock (rosgraph_msgs/Clock) instead of the system clock, 0 until the first /clock; the watchdog and rate limits keep wall-clock time", false);
 
+pub const SUPPLY_VOLTAGE: ParamDoc = doc("supply_voltage", "double", "V", Double(16.0), "the supply voltage measured curves are evaluated at when no battery_state message says otherwise (a tether-powered vehicle; before the first good message); outside a curve's tables, the nearest table (with a warning); (0, 1000]", false).bounded(range(0.0, 1000.0));
+pub const MAX_CURRENT: ParamDoc = doc("max_current", "double", "A", Double(0.0), "budget for the total current of the enabled thrusters (their measured curves' current at the commanded thrust and the voltage); every method keeps within it (qp: exactly, as a constraint; the others: the thrust scaled to it); needs a measured curve on every enabled thruster; 0 = off; >= 0", false).bounded(range(0.0, f64::MAX));
+pub const DEADBAND_POLICY: ParamDoc = doc("deadband", "string", "", Str("ignore"), "a thrust inside a thruster's dead band: ignore (it gives 0 N, and the achieved wrench says so) | nullspace (move the thrust along the null space of T so that thrusters leave the band or stop, the wrench unchanged)", false);
+pub const BATTERY_TIMEOUT: ParamDoc = doc("battery_timeout", "double", "s", Double(5.0), "node: battery_state is stale after this long without a good message (diagnostics WARN; the last good voltage stays in use); > 0", false).bounded(range(0.0, f64::MAX));
+pub const VOLTAGE_FILTER: ParamDoc = doc("voltage_filter", "double", "s", Double(2.0), "node: time constant of the first-order low-pass filter on the battery_state voltage, so that sag under load does not feed back into the thrust; 0 = unfiltered; >= 0", false).bounded(range(0.0, f64::MAX));
+
 pub const URDF_FILE: ParamDoc = doc("urdf_file", "string", "", Str(""), "robot description (plain URDF) that gives the thruster geometry; a relative path is resolved against the params file that sets it (the working directory for -p and --urdf); \"\" = the thrusters.<name> mountings", true);
 pub const USE_ROBOT_DESCRIPTION: ParamDoc = doc("use_robot_description", "bool", "", Bool(false), "node: the geometry comes from the robot_description topic (std_msgs/String, transient_local, as robot_state_publisher publishes it); zero thrust until it arrives; not with urdf_file", true);
 pub const URDF_CONTROL_FRAME: ParamDoc = doc("urdf.control_frame", "string", "", Str("base_link"), "URDF: the link the wrench and its moments are about (need not be the root); body_frame must name the same frame", true);
@@ -196,6 +202,11 @@ pub const PARAMETERS: &[ParamDoc] = &[
     WRENCH_TIMEOUT,
     PUBLISH_THRUSTER_TOPICS,
     USE_SIM_TIME,
+    SUPPLY_VOLTAGE,
+    MAX_CURRENT,
+    DEADBAND_POLICY,
+    BATTERY_TIMEOUT,
+    VOLTAGE_FILTER,
 ];
 
 pub const POSITION: ParamDoc = doc(
@@ -244,8 +255,8 @@ pub const MIN_THRUST: ParamDoc = doc(
     "min_thrust",
     "double",
     "N",
-    NoDefault("required"),
-    "most negative thrust (reverse); <= 0",
+    NoDefault("required (measured curve: its widest)"),
+    "most negative thrust (reverse); <= 0; with a measured curve, the limit at a voltage is the curve's there, narrowed (never widened) by this",
     false,
 )
 .bounded(range(-THRUST_LIMIT, 0.0));
@@ -253,8 +264,8 @@ pub const MAX_THRUST: ParamDoc = doc(
     "max_thrust",
     "double",
     "N",
-    NoDefault("required"),
-    "largest positive thrust; >= 0 and > min_thrust",
+    NoDefault("required (measured curve: its widest)"),
+    "largest positive thrust; >= 0 and > min_thrust; with a measured curve, the limit at a voltage is the curve's there, narrowed (never widened) by this",
     false,
 )
 .bounded(range(0.0, THRUST_LIMIT));
@@ -319,7 +330,7 @@ pub const CURVE_TYPE: ParamDoc = doc(
     "string",
     "",
     NoDefault("required"),
-    "quadratic (f = K n|n|, to revolutions) | table (monotone lookup, thrust to command)",
+    "quadratic (f = K n|n|, to revolutions) | table (monotone lookup, thrust to command) | measured (tables of command, force and current at supply voltages)",
     false,
 );
 pub const K_FORWARD: ParamDoc = doc(
@@ -370,10 +381,16 @@ pub const DEADBAND: ParamDoc = doc(
     "double",
     "N",
     Double(0.0),
-    "|thrust| below this gives the command at 0 N (neutral); >= 0",
+    "quadratic, table: |thrust| up to this gives the command at 0 N (neutral) and the thruster gives 0 N; >= 0 (a measured curve's dead band is its rows of zero force)",
     false,
 )
 .bounded(range(0.0, f64::MAX));
+pub const FORCE_UNIT: ParamDoc = doc("force_unit", "string", "", Str("N"), "measured: unit of the inline tables' force, N | kgf (a CSV file's header names its own: force_kgf or force_n)", false);
+pub const TABLE_VOLTAGE: ParamDoc = doc("tables.<table>.voltage", "double", "V", NoDefault("required for measured"), "measured: the supply voltage this table was measured at; between two tables force and current interpolate linearly in voltage", false).bounded(range(0.0, 1000.0));
+pub const TABLE_FILE: ParamDoc = doc("tables.<table>.file", "string", "", Str(""), "measured: CSV file of the table (columns pwm_us or command, force_kgf or force_n, current_a; a relative path is resolved against the params file that sets it); \"\" = inline rows", false);
+pub const TABLE_ROW_COMMAND: ParamDoc = doc("tables.<table>.command", "double array", "curve unit", NoDefault("inline tables"), "measured, inline: the command of each row (e.g. ESC pulse width)", false);
+pub const TABLE_ROW_FORCE: ParamDoc = doc("tables.<table>.force", "double array", "force_unit", NoDefault("inline tables"), "measured, inline: the thrust of each row; made non-decreasing by pool-adjacent-violators", false);
+pub const TABLE_ROW_CURRENT: ParamDoc = doc("tables.<table>.current", "double array", "A", NoDefault("inline tables"), "measured, inline: the current one thruster draws at each row; >= 0", false);
 
 /// Thrust-curve parameters, `curves.<curve>.<key>`.
 pub const CURVE_PARAMETERS: &[ParamDoc] = &[
@@ -384,6 +401,12 @@ pub const CURVE_PARAMETERS: &[ParamDoc] = &[
     TABLE_COMMAND,
     UNIT,
     DEADBAND,
+    FORCE_UNIT,
+    TABLE_VOLTAGE,
+    TABLE_FILE,
+    TABLE_ROW_COMMAND,
+    TABLE_ROW_FORCE,
+    TABLE_ROW_CURRENT,
 ];
 
 /// Describes a flat parameter name, matching `thrusters.<name>.*`, `thruster_defaults.*`,
@@ -403,7 +426,14 @@ pub fn describe(key: &str) -> Option<ParamDoc> {
             .copied();
     }
     if let Some(rest) = key.strip_prefix("curves.") {
-        let (_, field) = rest.rsplit_once('.')?;
+        let (_, field) = rest.split_once('.')?;
+        if let Some(table_field) = field.strip_prefix("tables.") {
+            let (_, f) = table_field.rsplit_once('.')?;
+            return CURVE_PARAMETERS
+                .iter()
+                .find(|d| d.name.strip_prefix("tables.<table>.") == Some(f))
+                .copied();
+        }
         return CURVE_PARAMETERS.iter().find(|d| d.name == field).copied();
     }
     if let Some(dof) = key.strip_prefix("dof_priority.") {

@@ -21,6 +21,7 @@ pub mod choices;
 mod description;
 pub mod docs;
 pub mod error;
+mod measured_curve;
 mod read;
 mod reader;
 mod thrusters;
@@ -37,7 +38,7 @@ use crate::params::{load_param_files, ParamMap, ParamValue};
 use crate::thruster::Curve;
 use crate::urdf::{FoundBy, Selection};
 
-pub use choices::{Method, SaturationPolicy};
+pub use choices::{DeadbandPolicy, Method, SaturationPolicy};
 pub use docs::{
     describe, ParamDefault, ParamDoc, CURVE_PARAMETERS, PARAMETERS, THRUSTER_DEFAULT_PARAMETERS,
     THRUSTER_PARAMETERS,
@@ -83,6 +84,10 @@ pub struct NodeSettings {
     pub body_frame: String,
     /// s.
     pub wrench_timeout: f64,
+    /// s: `battery_state` is stale after this long without a good message.
+    pub battery_timeout: f64,
+    /// s: time constant of the low-pass filter on the battery voltage; 0 = none.
+    pub voltage_filter: f64,
     pub publish_thruster_topics: bool,
     pub use_sim_time: bool,
 }
@@ -131,6 +136,12 @@ pub struct Config {
     /// Controlled DOFs, in wrench order (sorted, unique).
     pub dofs: Vec<Dof>,
     pub saturation: SaturationPolicy,
+    /// V: the voltage measured curves are evaluated at, unless the node's battery says else.
+    pub supply_voltage: f64,
+    /// A: budget for the total thruster current; 0 = none.
+    pub max_current: f64,
+    /// What a thrust inside a dead band becomes.
+    pub deadband: DeadbandPolicy,
     /// Indexed by [`Dof::index`].
     pub dof_priority: [f64; 6],
     pub svd_floor: f64,
@@ -238,6 +249,14 @@ impl Config {
             );
         }
         m.insert("svd_floor".into(), P::Double(self.svd_floor));
+        m.insert("supply_voltage".into(), P::Double(self.supply_voltage));
+        m.insert("max_current".into(), P::Double(self.max_current));
+        m.insert("deadband".into(), P::String(self.deadband.as_str().into()));
+        m.insert(
+            "battery_timeout".into(),
+            P::Double(self.node.battery_timeout),
+        );
+        m.insert("voltage_filter".into(), P::Double(self.node.voltage_filter));
         m.insert("body_frame".into(), P::String(self.node.body_frame.clone()));
         m.insert("wrench_timeout".into(), P::Double(self.node.wrench_timeout));
         m.insert(
@@ -354,10 +373,20 @@ impl Config {
             .as_ref()
             .and_then(|c| self.curves.get(c))
     }
+
+    /// The thruster's limits at `voltage` (V), N: its `min_thrust`/`max_thrust`, narrowed to
+    /// its measured curve's limits there when it has one.
+    pub fn limits_at(&self, thruster: usize, voltage: f64) -> (f64, f64) {
+        let t = &self.thrusters[thruster];
+        match self.curve_of(thruster).map(|c| c.at(voltage)).and_then(|c| c.limits()) {
+            Some((lo, hi)) => (t.min_thrust.max(lo), t.max_thrust.min(hi)),
+            None => (t.min_thrust, t.max_thrust),
+        }
+    }
 }
 
 /// A curve's parameters, under `curves.<name>.`.
-fn curve_params(curve: &Curve) -> Vec<(&'static str, ParamValue)> {
+fn curve_params(curve: &Curve) -> Vec<(String, ParamValue)> {
     match curve {
         Curve::Quadratic {
             k_forward,
@@ -370,7 +399,10 @@ fn curve_params(curve: &Curve) -> Vec<(&'static str, ParamValue)> {
             ("k_reverse", ParamValue::Double(*k_reverse)),
             ("deadband", ParamValue::Double(*deadband)),
             ("unit", ParamValue::String(unit.clone())),
-        ],
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect(),
         Curve::Table {
             thrust,
             command,
@@ -383,7 +415,31 @@ fn curve_params(curve: &Curve) -> Vec<(&'static str, ParamValue)> {
             ("command", ParamValue::DoubleArray(command.clone())),
             ("deadband", ParamValue::Double(*deadband)),
             ("unit", ParamValue::String(unit.clone())),
-        ],
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect(),
+        Curve::Measured { curve, unit, files } => {
+            let mut p = vec![
+                ("type".to_string(), ParamValue::String("measured".into())),
+                ("unit".to_string(), ParamValue::String(unit.clone())),
+                ("force_unit".to_string(), ParamValue::String("N".into())),
+            ];
+            // `files` is in the order of the tables (by voltage).
+            for ((label, file), table) in files.iter().zip(&curve.tables) {
+                let t = |f: &str| format!("tables.{label}.{f}");
+                p.push((t("voltage"), ParamValue::Double(table.voltage)));
+                match file {
+                    Some(path) => p.push((t("file"), ParamValue::String(path.clone()))),
+                    None => {
+                        p.push((t("command"), ParamValue::DoubleArray(table.command.clone())));
+                        p.push((t("force"), ParamValue::DoubleArray(table.raw_force.clone())));
+                        p.push((t("current"), ParamValue::DoubleArray(table.current.clone())));
+                    }
+                }
+            }
+            p
+        }
     }
 }
 

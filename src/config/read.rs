@@ -9,9 +9,10 @@ use super::docs::{
 };
 use super::reader::Reader;
 use super::thrusters::{read_curve, read_thruster};
+use super::measured_curve::MAX_SUPPLY_VOLTAGE;
 use super::{
-    Config, ConfigError, DescriptionSource, Method, NodeSettings, SaturationPolicy,
-    MAX_DOF_PRIORITY, MAX_THRUSTERS,
+    Config, ConfigError, DeadbandPolicy, DescriptionSource, Method, NodeSettings,
+    SaturationPolicy, MAX_DOF_PRIORITY, MAX_THRUSTERS,
 };
 use crate::dof::Dof;
 use crate::params::{fmt_num, ParamMap, ParamValue};
@@ -37,6 +38,23 @@ pub(super) fn read_config(
         ));
     }
     let node = read_node_settings(&mut r)?;
+    let supply_voltage = r.f64_or("supply_voltage", &docs::SUPPLY_VOLTAGE)?;
+    if !(supply_voltage > 0.0 && supply_voltage <= MAX_SUPPLY_VOLTAGE) {
+        return Err(ConfigError::invalid(
+            "supply_voltage",
+            format!("{} V", fmt_num(supply_voltage)),
+            format!("must be in (0, {MAX_SUPPLY_VOLTAGE}] V"),
+        ));
+    }
+    let max_current = r.f64_or("max_current", &docs::MAX_CURRENT)?;
+    if max_current < 0.0 {
+        return Err(ConfigError::invalid(
+            "max_current",
+            format!("{} A", fmt_num(max_current)),
+            "must be >= 0 A (0 = no budget)",
+        ));
+    }
+    let deadband = read_deadband(&mut r)?;
     // Curves first, so thrusters can refer to them.
     let curves = read_curves(&mut r, map)?;
     let thruster_defaults = read_thruster_defaults(&mut r, map)?;
@@ -77,10 +95,28 @@ pub(super) fn read_config(
     if let Some(key) = map.keys().find(|k| !r.used(k)) {
         return Err(unknown_key(key, &known));
     }
+    if max_current > 0.0 {
+        if let Some(t) = thrusters.iter().find(|t| {
+            t.enabled
+                && !matches!(
+                    t.curve.as_ref().and_then(|c| curves.get(c)),
+                    Some(Curve::Measured { .. })
+                )
+        }) {
+            return Err(ConfigError::invalid(
+                "max_current",
+                format!("{} A", fmt_num(max_current)),
+                format!("needs the current of every enabled thruster, and thruster {} has no measured curve (curves.<curve>.type: measured); set max_current: 0.0 or give it one", t.name),
+            ));
+        }
+    }
     Ok(Config {
         method,
         dofs,
         saturation,
+        supply_voltage,
+        max_current,
+        deadband,
         dof_priority,
         svd_floor,
         thrusters,
@@ -108,6 +144,20 @@ fn read_thruster_defaults(r: &mut Reader<'_>, map: &ParamMap) -> Result<ParamMap
         defaults.insert(doc.name.to_string(), value);
     }
     Ok(defaults)
+}
+
+fn read_deadband(r: &mut Reader<'_>) -> Result<DeadbandPolicy, ConfigError> {
+    let s = r.string_or("deadband", &docs::DEADBAND_POLICY)?;
+    DeadbandPolicy::parse(&s).ok_or_else(|| {
+        ConfigError::invalid(
+            "deadband",
+            format!("\"{s}\""),
+            format!(
+                "is not a dead-band policy; choose one of {}",
+                DeadbandPolicy::choices()
+            ),
+        )
+    })
 }
 
 fn read_method(r: &mut Reader<'_>) -> Result<Method, ConfigError> {
@@ -204,9 +254,27 @@ fn read_node_settings(r: &mut Reader<'_>) -> Result<NodeSettings, ConfigError> {
             "must be greater than 0 s",
         ));
     }
+    let battery_timeout = r.f64_or("battery_timeout", &docs::BATTERY_TIMEOUT)?;
+    if !(battery_timeout > 0.0) {
+        return Err(ConfigError::invalid(
+            "battery_timeout",
+            format!("{} s", fmt_num(battery_timeout)),
+            "must be greater than 0 s",
+        ));
+    }
+    let voltage_filter = r.f64_or("voltage_filter", &docs::VOLTAGE_FILTER)?;
+    if voltage_filter < 0.0 {
+        return Err(ConfigError::invalid(
+            "voltage_filter",
+            format!("{} s", fmt_num(voltage_filter)),
+            "must be >= 0 s (0 = unfiltered)",
+        ));
+    }
     Ok(NodeSettings {
         body_frame,
         wrench_timeout,
+        battery_timeout,
+        voltage_filter,
         publish_thruster_topics: r
             .bool_or("publish_thruster_topics", &docs::PUBLISH_THRUSTER_TOPICS)?,
         use_sim_time: r.bool_or("use_sim_time", &docs::USE_SIM_TIME)?,

@@ -72,6 +72,15 @@ impl<'a> Reader<'a> {
         self.map.contains_key(key)
     }
 
+    /// The given keys that start with `prefix` (without reading them).
+    pub(super) fn keys_with_prefix(&self, prefix: &str) -> Vec<&'a str> {
+        self.map
+            .range(prefix.to_string()..)
+            .map(|(k, _)| k.as_str())
+            .take_while(|k| k.starts_with(prefix))
+            .collect()
+    }
+
     pub(super) fn new(map: &'a ParamMap) -> Reader<'a> {
         Reader {
             map,

@@ -61,7 +61,12 @@ pub(super) fn read_thruster(
             m
         }
     };
-    let (min_thrust, max_thrust) = read_limits(r, name)?;
+    let curve = read_curve_ref(r, name, curves)?;
+    let envelope = match curve.as_ref().and_then(|c| curves.get(c)) {
+        Some(Curve::Measured { curve, .. }) => Some(curve.envelope()),
+        _ => None,
+    };
+    let (min_thrust, max_thrust) = read_limits(r, name, envelope)?;
     let weight = read_weight(r, name)?;
     let enabled = r.bool_or(&pick(r, name, "enabled"), &docs::ENABLED)?;
     let key = pick(r, name, "max_rate");
@@ -73,7 +78,6 @@ pub(super) fn read_thruster(
             "must be >= 0 N/s (0 = no rate limit)",
         ));
     }
-    let curve = read_curve_ref(r, name, curves)?;
     Ok(ThrusterConfig {
         name: name.to_string(),
         mounting,
@@ -196,18 +200,33 @@ fn read_mounting(r: &mut Reader<'_>, name: &str) -> Result<Mounting, ConfigError
 }
 
 /// `(min_thrust, max_thrust)` in N: zero allowed, plausible, and in order. Each comes from the
-/// thruster's block or `thruster_defaults`; an error names the key it came from.
-fn read_limits(r: &mut Reader<'_>, name: &str) -> Result<(f64, f64), ConfigError> {
+/// thruster's block or `thruster_defaults`; an error names the key it came from. With a
+/// measured curve (`envelope`: its widest limits over its voltages) both are optional and
+/// default to the envelope; the limits in force at a voltage are the curve's there, narrowed
+/// by these.
+fn read_limits(
+    r: &mut Reader<'_>,
+    name: &str,
+    envelope: Option<(f64, f64)>,
+) -> Result<(f64, f64), ConfigError> {
     let min_key = pick(r, name, "min_thrust");
     let max_key = pick(r, name, "max_thrust");
-    let min_thrust = r.f64_req(
-        &min_key,
-        "give it, or thruster_defaults.min_thrust: the most negative thrust in N (e.g. -40.0)",
-    )?;
-    let max_thrust = r.f64_req(
-        &max_key,
-        "give it, or thruster_defaults.max_thrust: the largest positive thrust in N (e.g. 50.0)",
-    )?;
+    let (min_thrust, max_thrust) = match envelope {
+        Some((lo, hi)) => (
+            r.f64_opt(&min_key)?.unwrap_or(lo),
+            r.f64_opt(&max_key)?.unwrap_or(hi),
+        ),
+        None => (
+            r.f64_req(
+                &min_key,
+                "give it, or thruster_defaults.min_thrust: the most negative thrust in N (e.g. -40.0)",
+            )?,
+            r.f64_req(
+                &max_key,
+                "give it, or thruster_defaults.max_thrust: the largest positive thrust in N (e.g. 50.0)",
+            )?,
+        ),
+    };
     if min_thrust > 0.0 {
         return Err(ConfigError::invalid(
             min_key,
@@ -301,9 +320,19 @@ pub(super) fn read_curve(r: &mut Reader<'_>, name: &str) -> Result<Curve, Config
     let k = |f: &str| format!("curves.{name}.{f}");
     let ty = r.str_opt(&k("type"))?.ok_or_else(|| ConfigError::Missing {
         key: k("type"),
-        hint: "quadratic or table".into(),
+        hint: "quadratic, table or measured".into(),
     })?;
     let unit = r.str_opt(&k("unit"))?.map(str::to_string);
+    if ty == "measured" {
+        if r.contains(&k("deadband")) {
+            return Err(ConfigError::invalid(
+                k("deadband"),
+                "given",
+                "does not apply to a measured curve: its dead band is the rows that give zero force; remove the key",
+            ));
+        }
+        return super::measured_curve::read_measured(r, name, unit);
+    }
     let deadband = r.f64_or(&k("deadband"), &docs::DEADBAND)?;
     let err = |e: CurveError| ConfigError::invalid(k(e.field), e.value, e.reason);
     match ty {
@@ -336,7 +365,7 @@ pub(super) fn read_curve(r: &mut Reader<'_>, name: &str) -> Result<Curve, Config
         other => Err(ConfigError::invalid(
             k("type"),
             format!("\"{other}\""),
-            "is not a curve type; choose quadratic | table",
+            "is not a curve type; choose quadratic | table | measured",
         )),
     }
 }

@@ -19,6 +19,13 @@ pub fn status_text(allocator: &Allocator) -> String {
             .map_or_else(|| reason.to_string(), str::to_string),
         Status::Saturated => "the desired wrench exceeds the thrust limits; see unallocated".into(),
         Status::Ok => "desired wrench achieved".into(),
+        Status::CurrentLimited => format!(
+            "current-limited: the thrust is scaled to max_current ({} A); see unallocated",
+            allocator.config().max_current
+        ),
+        Status::DeadBand => {
+            "thrusts inside the thrusters' dead bands are not produced; see unallocated".into()
+        }
     }
 }
 
@@ -33,8 +40,13 @@ fn by_dof(config: &Config, v: &[f64]) -> Value {
 /// The allocator's last allocation with the keys of `allocate --json`.
 pub fn allocation_json(config: &Config, allocator: &mut Allocator) -> Value {
     let commands = allocator.commands().to_vec();
+    allocator.currents();
     let units = allocator.command_units();
     let a = allocator.last();
+    let voltage = allocator.voltage();
+    let limits: Vec<(f64, f64)> = (0..config.thrusters.len())
+        .map(|i| config.limits_at(i, voltage))
+        .collect();
     let n = config.thrusters.len();
     let curve = |i: usize, v: Value| {
         if config.curve_of(i).is_some() {
@@ -58,6 +70,12 @@ pub fn allocation_json(config: &Config, allocator: &mut Allocator) -> Value {
         "status": a.status.as_str(),
         "status_text": status_text(allocator),
         "iterations": a.iterations,
+        "supply_voltage": voltage,
+        "current": a.current,
+        "total_current": a.total_current,
+        "max_current": config.max_current,
+        "min_thrust": limits.iter().map(|l| l.0).collect::<Vec<_>>(),
+        "max_thrust": limits.iter().map(|l| l.1).collect::<Vec<_>>(),
     })
 }
 

@@ -23,6 +23,8 @@ const STATUS_SATURATED: u8 = 1;
 const STATUS_FALLBACK: u8 = 2;
 const STATUS_REJECTED_INPUT: u8 = 3;
 const STATUS_FAILED: u8 = 6;
+const STATUS_CURRENT_LIMITED: u8 = 7;
+const STATUS_DEAD_BAND: u8 = 8;
 
 /// Messages of the bag being written, kept until [`BagOut::finish`] writes them in time order.
 pub struct BagOut {
@@ -120,6 +122,8 @@ impl BagOut {
                 let code = match a.status {
                     Status::Ok => STATUS_OK,
                     Status::Saturated => STATUS_SATURATED,
+                    Status::CurrentLimited => STATUS_CURRENT_LIMITED,
+                    Status::DeadBand => STATUS_DEAD_BAND,
                     Status::Fallback { .. } => STATUS_FALLBACK,
                 };
                 m.desired = sample.wrench;

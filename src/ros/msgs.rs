@@ -188,6 +188,8 @@ impl AllocationStatus {
     pub const STATUS_WATCHDOG: u8 = 4;
     pub const STATUS_IDLE: u8 = 5;
     pub const STATUS_FAILED: u8 = 6;
+    pub const STATUS_CURRENT_LIMITED: u8 = 7;
+    pub const STATUS_DEAD_BAND: u8 = 8;
 
     /// (name, ROS type, value) of the constants, in `.msg` order.
     pub const CONSTANTS: &'static [(&'static str, &'static str, u8)] = &[
@@ -202,6 +204,12 @@ impl AllocationStatus {
         ("STATUS_WATCHDOG", "uint8", Self::STATUS_WATCHDOG),
         ("STATUS_IDLE", "uint8", Self::STATUS_IDLE),
         ("STATUS_FAILED", "uint8", Self::STATUS_FAILED),
+        (
+            "STATUS_CURRENT_LIMITED",
+            "uint8",
+            Self::STATUS_CURRENT_LIMITED,
+        ),
+        ("STATUS_DEAD_BAND", "uint8", Self::STATUS_DEAD_BAND),
     ];
 
     /// (field name, ROS type) in `.msg` order.

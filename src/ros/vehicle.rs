@@ -40,6 +40,10 @@ pub fn startup_params(args: &RosArgs, id: &NodeIdentity) -> Result<ParamMap, Nod
 pub enum Outcome {
     Ok,
     Saturated,
+    /// `max_current` bounds the thrust.
+    CurrentLimited,
+    /// Thrusts inside dead bands are not produced; the wrench is missed by them.
+    DeadBand,
     /// The configured method could not answer; another one produced the output.
     Fallback(FallbackReason),
     /// No usable output: the node commands zero thrust instead.
@@ -59,6 +63,9 @@ pub struct Solution {
     pub iterations: u32,
     /// Wall time of the allocator call, µs.
     pub solve_time_us: f64,
+    /// A per thruster (0 without a measured curve) and their total.
+    pub current: Vec<f64>,
+    pub total_current: f64,
 }
 
 /// A validated configuration with its built allocator and its standing output.
@@ -73,6 +80,10 @@ pub struct Vehicle {
     unconfigured: Vec<Dof>,
     /// Command of each thruster at zero thrust (a table curve's neutral, e.g. 1500 µs).
     zero_command: Vec<f64>,
+    /// Thrust limits of each thruster at the supply voltage, N (file order).
+    limits: Vec<(f64, f64)>,
+    /// Whether some thruster has current data (then the current is reported).
+    has_current: bool,
     /// The standing output, overwritten in place by [`Vehicle::solve`] and
     /// [`Vehicle::command_zero`] (no allocation per wrench).
     solution: Solution,
@@ -95,9 +106,14 @@ impl Vehicle {
             .into_iter()
             .filter(|d| !config.dofs.contains(d))
             .collect();
-        let zero_command: Vec<f64> = (0..config.thrusters.len())
-            .map(|i| config.curve_of(i).map_or(0.0, |c| c.command(0.0)))
+        let zero_command = zero_commands(&allocator);
+        let limits = (0..config.thrusters.len())
+            .map(|i| config.limits_at(i, allocator.voltage()))
             .collect();
+        let has_current = allocator
+            .curves_at()
+            .iter()
+            .any(|c| c.as_ref().is_some_and(|c| c.current(0.0).is_some()));
         let n = names.len();
         let solution = Solution {
             thrust: vec![0.0; n],
@@ -108,6 +124,8 @@ impl Vehicle {
             method_used: config.method.as_str(),
             iterations: 0,
             solve_time_us: 0.0,
+            current: vec![0.0; n],
+            total_current: 0.0,
         };
         Ok(Vehicle {
             config,
@@ -118,8 +136,50 @@ impl Vehicle {
             uncontrollable,
             unconfigured,
             zero_command,
+            limits,
+            has_current,
             solution,
         })
+    }
+
+    /// V: the supply voltage the curves are evaluated at.
+    pub fn voltage(&self) -> f64 {
+        self.allocator.voltage()
+    }
+
+    /// Whether the voltage lies outside a measured curve's tables (the nearest is used).
+    pub fn voltage_clamped(&self) -> bool {
+        self.allocator.voltage_clamped()
+    }
+
+    /// Evaluates the thrusters' curves at `voltage` (V): the limits, the dead bands, the
+    /// currents and the neutral commands follow from the next allocation on.
+    pub fn set_voltage(&mut self, voltage: f64) {
+        self.allocator.set_voltage(voltage);
+        self.zero_command = zero_commands(&self.allocator);
+        for (i, l) in self.limits.iter_mut().enumerate() {
+            *l = self.config.limits_at(i, voltage);
+        }
+    }
+
+    /// Thrust limits of each thruster at the supply voltage, N.
+    pub fn limits(&self) -> &[(f64, f64)] {
+        &self.limits
+    }
+
+    /// A: the total current of the standing output.
+    pub fn total_current(&self) -> f64 {
+        self.solution.total_current
+    }
+
+    /// A: `max_current` (0 = no budget).
+    pub fn max_current(&self) -> f64 {
+        self.config.max_current
+    }
+
+    /// Whether some thruster has current data.
+    pub fn has_current(&self) -> bool {
+        self.has_current
     }
 
     /// Validates `map` for a parameter change in the running node and builds the allocator.
@@ -210,6 +270,8 @@ impl Vehicle {
 
     fn zero_into(s: &mut Solution, zero_command: &[f64], method: &'static str) {
         s.thrust.fill(0.0);
+        s.current.fill(0.0);
+        s.total_current = 0.0;
         s.command.copy_from_slice(zero_command);
         s.saturated.fill(false);
         s.achieved = [0.0; 6];
@@ -255,6 +317,8 @@ impl Vehicle {
                 s.outcome = match &a.status {
                     Status::Ok => Outcome::Ok,
                     Status::Saturated => Outcome::Saturated,
+                    Status::CurrentLimited => Outcome::CurrentLimited,
+                    Status::DeadBand => Outcome::DeadBand,
                     Status::Fallback { reason } => Outcome::Fallback(*reason),
                 };
                 s.method_used = a.method_used.as_str();
@@ -268,6 +332,11 @@ impl Vehicle {
                 self.solution.command.copy_from_slice(commands);
             } else {
                 wrong_length = Some(n);
+            }
+            if self.has_current && wrong_length.is_none() {
+                let a = self.allocator.currents();
+                self.solution.current.copy_from_slice(&a.current);
+                self.solution.total_current = a.total_current;
             }
         }
         let unsafe_output = match wrong_length {
@@ -292,8 +361,8 @@ impl Vehicle {
     /// Clamps each thrust of the standing output exactly into its limits (the check allows
     /// [`LIMIT_SLACK_N`] of rounding; the published value never exceeds a limit).
     fn clamp(&mut self) {
-        for (f, t) in self.solution.thrust.iter_mut().zip(&self.config.thrusters) {
-            *f = f.clamp(t.min_thrust, t.max_thrust);
+        for (f, &(lo, hi)) in self.solution.thrust.iter_mut().zip(&self.limits) {
+            *f = f.clamp(lo, hi);
         }
     }
 
@@ -315,16 +384,34 @@ impl Vehicle {
                     t.name
                 ));
             }
-            if f < t.min_thrust - LIMIT_SLACK_N || f > t.max_thrust + LIMIT_SLACK_N {
+            let (lo, hi) = self.limits[i];
+            if f < lo - LIMIT_SLACK_N || f > hi + LIMIT_SLACK_N {
                 return Err(format!(
-                    "{}: thrust {f} N outside [{}, {}] N",
-                    t.name, t.min_thrust, t.max_thrust
+                    "{}: thrust {f} N outside [{lo}, {hi}] N (the limits at {} V)",
+                    t.name,
+                    self.voltage()
                 ));
             }
             if !t.enabled && f != 0.0 {
                 return Err(format!("{}: disabled but commanded {f} N", t.name));
             }
         }
+        let budget = self.config.max_current;
+        if budget > 0.0 && !(s.total_current <= budget * (1.0 + 1e-9)) {
+            return Err(format!(
+                "total current {} A exceeds max_current {budget} A",
+                s.total_current
+            ));
+        }
         Ok(())
     }
+}
+
+/// Each thruster's command at zero thrust, at the allocator's voltage.
+fn zero_commands(allocator: &Allocator) -> Vec<f64> {
+    allocator
+        .curves_at()
+        .iter()
+        .map(|c| c.as_ref().map_or(0.0, |c| c.command(0.0)))
+        .collect()
 }

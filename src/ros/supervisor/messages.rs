@@ -70,6 +70,16 @@ pub enum Text<'a> {
     },
     /// The same, in the diagnostic summary.
     SaturatedSummary(SaturatedNames<'a>),
+    /// The thrust scaled to the current budget (A).
+    CurrentLimited {
+        total: f64,
+        budget: f64,
+        worst_residual: f64,
+    },
+    /// Thrusts inside dead bands not produced.
+    DeadBand {
+        worst_residual: f64,
+    },
     Fallback(FallbackReason),
     Failed(&'a str),
     Rejected(&'a str),
@@ -143,6 +153,18 @@ impl fmt::Display for Text<'_> {
                 "saturated: {names} at a limit; worst unallocated {worst_residual:.3} (N or N·m)"
             ),
             Text::SaturatedSummary(names) => write!(f, "saturated: {names} at a limit"),
+            Text::CurrentLimited {
+                total,
+                budget,
+                worst_residual,
+            } => write!(
+                f,
+                "current-limited: {total:.2} A of max_current {budget} A; worst unallocated {worst_residual:.3} (N or N·m)"
+            ),
+            Text::DeadBand { worst_residual } => write!(
+                f,
+                "dead band: thrusts inside the thrusters' dead bands are not produced; worst unallocated {worst_residual:.3} (N or N·m)"
+            ),
             Text::Fallback(reason) => write!(f, "fallback: {reason}"),
             Text::Failed(reason) => {
                 write!(f, "allocation failed: {reason}; zero thrust commanded")

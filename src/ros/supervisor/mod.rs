@@ -327,6 +327,22 @@ impl Supervisor {
                 },
                 Some((LogLevel::Warn, "saturated")),
             ),
+            Outcome::CurrentLimited => (
+                AllocationStatus::STATUS_CURRENT_LIMITED,
+                Text::CurrentLimited {
+                    total: v.total_current(),
+                    budget: v.max_current(),
+                    worst_residual: messages::worst_residual(desired, &s.achieved),
+                },
+                Some((LogLevel::Warn, "current_limited")),
+            ),
+            Outcome::DeadBand => (
+                AllocationStatus::STATUS_DEAD_BAND,
+                Text::DeadBand {
+                    worst_residual: messages::worst_residual(desired, &s.achieved),
+                },
+                None,
+            ),
             Outcome::Fallback(reason) => (
                 AllocationStatus::STATUS_FALLBACK,
                 Text::Fallback(*reason),
@@ -532,6 +548,14 @@ impl Supervisor {
             (Mode::Idle, _) => (DiagnosticStatus::OK, Text::Static(messages::IDLE)),
             (_, Outcome::Fallback(reason)) => (DiagnosticStatus::WARN, Text::Fallback(*reason)),
             (_, Outcome::Saturated) => (DiagnosticStatus::WARN, Text::SaturatedSummary(saturated)),
+            (_, Outcome::CurrentLimited) => (
+                DiagnosticStatus::WARN,
+                Text::CurrentLimited {
+                    total: self.vehicle.total_current(),
+                    budget: self.vehicle.max_current(),
+                    worst_residual: messages::worst_residual(&self.last_desired, &self.vehicle.solution().achieved),
+                },
+            ),
             _ => (DiagnosticStatus::OK, Text::Static(messages::OK)),
         }
     }

@@ -1,6 +1,18 @@
 //! Thrust → command mappings, applied after the allocator (paper Fig. 1).
+//!
+//! A [`Curve`] is what a `curves.<name>` block configures: a propeller model, a table, or a
+//! [`measured`] curve (tables at several supply voltages, with currents). The allocator and
+//! the node use a curve evaluated at the supply voltage, [`CurveAt`]: the command for a
+//! thrust, the thrust the thruster really gives (its dead band), the current it draws and its
+//! thrust limits at that voltage. [`csv`] reads a measured table from a file.
+
+pub mod csv;
+pub mod measured;
+
+use std::sync::Arc;
 
 use crate::params::ParamValue;
+pub use measured::{AtVoltage, Measured, Rows, Table, TableError};
 
 /// A configuration error in a curve, before it is given its parameter path.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +50,83 @@ pub enum Curve {
         unit: String,
         neutral: f64,
     },
+    /// Measured tables (command, force, current) at one or more supply voltages; the command
+    /// and the current depend on the voltage ([`Curve::at`]).
+    Measured {
+        curve: Arc<Measured>,
+        unit: String,
+        /// The params-file form of each table, in the order of `curve.tables`, for
+        /// [`crate::config::Config::to_params`]: `(label, file)`, `None` for inline rows.
+        files: Vec<(String, Option<String>)>,
+    },
+}
+
+/// A curve at one supply voltage: what each tick uses.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CurveAt {
+    /// A propeller model or table: the same at every voltage.
+    Fixed(Curve),
+    Measured(AtVoltage),
+}
+
+impl CurveAt {
+    /// The command for thrust `f` N.
+    #[inline]
+    pub fn command(&self, f: f64) -> f64 {
+        match self {
+            CurveAt::Fixed(c) => c.command(f),
+            CurveAt::Measured(m) => m.command(f),
+        }
+    }
+
+    /// The thrust the thruster gives when asked for `f` N (within its limits): 0 inside its
+    /// dead band.
+    #[inline]
+    pub fn produced(&self, f: f64) -> f64 {
+        match self {
+            CurveAt::Fixed(Curve::Quadratic { deadband, .. })
+            | CurveAt::Fixed(Curve::Table { deadband, .. }) => {
+                if f.abs() <= *deadband {
+                    0.0
+                } else {
+                    f
+                }
+            }
+            CurveAt::Fixed(Curve::Measured { .. }) => f,
+            CurveAt::Measured(m) => m.produced(f),
+        }
+    }
+
+    /// N: `(below, above)`, the thrusts strictly between which (0 apart) are not produced.
+    pub fn deadband(&self) -> (f64, f64) {
+        match self {
+            CurveAt::Fixed(Curve::Quadratic { deadband, .. })
+            | CurveAt::Fixed(Curve::Table { deadband, .. }) => {
+                // |f| <= deadband is not produced: the open interval just past it.
+                let d = if *deadband > 0.0 { deadband.next_up() } else { 0.0 };
+                (-d, d)
+            }
+            CurveAt::Fixed(Curve::Measured { .. }) => (0.0, 0.0),
+            CurveAt::Measured(m) => m.deadband,
+        }
+    }
+
+    /// A drawn at thrust `f` N, where the curve has current data.
+    #[inline]
+    pub fn current(&self, f: f64) -> Option<f64> {
+        match self {
+            CurveAt::Fixed(_) => None,
+            CurveAt::Measured(m) => Some(m.current(f)),
+        }
+    }
+
+    /// N: the thrust limits at this voltage, where the curve has them.
+    pub fn limits(&self) -> Option<(f64, f64)> {
+        match self {
+            CurveAt::Fixed(_) => None,
+            CurveAt::Measured(m) => Some((m.min_thrust(), m.max_thrust())),
+        }
+    }
 }
 
 impl Curve {
@@ -129,7 +218,29 @@ impl Curve {
         })
     }
 
-    /// The command for a thrust in N. Always finite for a finite thrust.
+    /// A measured curve. `files` gives each table's label and file (see [`Curve::Measured`]).
+    pub fn measured(
+        curve: Measured,
+        unit: Option<String>,
+        files: Vec<(String, Option<String>)>,
+    ) -> Curve {
+        Curve::Measured {
+            curve: Arc::new(curve),
+            unit: unit.unwrap_or_else(|| "us".into()),
+            files,
+        }
+    }
+
+    /// The curve at supply voltage `voltage` (V).
+    pub fn at(&self, voltage: f64) -> CurveAt {
+        match self {
+            Curve::Measured { curve, .. } => CurveAt::Measured(curve.at(voltage)),
+            c => CurveAt::Fixed(c.clone()),
+        }
+    }
+
+    /// The command for a thrust in N. Always finite for a finite thrust. A measured curve
+    /// answers at its highest measured voltage; use [`Curve::at`] for a given voltage.
     pub fn command(&self, f: f64) -> f64 {
         match self {
             Curve::Quadratic {
@@ -159,12 +270,15 @@ impl Curve {
                     interpolate(thrust, command, f)
                 }
             }
+            Curve::Measured { curve, .. } => curve.at(curve.voltage_range().1).command(f),
         }
     }
 
     pub fn unit(&self) -> &str {
         match self {
-            Curve::Quadratic { unit, .. } | Curve::Table { unit, .. } => unit,
+            Curve::Quadratic { unit, .. }
+            | Curve::Table { unit, .. }
+            | Curve::Measured { unit, .. } => unit,
         }
     }
 }

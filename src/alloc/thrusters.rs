@@ -1,0 +1,139 @@
+//! What the thrusters really do at the supply voltage, applied to every engine's answer: the
+//! dead band (a thrust a thruster does not produce is 0 N) and the current budget
+//! (`max_current`: the thrust scaled along its direction until the total current fits).
+//!
+//! Built per voltage ([`Models::new`]): each thruster's curve evaluated there
+//! ([`crate::thruster::CurveAt`]). Per call, only the enabled thrusters' columns are touched.
+
+use crate::config::Config;
+use crate::thruster::CurveAt;
+
+/// Relative slack of the budget test: a total within `B (1 + this)` counts as within.
+pub const CURRENT_TOLERANCE: f64 = 1e-12;
+
+/// The thrusters' curves at one voltage.
+pub struct Models {
+    /// V, as asked.
+    pub voltage: f64,
+    /// Per thruster, file order.
+    pub at: Vec<Option<CurveAt>>,
+    /// Per enabled thruster (engine column): the thrusts strictly between which (0 apart) it
+    /// gives nothing.
+    band: Vec<(f64, f64)>,
+    pub has_band: bool,
+    /// File index of each enabled thruster.
+    enabled: Vec<usize>,
+    /// A; 0 = no budget.
+    pub max_current: f64,
+    /// Per enabled thruster: the thrust before scaling (budget search).
+    base: Vec<f64>,
+}
+
+impl Models {
+    pub fn new(config: &Config, voltage: f64) -> Models {
+        let n = config.thrusters.len();
+        let at: Vec<Option<CurveAt>> = (0..n)
+            .map(|i| config.curve_of(i).map(|c| c.at(voltage)))
+            .collect();
+        let enabled = config.enabled_indices();
+        let band: Vec<(f64, f64)> = enabled
+            .iter()
+            .map(|&i| at[i].as_ref().map_or((0.0, 0.0), |c| c.deadband()))
+            .collect();
+        Models {
+            voltage,
+            has_band: band.iter().any(|&(lo, hi)| lo < 0.0 || hi > 0.0),
+            base: vec![0.0; enabled.len()],
+            at,
+            band,
+            enabled,
+            max_current: config.max_current,
+        }
+    }
+
+    /// Whether a thruster's curve was evaluated outside its measured voltages (clamped).
+    pub fn clamped(&self) -> bool {
+        self.at
+            .iter()
+            .any(|c| matches!(c, Some(CurveAt::Measured(m)) if m.clamped()))
+    }
+
+    /// Zeroes each thrust (engine columns) its thruster does not produce; whether any was.
+    #[inline]
+    pub fn apply_deadband(&self, f: &mut [f64]) -> bool {
+        let mut any = false;
+        for (f, &(lo, hi)) in f.iter_mut().zip(&self.band) {
+            if *f > lo && *f < hi && *f != 0.0 {
+                *f = 0.0;
+                any = true;
+            }
+        }
+        any
+    }
+
+    /// A drawn by the enabled thrusters at thrust `f` (engine columns; 0 for a thruster
+    /// without current data).
+    pub fn total_current(&self, f: &[f64]) -> f64 {
+        f.iter()
+            .zip(&self.enabled)
+            .map(|(&f, &i)| self.at[i].as_ref().and_then(|c| c.current(f)).unwrap_or(0.0))
+            .sum()
+    }
+
+    /// The current of each thruster (file order) at `thrust` (file order), into `out`; their
+    /// sum. A disabled thruster, or one without current data, draws 0 A here.
+    pub fn currents(&self, thrust: &[f64], out: &mut [f64]) -> f64 {
+        let mut total = 0.0;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.at[i]
+                .as_ref()
+                .and_then(|c| c.current(thrust[i]))
+                .unwrap_or(0.0);
+            total += *o;
+        }
+        total
+    }
+
+    /// Keeps the total current within the budget: if `f` (engine columns, within their
+    /// limits, dead band applied) draws more than `max_current`, it becomes the produced
+    /// thrust of `s f` for the largest `s` in [0, 1] found whose current fits (a bracketing
+    /// search that only ever returns a fitting `s`). Whether it scaled.
+    pub fn limit_current(&mut self, f: &mut [f64]) -> bool {
+        let budget = self.max_current;
+        if budget <= 0.0 {
+            return false;
+        }
+        let fits = |total: f64| total <= budget * (1.0 + CURRENT_TOLERANCE);
+        if fits(self.total_current(f)) {
+            return false;
+        }
+        self.base.copy_from_slice(f);
+        // I(lo) fits, I(hi) does not; I(0) is the idle current.
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if !(mid > lo && mid < hi) {
+                break;
+            }
+            self.scaled(mid, f);
+            if fits(self.total_current(f)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        self.scaled(lo, f);
+        true
+    }
+
+    /// `f` = the produced thrust of `s` × the saved base thrust.
+    fn scaled(&self, s: f64, f: &mut [f64]) {
+        for ((f, &b), &i) in f.iter_mut().zip(&self.base).zip(&self.enabled) {
+            let v = s * b;
+            *f = match &self.at[i] {
+                Some(c) => c.produced(v),
+                None => v,
+            };
+        }
+    }
+}
