@@ -1,0 +1,231 @@
+//! Measured T200 curves, the supply voltage, the current budget and the dead band: golden
+//! values against Blue Robotics' sheets (data/t200/), and properties of every method.
+
+mod common;
+
+use proptest::prelude::*;
+use rov_thrust_allocator::alloc::{Allocator, Status};
+use rov_thrust_allocator::config::{Config, DeadbandPolicy, Method, SaturationPolicy};
+use rov_thrust_allocator::thruster::{Curve, CurveAt};
+
+/// Force (N) and current (A) of one sheet, as the CSV has them, by pulse width.
+struct Sheet {
+    voltage: f64,
+    pwm: Vec<f64>,
+    force: Vec<f64>,
+    current: Vec<f64>,
+}
+
+fn sheet(v: u32) -> Sheet {
+    let text = std::fs::read_to_string(common::repo(&format!("data/t200/t200_{v}V.csv")))
+        .expect("sheet");
+    let mut s = Sheet {
+        voltage: v as f64,
+        pwm: vec![],
+        force: vec![],
+        current: vec![],
+    };
+    for line in text.lines().skip(1) {
+        let c: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        s.pwm.push(c[0]);
+        s.current.push(c[2]);
+        s.force.push(c[5] * 9.80665);
+    }
+    s
+}
+
+/// The isotonic fit by its min-max formula, fit_i = max_{j<=i} min_{k>=i} mean(y[j..=k]):
+/// another way to the least-squares monotone fit than the crate's pool-adjacent-violators.
+fn isotonic_by_formula(y: &[f64]) -> Vec<f64> {
+    let n = y.len();
+    let mut prefix = vec![0.0; n + 1];
+    for i in 0..n {
+        prefix[i + 1] = prefix[i] + y[i];
+    }
+    let mean = |j: usize, k: usize| (prefix[k + 1] - prefix[j]) / (k + 1 - j) as f64;
+    (0..n)
+        .map(|i| {
+            (0..=i)
+                .map(|j| (i..n).map(|k| mean(j, k)).fold(f64::INFINITY, f64::min))
+                .fold(f64::NEG_INFINITY, f64::max)
+        })
+        .collect()
+}
+
+fn t200() -> Curve {
+    let config = common::load("params/bluerov2_heavy.yaml");
+    config.curves["t200"].clone()
+}
+
+fn measured(c: &Curve, v: f64) -> rov_thrust_allocator::thruster::AtVoltage {
+    match c.at(v) {
+        CurveAt::Measured(m) => m,
+        other => panic!("not measured: {other:?}"),
+    }
+}
+
+const SHEETS: [u32; 6] = [10, 12, 14, 16, 18, 20];
+
+#[test]
+fn at_each_sheet_voltage_force_and_current_are_the_sheet_after_the_monotone_fix() {
+    let c = t200();
+    let mut fixed_rows = 0;
+    for v in SHEETS {
+        let s = sheet(v);
+        let fit = isotonic_by_formula(&s.force);
+        let at = measured(&c, s.voltage);
+        assert!(!at.clamped());
+        for i in 0..s.pwm.len() {
+            let f = at.force_at(s.pwm[i]);
+            assert!((f - fit[i]).abs() <= 1e-9, "{v} V, {} us: {f} vs {}", s.pwm[i], fit[i]);
+            assert_eq!(at.current_at(s.pwm[i]), s.current[i], "{v} V, {} us", s.pwm[i]);
+            if (fit[i] - s.force[i]).abs() > 1e-9 {
+                fixed_rows += 1;
+            }
+        }
+    }
+    // The README of the data: one or two rows out of order at 10, 12, 14 and 18 V.
+    assert!((4..=12).contains(&fixed_rows), "{fixed_rows} rows changed by the fix");
+}
+
+#[test]
+fn between_sheets_force_and_current_interpolate_linearly_in_voltage() {
+    let c = t200();
+    let (a, b) = (sheet(14), sheet(16));
+    let (fa, fb) = (isotonic_by_formula(&a.force), isotonic_by_formula(&b.force));
+    let at = measured(&c, 14.8);
+    // 14.8 V is 0.4 of the way from 14 V to 16 V.
+    for i in 0..a.pwm.len() {
+        let want = 0.6 * fa[i] + 0.4 * fb[i];
+        assert!((at.force_at(a.pwm[i]) - want).abs() < 1e-9);
+        let want = 0.6 * a.current[i] + 0.4 * b.current[i];
+        assert!((at.current_at(a.pwm[i]) - want).abs() < 1e-9);
+    }
+    // The command of a thrust gives back that thrust.
+    for f in [-30.0, -5.0, -0.6, 0.6, 3.0, 12.5, 40.0] {
+        let cmd = at.command(f);
+        assert!((at.force_at(cmd) - f).abs() < 1e-9, "{f} N -> {cmd} us");
+    }
+}
+
+#[test]
+fn the_limits_at_13_v_lie_between_the_12_and_14_v_sheets() {
+    let c = t200();
+    let (lo12, hi12) = (sheet(12).force[0], *sheet(12).force.last().unwrap());
+    let (lo14, hi14) = (sheet(14).force[0], *sheet(14).force.last().unwrap());
+    let at = measured(&c, 13.0);
+    assert!(at.max_thrust() > hi12 && at.max_thrust() < hi14, "{}", at.max_thrust());
+    assert!(at.min_thrust() < lo12 && at.min_thrust() > lo14, "{}", at.min_thrust());
+    // And the allocator's limits follow: the params file gives none of its own.
+    let mut config = common::load("params/bluerov2_heavy.yaml");
+    config.supply_voltage = 13.0;
+    let allocator = Allocator::new(&config).unwrap();
+    let (min, max) = allocator.limits();
+    assert!(min.iter().all(|&m| m == at.min_thrust()));
+    assert!(max.iter().all(|&m| m == at.max_thrust()));
+}
+
+#[test]
+fn the_16_v_sheet_gives_what_the_old_hand_made_table_got_wrong() {
+    // The table these files used to ship mapped 10 N to 1660 us and 20 N to 1740 us.
+    let at = measured(&t200(), 16.0);
+    assert!((at.force_at(1660.0) - 12.5).abs() < 0.05, "{}", at.force_at(1660.0));
+    assert!((at.force_at(1740.0) - 23.8).abs() < 0.05, "{}", at.force_at(1740.0));
+    // The dead band: 1472-1528 us give 0 N; neutral is their middle.
+    assert_eq!(at.neutral, 1500.0);
+    assert_eq!(at.force_at(1472.0), 0.0);
+    assert_eq!(at.force_at(1528.0), 0.0);
+    assert!(at.force_at(1532.0) > 0.0 && at.force_at(1468.0) < 0.0);
+}
+
+#[test]
+fn outside_the_measured_voltages_the_nearest_sheet_is_used_and_said() {
+    let mut config = common::load("params/bluerov2_heavy.yaml");
+    config.supply_voltage = 25.0;
+    let allocator = Allocator::new(&config).unwrap();
+    assert!(allocator.voltage_clamped());
+    assert_eq!(allocator.limits().1[0], measured(&t200(), 20.0).max_thrust());
+}
+
+#[test]
+fn a_small_wrench_inside_the_dead_bands_is_reported_as_not_produced() {
+    // surge 0.4 N on the Heavy asks each horizontal thruster for 0.07 N, which no T200 gives.
+    let config = common::load("params/bluerov2_heavy.yaml");
+    for method in common::ALL_METHODS {
+        let mut a = Allocator::new(&common::with_method(&config, method)).unwrap();
+        let out = a.allocate_wrench(&[0.4, 0.0, 0.0, 0.0, 0.0, 0.0], None).unwrap();
+        assert_eq!(out.status, Status::DeadBand, "{method}");
+        assert!(out.thrust.iter().all(|&f| f == 0.0), "{method}: {:?}", out.thrust);
+        assert_eq!(out.achieved[0], 0.0);
+        assert_eq!(out.unallocated[0], 0.4);
+    }
+}
+
+#[test]
+fn max_current_needs_a_measured_curve_on_every_enabled_thruster() {
+    let mut map = common::params("params/ukwial.yaml");
+    common::set(&mut map, "max_current", rov_thrust_allocator::params::ParamValue::Double(10.0));
+    let e = Config::from_params(&map).unwrap_err().to_string();
+    assert!(e.starts_with("max_current (10 A) needs the current of every enabled thruster"), "{e}");
+}
+
+/// Every (method, policy) the node can run on the Heavy.
+fn engines() -> Vec<(Method, SaturationPolicy)> {
+    let mut v = vec![(Method::Qp, SaturationPolicy::Redistribute), (Method::Wls, SaturationPolicy::Redistribute)];
+    for m in [Method::Pseudoinverse, Method::Svd, Method::Walsh] {
+        for p in [SaturationPolicy::Clip, SaturationPolicy::Scale, SaturationPolicy::Redistribute] {
+            v.push((m, p));
+        }
+    }
+    v
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn every_method_keeps_the_budget_the_limits_and_reports_what_the_thrusters_give(
+        raw in prop::array::uniform6(-1.0f64..1.0),
+        size in prop_oneof![Just(0.3), Just(5.0), Just(60.0), Just(400.0)],
+        voltage in 9.0f64..21.0,
+        budget in prop_oneof![Just(0.0), 2.0f64..150.0],
+        engine in 0usize..11,
+    ) {
+        let (method, policy) = engines()[engine];
+        let mut config = common::load("params/bluerov2_heavy.yaml");
+        config.method = method;
+        config.saturation = policy;
+        config.supply_voltage = voltage;
+        config.max_current = budget;
+        config.deadband = DeadbandPolicy::Ignore;
+        let curve = t200();
+        let at = curve.at(voltage);
+        let (lo, hi) = at.limits().unwrap();
+        let t = config.full_matrix();
+        let mut a = Allocator::new(&config).unwrap();
+        let wrench: [f64; 6] = std::array::from_fn(|i| raw[i] * size);
+        a.allocate_wrench(&wrench, None).unwrap();
+        let out = a.currents().clone();
+        let mut total = 0.0;
+        for (i, &f) in out.thrust.iter().enumerate() {
+            prop_assert!(f.is_finite());
+            prop_assert!(f >= lo && f <= hi, "{f} N outside [{lo}, {hi}] at {voltage} V");
+            // What the thruster gives: a thrust inside the dead band would not be produced.
+            prop_assert_eq!(at.produced(f), f);
+            let current = at.current(f).unwrap();
+            prop_assert!((out.current[i] - current).abs() <= 1e-12);
+            total += current;
+        }
+        prop_assert!((out.total_current - total).abs() <= 1e-9);
+        if budget > 0.0 {
+            prop_assert!(total <= budget * (1.0 + 1e-9), "{total} A > {budget} A ({method}, {policy})");
+        }
+        for r in 0..6 {
+            let tf: f64 = (0..8).map(|c| t[(r, c)] * out.thrust[c]).sum();
+            prop_assert!((out.achieved6[r] - tf).abs() <= 1e-9 * (1.0 + tf.abs()));
+        }
+        if out.status == Status::Ok {
+            prop_assert!(out.unallocated.iter().all(|u| u.abs() <= 1e-6 * (1.0 + size)));
+        }
+    }
+}
