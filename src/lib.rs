@@ -30,6 +30,7 @@
 //! 8. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
 
 pub mod alloc;
+pub mod battery;
 pub mod cli;
 pub mod config;
 pub mod dof;

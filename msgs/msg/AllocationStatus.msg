@@ -9,6 +9,8 @@ uint8 STATUS_REJECTED_INPUT=3     # last wrench rejected (non-finite, wrong fram
 uint8 STATUS_WATCHDOG=4           # no valid wrench within wrench_timeout: zero thrust commanded
 uint8 STATUS_IDLE=5               # started, no wrench received yet: zero thrust commanded
 uint8 STATUS_FAILED=6             # allocation failed (allocator error or output refused by the node's check): zero thrust commanded
+uint8 STATUS_CURRENT_LIMITED=7    # the thrust is scaled to max_current (total current at the budget); see unallocated
+uint8 STATUS_DEAD_BAND=8          # thrusts inside thrusters' dead bands are not produced (0 N); the wrench is missed by them
 
 std_msgs/Header header            # stamp as in the matching ThrustCommand (s, ns); frame_id = body frame
 string method                     # configured method: qp | wls | pseudoinverse | svd | walsh
@@ -28,3 +30,7 @@ uint64 skipped_count              # count: wrenches superseded by a newer one be
 uint64 stale_count                # count: wrenches stamped before the last allocated one (reordered or late), not allocated
 string[] uncontrollable_dofs      # DOFs the enabled thrusters cannot produce (names as in parameter dofs, e.g. "roll")
 uint64 config_generation          # identity of the configuration that produced this output: 0 at start, +1 per accepted parameter change or robot_description
+float64 supply_voltage            # V: the voltage the thrust curves are evaluated at (supply_voltage, or the filtered battery_state)
+float64[] current                 # A per thruster (same order as name), from its measured curve; 0 without one
+float64 total_current             # A: sum of current
+float64 max_current               # A: the budget (parameter max_current); 0 = none

@@ -50,14 +50,12 @@ choice_enum! {
 }
 
 choice_enum! {
-    /// What the allocator does with a thrust inside a thruster's dead band.
+    /// What the allocator does with a thrust inside a thruster's dead band. One choice today;
+    /// a null-space policy (moving the thrust along the null space of T so that thrusters
+    /// leave their bands) is not built yet.
     DeadbandPolicy {
         /// Report it honestly: the thruster gives 0 N, and the achieved wrench and the
         /// residuals say so. The thrust is not changed.
         Ignore => "ignore",
-        /// Move the thrust along the null space of T (the thrusters' redundancy) so that each
-        /// thruster leaves its dead band or goes to zero, the wrench unchanged, with a sign
-        /// hysteresis; where that is not possible, as `ignore`.
-        Nullspace => "nullspace",
     }
 }

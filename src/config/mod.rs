@@ -491,8 +491,9 @@ mod tests {
         }
         // method, dofs, urdf_file, use_robot_description, the 3 urdf.* keys, saturation,
         // 6 priorities, svd_floor, body_frame, wrench_timeout, publish_thruster_topics,
-        // use_sim_time; weight, enabled, max_rate, curve.
-        assert_eq!(checked, 23);
+        // use_sim_time, supply_voltage, max_current, deadband, battery_timeout, voltage_filter;
+        // weight, enabled, max_rate, curve.
+        assert_eq!(checked, 28);
         assert_eq!(config.method, Method::Wls);
         assert_eq!(config.node.wrench_timeout, 0.5);
     }

@@ -48,6 +48,11 @@ pub struct MethodOut {
     enabled: Vec<bool>,
     units: Vec<String>,
     uncontrollable: Vec<&'static str>,
+    /// V, and A per thruster and in total, of the standing output.
+    voltage: f64,
+    current: Vec<f64>,
+    total_current: f64,
+    max_current: f64,
 }
 
 impl BagOut {
@@ -90,6 +95,10 @@ impl BagOut {
                 })
                 .collect(),
             uncontrollable: uncontrollable(config),
+            voltage: config.supply_voltage,
+            current: vec![0.0; n],
+            total_current: 0.0,
+            max_current: config.max_current,
         }
     }
 
@@ -132,6 +141,10 @@ impl BagOut {
                 m.saturated.copy_from_slice(&a.saturated);
                 m.method_used = a.method_used.as_str();
                 let iterations = a.iterations;
+                m.voltage = allocator.voltage();
+                let a = allocator.currents();
+                m.current.copy_from_slice(&a.current);
+                m.total_current = a.total_current;
                 self.command(m, config, allocator, (t, sample));
                 (sample, code, text, solve_us, iterations)
             }
@@ -140,6 +153,8 @@ impl BagOut {
                 m.achieved6 = [0.0; 6];
                 m.thrust.fill(0.0);
                 m.saturated.fill(false);
+                m.current.fill(0.0);
+                m.total_current = 0.0;
                 let zero = zero_commands(config);
                 self.command_from(m, config, &zero, (t, sample));
                 (sample, STATUS_FAILED, reason, 0.0, 0)
@@ -178,6 +193,10 @@ impl BagOut {
         w.strings(&m.uncontrollable);
         // config_generation: one configuration per method, as a node that was never changed.
         w.u64(0);
+        w.f64(m.voltage);
+        w.f64s(&m.current);
+        w.f64(m.total_current);
+        w.f64(m.max_current);
         self.messages.push((t, m.status, w.finish()));
         if code != STATUS_REJECTED_INPUT {
             let mut w = Writer::new();

@@ -95,6 +95,28 @@ pub struct WrenchStamped {
     pub wrench: Wrench,
 }
 
+/// `sensor_msgs/msg/BatteryState` (ROS 2: every field, in `.msg` order, for CDR).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BatteryState {
+    pub header: Header,
+    /// V.
+    pub voltage: f32,
+    pub temperature: f32,
+    pub current: f32,
+    pub charge: f32,
+    pub capacity: f32,
+    pub design_capacity: f32,
+    pub percentage: f32,
+    pub power_supply_status: u8,
+    pub power_supply_health: u8,
+    pub power_supply_technology: u8,
+    pub present: bool,
+    pub cell_voltage: Vec<f32>,
+    pub cell_temperature: Vec<f32>,
+    pub location: String,
+    pub serial_number: String,
+}
+
 /// `std_msgs/msg/Float64`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Float64 {
@@ -178,6 +200,10 @@ pub struct AllocationStatus {
     pub stale_count: u64,
     pub uncontrollable_dofs: Vec<String>,
     pub config_generation: u64,
+    pub supply_voltage: f64,
+    pub current: Vec<f64>,
+    pub total_current: f64,
+    pub max_current: f64,
 }
 
 impl AllocationStatus {
@@ -232,6 +258,10 @@ impl AllocationStatus {
         ("stale_count", "uint64"),
         ("uncontrollable_dofs", "string[]"),
         ("config_generation", "uint64"),
+        ("supply_voltage", "float64"),
+        ("current", "float64[]"),
+        ("total_current", "float64"),
+        ("max_current", "float64"),
     ];
 }
 
@@ -239,6 +269,7 @@ macro_rules! impl_message {
     ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
 }
 impl_message!(
+    BatteryState,
     Time,
     Header,
     Vector3,

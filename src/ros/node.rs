@@ -24,7 +24,8 @@ use super::entities::{publisher, ros_name, server, thruster_publishers, Shared};
 use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
-    AllocationStatus, DiagnosticArray, Float64, ThrustCommand, WrenchStamped, MSGS_PACKAGE,
+    AllocationStatus, BatteryState, DiagnosticArray, Float64, ThrustCommand, WrenchStamped,
+    MSGS_PACKAGE,
 };
 use super::names::NodeIdentity;
 use super::pacer::Pacer;
@@ -62,6 +63,14 @@ pub const WRENCH_QUEUE: usize = 100;
 
 /// Best effort, volatile, keep last [`WRENCH_QUEUE`]: matches both reliable (`ros2 topic
 /// pub`, rclcpp default) and best-effort (sensor-data) writers.
+/// `battery_state`: sensor data (best effort, keep last 5, volatile), as rclcpp's
+/// `SensorDataQoS`; a reliable publisher matches it too.
+fn battery_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(ros2_client::qos::Reliability::BestEffort)
+        .history(History::KeepLast { depth: 5 })
+}
+
 fn wrench_qos() -> QosProfile {
     QosProfile::subscription_default().history(History::KeepLast {
         depth: WRENCH_QUEUE,
@@ -93,6 +102,8 @@ pub struct Topics {
     pub thruster_commands: Vec<String>,
     /// `robot_description`, if `use_robot_description`.
     pub robot_description: Option<String>,
+    /// `battery_state` (sensor_msgs/BatteryState): the supply voltage.
+    pub battery_state: String,
 }
 
 /// `thrusters/<name>/cmd_thrust` of the vehicle's thrusters, if `publish_thruster_topics`.
@@ -148,6 +159,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
         diagnostics: resolve("/diagnostics")?,
         thruster_commands,
         robot_description,
+        battery_state: resolve("battery_state")?,
     };
     Ok(Plan {
         args,
@@ -338,6 +350,16 @@ async fn serve(
     let wrench_sub: Subscription<WrenchStamped> = node
         .create_subscription(&wrench_topic, Some(wrench_qos()))
         .map_err(|e| NodeError::dds(format!("subscription {}", topics.wrench), e))?;
+    let battery_topic = node
+        .create_topic(
+            &ros_name(&topics.battery_state)?,
+            MessageTypeName::new("sensor_msgs", "BatteryState"),
+            &battery_qos(),
+        )
+        .map_err(|e| NodeError::dds(format!("topic {}", topics.battery_state), e))?;
+    let battery_sub: Subscription<BatteryState> = node
+        .create_subscription(&battery_topic, Some(battery_qos()))
+        .map_err(|e| NodeError::dds(format!("subscription {}", topics.battery_state), e))?;
     let description_sub: Option<Subscription<StringMsg>> = match &topics.robot_description {
         Some(name) => Some(description::subscribe(node, name)?),
         None => None,
@@ -421,6 +443,7 @@ async fn serve(
     }
 
     let wrenches = wrench_sub.async_stream();
+    let batteries = battery_sub.async_stream();
     let descriptions = match &description_sub {
         Some(s) => s.async_stream().left_stream(),
         None => futures::stream::pending().right_stream(),
@@ -435,6 +458,7 @@ async fn serve(
     let stop_stream = stop.clone();
     pin_mut!(
         wrenches,
+        batteries,
         descriptions,
         ticks,
         get_reqs,
@@ -496,6 +520,22 @@ async fn serve(
                 }
                 if let Some(at) = pacer.due(now) {
                     held.get_mut().set_at(at);
+                }
+            }
+            sample = batteries.select_next_some() => {
+                let Some(sup) = sup.as_mut() else { continue };
+                match sample {
+                    Ok((msg, _)) => {
+                        if let Err(why) = sup.on_battery(f64::from(msg.voltage), Instant::now()) {
+                            log.throttled("battery_refused", LOG_THROTTLE, LogLevel::Warn, &format!(
+                                "battery_state voltage {} V refused: it {why}; the voltage stays {:.3} V",
+                                msg.voltage, sup.vehicle().voltage()
+                            ));
+                        }
+                    }
+                    Err(e) => log.throttled("battery_undecodable", LOG_THROTTLE, LogLevel::Warn, &format!(
+                        "battery_state sample not decodable: {e}"
+                    )),
                 }
             }
             _ = held.select_next_some() => {

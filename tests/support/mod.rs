@@ -132,10 +132,15 @@ pub fn ukwial() -> String {
 /// Node arguments: the Ukwial params file, namespace `/<ns>`, `/diagnostics` kept in the
 /// namespace so that parallel tests do not read each other's diagnostics.
 pub fn node_args(ns: &str, extra: &[&str]) -> Vec<String> {
+    node_args_for(&ukwial(), ns, extra)
+}
+
+/// [`node_args`] with another params file (a path).
+pub fn node_args_for(params: &str, ns: &str, extra: &[&str]) -> Vec<String> {
     let mut v: Vec<String> = [
         "--ros-args",
         "--params-file",
-        &ukwial(),
+        params,
         "-r",
         &format!("__ns:=/{ns}"),
         "-r",
@@ -228,6 +233,12 @@ impl Drop for VehicleNode {
 /// the two-host tier as the binary on the vehicle (its stderr in the test's target tmp
 /// dir). The binary is up when the probe sees it: every probe wait allows for discovery.
 pub fn start(ns: &str, extra: &[&str]) -> NodeUnderTest {
+    start_for(&ukwial(), ns, extra)
+}
+
+/// [`start`] with another params file (a path).
+pub fn start_for(params: &str, ns: &str, extra: &[&str]) -> NodeUnderTest {
+    let node_args = |ns: &str, extra: &[&str]| node_args_for(params, ns, extra);
     match tier() {
         Tier::Loopback => match ros::spawn(node_args(ns, extra), network()) {
             Ok(h) => NodeUnderTest::InProcess(h),

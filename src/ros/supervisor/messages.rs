@@ -435,6 +435,11 @@ impl Messages {
         status.skipped_count = counts.skipped;
         status.stale_count = counts.stale;
         status.config_generation = counts.generation;
+        status.supply_voltage = vehicle.voltage();
+        status.current.clear();
+        status.current.extend_from_slice(&s.current);
+        status.total_current = s.total_current;
+        status.max_current = vehicle.max_current();
         Outputs {
             status: Some(Arc::clone(&self.status)),
             ..Outputs::default()
@@ -465,6 +470,13 @@ pub struct Diagnostic<'a> {
     pub publishers: usize,
     /// `idle`, `ok` or `tripped`.
     pub watchdog: &'static str,
+    /// V in use, and where it comes from.
+    pub supply_voltage: f64,
+    pub voltage_source: String,
+    pub battery_refused: u64,
+    /// A.
+    pub total_current: f64,
+    pub max_current: f64,
 }
 
 impl Diagnostic<'_> {
@@ -485,6 +497,11 @@ impl Diagnostic<'_> {
             kv("wrench_publishers", self.publishers.to_string()),
             kv("config_generation", self.counts.generation.to_string()),
             kv("watchdog", self.watchdog.to_string()),
+            kv("supply_voltage", format!("{:.3}", self.supply_voltage)),
+            kv("voltage_source", self.voltage_source.clone()),
+            kv("battery_refused_count", self.battery_refused.to_string()),
+            kv("total_current", format!("{:.3}", self.total_current)),
+            kv("max_current", format!("{}", self.max_current)),
         ];
         DiagnosticArray {
             header: Header {

@@ -24,6 +24,7 @@ use crate::alloc::screen::screen_wrench;
 
 use super::log::LogLevel;
 use super::msgs::{AllocationStatus, DiagnosticArray, DiagnosticStatus, Time, WrenchStamped};
+use crate::battery::{Battery, Refusal, VoltageSource};
 use super::vehicle::{Outcome, Vehicle};
 use super::writers::Sample;
 
@@ -72,9 +73,39 @@ pub struct Supervisor {
     period_rejected: u64,
     period_stale: u64,
     last_reject_reason: String,
+    /// The supply voltage: `supply_voltage`, then the filtered `battery_state` readings.
+    battery: Battery,
+}
+
+/// The battery of a vehicle's configuration (its measured curves' voltage range).
+fn battery_of(vehicle: &Vehicle) -> Battery {
+    let c = vehicle.config();
+    Battery::new(
+        c.supply_voltage,
+        c.node.voltage_filter,
+        c.node.battery_timeout,
+        vehicle.measured_voltages(),
+    )
 }
 
 impl Supervisor {
+    /// One `battery_state` voltage reading at `now`. A good one moves the voltage the
+    /// thrust curves are evaluated at (limits, dead bands, currents: from the next
+    /// allocation on); a bad one is counted and changes nothing.
+    pub fn on_battery(&mut self, volts: f64, now: Instant) -> Result<f64, Refusal> {
+        let v = self.battery.reading(volts, now)?;
+        // Re-evaluate the curves only when the filtered voltage moved by 5 mV or more.
+        if (v - self.vehicle.voltage()).abs() >= VOLTAGE_STEP {
+            self.vehicle.set_voltage(v);
+        }
+        Ok(v)
+    }
+
+    /// The voltage state (source, refusals).
+    pub fn battery(&self) -> &Battery {
+        &self.battery
+    }
+
     /// Starts in Idle and returns the start-up zero command.
     pub fn new(
         vehicle: Vehicle,
@@ -83,7 +114,9 @@ impl Supervisor {
         stamp: Time,
     ) -> (Supervisor, Outputs) {
         let messages = Messages::new(&vehicle);
+        let battery = battery_of(&vehicle);
         let mut s = Supervisor {
+            battery,
             vehicle,
             messages,
             node_name: node_name.to_string(),
@@ -433,6 +466,17 @@ impl Supervisor {
     pub fn reconfigure(&mut self, mut vehicle: Vehicle, now: Instant, stamp: Time) -> Outputs {
         // The thrusters are where the old allocator left them: rate limits continue from there.
         vehicle.continue_from(&self.vehicle);
+        let c = vehicle.config();
+        self.battery.reconfigure(
+            c.supply_voltage,
+            c.node.voltage_filter,
+            c.node.battery_timeout,
+            vehicle.measured_voltages(),
+        );
+        // The new vehicle is built at supply_voltage; the battery's reading, if any, stands.
+        if self.battery.source(now) != VoltageSource::Parameter {
+            vehicle.set_voltage(self.battery.voltage());
+        }
         self.vehicle = vehicle;
         self.generation += 1;
         self.messages.configure(&self.vehicle);
@@ -492,6 +536,11 @@ impl Supervisor {
             counts: self.counts(),
             publishers: self.publishers,
             watchdog,
+            supply_voltage: self.vehicle.voltage(),
+            voltage_source: voltage_source_text(&self.battery, now, self.vehicle.voltage_clamped()),
+            battery_refused: self.battery.refused,
+            total_current: s.total_current,
+            max_current: self.vehicle.max_current(),
         }
         .to_msg(stamp);
         self.period_start = now;
@@ -570,3 +619,25 @@ fn is_stale(stamp: Time, last: Time) -> bool {
 mod order_tests;
 #[cfg(test)]
 pub(crate) mod tests;
+
+/// Filtered-voltage changes smaller than this (V) leave the curves as they are.
+const VOLTAGE_STEP: f64 = 0.005;
+
+/// Which voltage is in use and why, for `/diagnostics`.
+fn voltage_source_text(battery: &Battery, now: Instant, clamped: bool) -> String {
+    let mut s = match battery.source(now) {
+        VoltageSource::Parameter => "supply_voltage (no battery_state reading yet)".to_string(),
+        VoltageSource::Battery => "battery_state (filtered)".to_string(),
+        VoltageSource::Stale { since } => format!(
+            "battery_state stale for {:.1} s: its last filtered voltage",
+            since.as_secs_f64()
+        ),
+    };
+    if let Some((v, why)) = battery.last_refusal {
+        let _ = std::fmt::Write::write_fmt(&mut s, format_args!("; last refused reading {v} V {why}"));
+    }
+    if clamped {
+        s.push_str("; outside a thrust curve's measured voltages: its nearest table is used");
+    }
+    s
+}
