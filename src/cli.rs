@@ -1,5 +1,5 @@
-//! The offline commands: `thrust_allocator allocate`, `inspect`, `plot` (in [`plot`]) and
-//! `replay`.
+//! The offline commands: `thrust_allocator allocate`, `inspect`, `plot` (in [`plot`]),
+//! `replay` and `docs` (in [`docs`]).
 //!
 //! They read the same params files as the node, so a vehicle file can be tried before ROS is
 //! ever started.
@@ -16,6 +16,7 @@ use crate::config::{self, Config};
 use crate::dof::Dof;
 use crate::params::{self, ParamValue};
 
+pub mod docs;
 pub mod plot;
 
 /// Default node name, used to pick the params-file section.
@@ -49,6 +50,8 @@ pub enum Command {
     Monitor(MonitorArgs),
     /// Run a recorded bag's WrenchStamped messages through one or more methods and compare.
     Replay(ReplayArgs),
+    /// Generate documentation from the code (the parameter reference of docs/configuration.md).
+    Docs(docs::DocsArgs),
 }
 
 #[derive(Args, Debug)]
@@ -158,6 +161,7 @@ pub fn run(cli: Cli) -> Result<Done, String> {
         Command::Allocate(a) => allocate(&a)?,
         Command::Inspect(i) => inspect(&i)?,
         Command::Plot(p) => plot::run(&p)?,
+        Command::Docs(d) => docs::run(&d)?,
         // `main` runs the monitor (it needs the ROS 2 layer, which this module must not import).
         Command::Monitor(_) => {
             return Err("monitor: run it through the thrust_allocator binary".into())

@@ -1,5 +1,5 @@
 //! `thrust_allocator`: the ROS 2 node (no subcommand, or `--ros-args`), the offline
-//! `allocate` / `inspect` / `plot` / `replay` commands, or `monitor`, the live view of a
+//! `allocate` / `inspect` / `plot` / `replay` / `docs` commands, or `monitor`, the live view of a
 //! running node. Errors are printed once, as `error: …`, with exit code 2; a command that
 //! could read only part of its input (a truncated bag) says so the same way, with exit code 1.
 
@@ -19,6 +19,7 @@ fn main() -> ExitCode {
                 | "inspect"
                 | "plot"
                 | "replay"
+                | "docs"
                 | "monitor"
                 | "help"
                 | "--help"
