@@ -109,7 +109,7 @@ const EDGE_TOLERANCE: f64 = 1e-7;
 const SNAP_TOLERANCE: f64 = 1e-6;
 
 /// The exact slice, from its vertices: support LPs `max d·(T_x f, T_y f)  s.t.  T_h f = held,
-/// f_min ≤ f ≤ f_max` (Clarabel). Starting from [`FIRST_DIRECTIONS`] directions, each edge
+/// f_min ≤ f ≤ f_max` (Clarabel). Starting from `FIRST_DIRECTIONS` directions, each edge
 /// between two consecutive support points is tested with an LP along its outward normal: a
 /// point beyond the edge is a vertex between them, none means the edge is an edge of the
 /// slice. Each support point is then polished onto the thrust limits it touches (the free

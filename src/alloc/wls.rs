@@ -27,13 +27,13 @@
 //! of f_F that only the small H term decides — the null space of T_F — carries an error of
 //! ~κ²·eps·|residual| (0.01 N was seen on the BlueROV2 Heavy far beyond its limits). So the
 //! answer of a QR step is finished on the least-H-norm thrust with the same wrench
-//! ([`least_norm_same_wrench`](super::free_set::least_norm_same_wrench): J's optimum has exactly that form, and that matrix has T_F's
+//! (`free_set::least_norm_same_wrench`: J's optimum has exactly that form, and that matrix has T_F's
 //! condition, not Γ's), which takes the null-space part to rounding.
 //!
 //! J's optimum meets an attainable wrench only to ~|τ|/(Γ σ²) along T_F's weakest direction;
 //! either step's answer to a wrench it meets is therefore refined onto the exact problem's
 //! T_F f_F = ρ by two proximal steps on the step's own factors, and kept if it passes the
-//! optimality check ([`WlsEngine::refine_exact`], [`WlsEngine::refine_exact_qr`]).
+//! optimality check (`WlsEngine::refine_exact`, `WlsEngine::refine_exact_qr`).
 
 use super::dense::{free_columns_least_squares, SetSlots, StackedWork};
 use super::engine::Engine;
@@ -45,7 +45,7 @@ use super::status::{SolveFailure, ACHIEVED_TOLERANCE};
 /// With it J's optimum meets an attainable wrench to ≈ |τ| / (Γ σ_min²), ~1e-8 relative for
 /// a poorly conditioned T (σ_min = 0.01), and the thrust along T's weakest direction is off by
 /// ~1/(Γ σ_min²): 4e-7 at σ_min = 1.6e-3, seen as a 3e-6 N miss on a random layout. So an
-/// attainable wrench is finished on the exact problem ([`WlsEngine::exact_finish`]). The
+/// attainable wrench is finished on the exact problem (`WlsEngine::exact_finish`). The
 /// range-space step only adds Γ⁻¹ to a diagonal, so there the large Γ costs no precision (for
 /// the QR step, see the module doc).
 pub const SLACK_PENALTY: f64 = 1e12;
@@ -62,7 +62,7 @@ pub const MULTIPLIER_TOLERANCE: f64 = 1e-12;
 pub const POLISH_BOUND_TOLERANCE: f64 = 1e-9;
 
 /// Proximal steps that take a range-space answer from J's optimum to the exact problem's
-/// ([`WlsEngine::refine_exact`]).
+/// (`WlsEngine::refine_exact`).
 pub const EXACT_REFINEMENT_STEPS: usize = 2;
 
 /// How many times [`WlsEngine::polish`] may correct the active set it was given (one bound

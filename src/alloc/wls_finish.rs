@@ -126,7 +126,7 @@ impl WlsEngine {
     /// conditions: every free thruster within its bounds (to [`POLISH_BOUND_TOLERANCE`], then
     /// clamped) and every active bound's multiplier ≥ 0 (to [`MULTIPLIER_TOLERANCE`], as the
     /// active-set method judges them). The problem is J's or, with `exact`, that of `qp`'s
-    /// exact stage (T f = τ; see [`Self::refine_exact`]). Both are strictly convex (H > 0), so
+    /// exact stage (T f = τ; see `Self::refine_exact`). Both are strictly convex (H > 0), so
     /// a point that passes is *the* optimum: it is written to `out` and the result is true.
     ///
     /// An interior-point answer can misread a bound whose slack and dual are both still small

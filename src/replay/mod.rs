@@ -5,7 +5,7 @@
 //! ([`crate::alloc::screen`]). Each method then runs over them independently, in bag order,
 //! with dt from the header stamps ([`run`]), so rate limits act as they would live. The
 //! summary is printed as tables or JSON ([`report`]); `--jsonl` writes every wrench's
-//! allocation, `--write` a new MCAP bag of the node's outputs ([`write`]), `--plot` a picture
+//! allocation, `--write` a new MCAP bag of the node's outputs ([`mod@write`]), `--plot` a picture
 //! of desired vs achieved and thrust over time ([`plot`]).
 
 pub mod bag;

@@ -2,8 +2,8 @@
 //!
 //! The latest `allocation_status`, `thrust_command` and the node's own entry of `/diagnostics`,
 //! each with its arrival time; the parameters read from the node (the thruster limits and
-//! `dofs`); and the answer to the last parameter change asked for. [`Model::rows`] and
-//! [`Model::snapshot`] turn them into what the screen and `--once --json` show.
+//! `dofs`); and the answer to the last parameter change asked for. [`Model::dof_rows`],
+//! [`Model::thruster_rows`] and [`Model::snapshot`] turn them into what the screen and `--once --json` show.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
