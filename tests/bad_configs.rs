@@ -43,7 +43,7 @@ const fn case(
     }
 }
 
-/// The catalogue. Counted in README, Reliability.
+/// The catalogue. Counted in docs/reliability.md, "Bad input".
 const CATALOGUE: &[Case] = &[
     // top-level choices and lists
     case(

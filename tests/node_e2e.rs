@@ -364,7 +364,7 @@ fn parameter_sets_are_refused_with_a_reason_or_applied_live() {
                 lost.is_none(),
                 "list_parameters of all parameters (over {limit} bytes) ARRIVED across the \
                  {mtu}-MTU link: the RustDDS DATA_FRAG bug looks fixed; drop this branch and the \
-                 README's warning"
+                 docs/ros2.md's warning"
             );
             let small: ListParametersResponse = p.call(
                 "list_parameters",

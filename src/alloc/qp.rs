@@ -11,7 +11,7 @@
 //!    P = 2(H/Γ₀ + TᵀΠT) and q = −2TᵀΠτ (Π = diag of the priorities), scaled by 1/Γ₀
 //!    (Γ₀ = SLACK_PENALTY · max H) so the solver sees numbers of order one. The same problem,
 //!    with k variables and 2k rows instead of k + m and m + 2k: 0.78 of the instructions of
-//!    the slack form on saturating 6 × 8 wrenches (README, issue 11 §3).
+//!    the slack form on saturating 6 × 8 wrenches (docs/benchmarks.md).
 //!
 //! Which stage runs is decided by a cheap probe: the active-set method of [`super::wls`]
 //! (≈1 µs) tells whether τ is attainable. Attainable: the exact stage (and the slack stage
@@ -72,12 +72,12 @@ pub const MAX_ITERATIONS: u32 = 60;
 pub const TOLERANCE: f64 = 1e-9;
 
 /// Clarabel's optimality and feasibility tolerances in the slack stage, 100× looser than the
-/// exact stage's (issue 11 §3): its answer is polished, and the polish's check — not
+/// exact stage's: its answer is polished, and the polish's check — not
 /// Clarabel's tolerance — is what makes it the optimum; Clarabel's answer only needs to be
 /// near enough for its active set to be read (or corrected by the polish). Where the polish
 /// declines (the free thrusters do not span the DOFs) Clarabel's answer stands; the property
 /// tests (J of `qp` within 1e-6 of `wls`'s, saturated or not) pass at 2000 cases with it.
-/// Saves 12 % of `qp`'s instructions on saturating 6 × 8 wrenches (README, Allocators).
+/// Saves 12 % of `qp`'s instructions on saturating 6 × 8 wrenches (`examples/qp_callgrind`).
 pub const SLACK_TOLERANCE: f64 = 1e-7;
 
 pub struct QpEngine {

@@ -67,7 +67,7 @@ pub const EXACT_REFINEMENT_STEPS: usize = 2;
 
 /// How many times [`WlsEngine::polish`] may correct the active set it was given (one bound
 /// added or released each time) before it declines. 3 was enough for the slack form of `qp`'s
-/// slack stage; its condensed form (issue 11 §3) left a random 3-DOF layout 4 bounds off.
+/// slack stage; its condensed form left a random 3-DOF layout 4 bounds off.
 pub const POLISH_CORRECTIONS: usize = 8;
 
 /// ρ − T_F f_F, row by row (`rho.len()` rows of the row-major m × k `t`), for the free

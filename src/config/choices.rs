@@ -22,7 +22,7 @@ macro_rules! choice_enum {
 }
 
 choice_enum! {
-    /// Allocation method (see the crate docs and README for each).
+    /// Allocation method (see the crate docs and docs/methods.md for each).
     Method {
         /// Constrained QP (paper eq. 4–5) solved by Clarabel.
         Qp => "qp",

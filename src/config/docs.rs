@@ -1,5 +1,6 @@
 //! Every parameter, documented once: its type, unit, default, meaning and whether the running
-//! node may change it. The README tables and `ros2 param describe` are generated from these
+//! node may change it. The reference in docs/configuration.md (`thrust_allocator docs params`,
+//! in `cli::docs`) and `ros2 param describe` are generated from these
 //! lists, and the reader takes each default from here.
 
 use std::fmt;
@@ -34,7 +35,7 @@ impl ParamDefault {
     }
 }
 
-/// As the README table and `ros2 param describe` show it.
+/// As the parameter reference and `ros2 param describe` show it.
 impl fmt::Display for ParamDefault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

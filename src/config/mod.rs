@@ -10,7 +10,7 @@
 //!   validates the file. [`Config::to_params`] goes back, with every default filled in.
 //!
 //! Every key, its unit, default and meaning is listed once, in [`PARAMETERS`] and
-//! [`THRUSTER_PARAMETERS`]/[`CURVE_PARAMETERS`]; the README table, `ros2 param describe` and
+//! [`THRUSTER_PARAMETERS`]/[`CURVE_PARAMETERS`]; docs/configuration.md (`thrust_allocator docs params`), `ros2 param describe` and
 //! the reader's defaults all come from that list.
 //!
 //! The rooms: [`docs`] (the parameter list), [`error`], [`choices`] (the enums a string

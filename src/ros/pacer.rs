@@ -4,7 +4,7 @@
 //! Why: every allocation publishes three reliable samples (`thrust_command`,
 //! `allocation_status`, `achieved_wrench`), and a RustDDS 0.15.1 writer keeps every sample,
 //! acknowledged or not, until its cache-cleaning timer runs (every 6 s, `rtps/writer.rs`;
-//! `ResourceLimits` does not change that, see the README's "Memory"). With reliable readers the
+//! `ResourceLimits` does not change that, see docs/reliability.md, "Memory"). With reliable readers the
 //! node's memory is therefore about 6 s × its publishing rate × ~1.4 kB, which is ~75 MB at the
 //! ~9 kHz it reaches when flooded. At this budget it stays under 30 MB.
 //!

@@ -37,8 +37,8 @@ pub const HEARTBEAT: usize = 32;
 /// A DATA submessage's header and fixed fields.
 pub const DATA_OVERHEAD: usize = 48;
 
-/// Where the README explains the limit and what works.
-pub const README_SECTION: &str = "README.md, \"Drive it from ROS 2\" and \"Known limitations\"";
+/// Where the user documents explain the limit and what works.
+pub const README_SECTION: &str = "docs/ros2.md, \"Parameter services across a network\"";
 
 /// One local IPv4 address with its subnet and its interface's MTU.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -1,5 +1,4 @@
-//! Which type each writer of the wrench topic publishes (issue 10 §3, "a wrong type on the
-//! same topic name"). RustDDS 0.15.1 matches a reader to every writer of the topic's name
+//! Which type each writer of the wrench topic publishes. RustDDS 0.15.1 matches a reader to every writer of the topic's name
 //! whatever its type, and a `geometry_msgs/TwistStamped` has the very CDR layout of a
 //! `WrenchStamped` (a `PoseStamped` decodes as one too: CDR ignores its trailing f64). So the
 //! node checks, for every sample it takes, the type name its writer announced in discovery

@@ -361,7 +361,7 @@ class WrenchStreamer:
 
     Each streamer's stamps start after those of the streamers made before it in this process
     (one autopilot clock that only goes forward): the node does not allocate a wrench
-    stamped before the last one it allocated (README, Policies)."""
+    stamped before the last one it allocated (docs/ros2.md, Policies)."""
 
     _next_base = 1_000_000  # seconds; 10^5 s of stamps per streamer
 

@@ -13,7 +13,7 @@ behaviour with RustDDS 0.15.1 explicitly (docs/rustdds-datafrag-inline-qos.md):
   blocks every later reply to the same client.
 
 The day a fixed RustDDS lands, the second point fails with a message saying so: then
-drop the known-limitation branch here and in tests/node_e2e.rs, and the README's warning.
+drop the known-limitation branch here and in tests/node_e2e.rs, and the warning in docs/ros2.md and README.md.
 
 The single-host setting (the node and the client on one host that has a 1500-MTU
 interface besides loopback: topside of the two-host tier) is tested as well: the default
@@ -45,8 +45,8 @@ MARGIN = 16
 KNOWN = ("RustDDS 0.15.1 writes a fragmented sample with inline QoS malformed "
          "(docs/rustdds-datafrag-inline-qos.md)")
 FIXED = ("a reply larger than one datagram ARRIVED across the 1500-MTU link: RustDDS's DATA_FRAG "
-         "bug looks fixed. Update this test, tests/node_e2e.rs's two-host branch, and the README's "
-         "'Drive it from ROS 2' warning")
+         "bug looks fixed. Update this test, tests/node_e2e.rs's two-host branch, and docs/ros2.md's "
+         "'Parameter services across a network' and README.md's 'Known limitations'")
 
 
 def expect(results: dict, limit: int, where: str):
@@ -106,7 +106,7 @@ def warnings_in_log(proc) -> list:
 
 def check_lost_reply_warning(proc, results: dict, limit: int):
     """The node warns exactly once (per process) when a reply will be fragmented, naming the
-    service, the size, the limit and the README; never when every reply fits (loopback)."""
+    service, the size, the limit and docs/ros2.md; never when every reply fits (loopback)."""
     too_big = {SERVICE[c]: r["size"] for c, r in results.items() if r["size"] > limit}
     if not too_big:
         time.sleep(0.5)
@@ -123,7 +123,7 @@ def check_lost_reply_warning(proc, results: dict, limit: int):
     named = [(c, sz) for c, sz in too_big.items() if f"{c}: this {sz}-byte reply" in line]
     assert named, f"the warning names none of {too_big} with its size: {line}"
     service, size = named[0]
-    assert f"exceeds {limit} bytes" in line and "Drive it from ROS 2" in line, line
+    assert f"exceeds {limit} bytes" in line and "Parameter services across a network" in line, line
     print(f"warned once, for {service} ({size} bytes): {line}")
 
 

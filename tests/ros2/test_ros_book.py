@@ -166,7 +166,7 @@ def test_descriptors_carry_ranges_and_the_default_in_the_description(h, allocato
     p = Params(h, allocator)
     names = list(RANGES) + ["method", "thrusters.hfl.enabled"]
     # One name per call, as `ros2 param describe` of one parameter: a describe of many does not
-    # cross the two-host link (README, Known limitations).
+    # cross the two-host link (docs/ros2.md, Known limitations).
     d = {n: p.describe(n)[0] for n in names}
     for name, (lo, hi) in RANGES.items():
         r = d[name].floating_point_range
@@ -181,7 +181,7 @@ def test_descriptors_carry_ranges_and_the_default_in_the_description(h, allocato
 
 
 def test_todays_parameter_events_qos_and_type_hashes(h, allocator):
-    """Known limitations (README): ros2-client fixes /parameter_events at TRANSIENT_LOCAL and
+    """Known limitations (docs/ros2.md): ros2-client fixes /parameter_events at TRANSIENT_LOCAL and
     RustDDS announces no type hash. This asserts today's behaviour; it fails, saying so, when
     either changes."""
     def infos():
@@ -190,10 +190,10 @@ def test_todays_parameter_events_qos_and_type_hashes(h, allocator):
 
     found = h.spin_until(infos, 10.0, "no /parameter_events publisher of the node in the graph")
     assert found[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL, \
-        f"/parameter_events is now {found[0].qos_profile.durability}: update the README's Known limitations"
+        f"/parameter_events is now {found[0].qos_profile.durability}: update docs/ros2.md's Known limitations"
     pubs = h.node.get_publishers_info_by_topic(allocator.topic("thrust_command"))
     assert pubs, "no thrust_command publisher in the graph"
     hashes = [str(getattr(i, "topic_type_hash", None)) for i in pubs]
     print(f"type hashes announced: {hashes}")
     assert all("RIHS01_" not in x for x in hashes), \
-        f"a RIHS01 type hash is announced now ({hashes}): update the README's Known limitations"
+        f"a RIHS01 type hash is announced now ({hashes}): update docs/ros2.md's Known limitations"

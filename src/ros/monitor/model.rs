@@ -181,7 +181,7 @@ impl Model {
     }
 
     /// The parameter reads due now, each a small request (a reply that does not fit one
-    /// datagram is lost over a real network, see the README): the shared ones, then one per
+    /// datagram is lost over a real network, see docs/ros2.md): the shared ones, then one per
     /// thruster. Due when the thrusters change, and every [`PARAMS_REFRESH`].
     pub fn params_due(&mut self, now: Instant) -> Vec<Vec<String>> {
         let Some((_, status)) = &self.status else {

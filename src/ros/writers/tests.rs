@@ -1,3 +1,7 @@
+//! Tests of the writer-type table: a wrench writer accepted and asked about once, writers of
+//! other types refused by name, undiscovered writers asked again, a full table, no heap memory
+//! for a known writer.
+
 use std::cell::Cell;
 
 use ros2_client::dds::rustdds::GUID;
