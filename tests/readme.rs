@@ -33,7 +33,12 @@ fn pages() -> Vec<(String, String)> {
     let mut names = vec!["README.md".to_string()];
     let mut docs: Vec<String> = std::fs::read_dir(common::repo("docs"))
         .expect("docs/")
-        .map(|e| e.expect("docs/ entry").file_name().to_string_lossy().into_owned())
+        .map(|e| {
+            e.expect("docs/ entry")
+                .file_name()
+                .to_string_lossy()
+                .into_owned()
+        })
         .filter(|n| n.ends_with(".md"))
         .map(|n| format!("docs/{n}"))
         .collect();
@@ -42,7 +47,8 @@ fn pages() -> Vec<(String, String)> {
     names
         .into_iter()
         .map(|n| {
-            let text = std::fs::read_to_string(common::repo(&n)).unwrap_or_else(|e| panic!("{n}: {e}"));
+            let text =
+                std::fs::read_to_string(common::repo(&n)).unwrap_or_else(|e| panic!("{n}: {e}"));
             (n, text)
         })
         .collect()
@@ -123,7 +129,7 @@ fn binary_args(line: &str) -> Option<Vec<String>> {
         Some(i) => &line[..i],
         None => line,
     };
-        let rest = if line.starts_with("cargo run ") {
+    let rest = if line.starts_with("cargo run ") {
         &line[line.find(" -- ")? + 4..]
     } else if let Some(r) = line.strip_prefix("thrust_allocator ") {
         r
@@ -173,14 +179,21 @@ fn console_examples(b: &Block) -> Vec<(String, Vec<String>)> {
         if let Some(cmd) = l.strip_prefix("$ ") {
             let mut cmd = cmd.to_string();
             while cmd.trim_end().ends_with('\\') && i + 1 < b.lines.len() {
-                cmd = format!("{} {}", cmd.trim_end().trim_end_matches('\\').trim_end(), b.lines[i + 1].trim());
+                cmd = format!(
+                    "{} {}",
+                    cmd.trim_end().trim_end_matches('\\').trim_end(),
+                    b.lines[i + 1].trim()
+                );
                 i += 1;
             }
             out.push((cmd, Vec::new()));
         } else if let Some(last) = out.last_mut() {
             last.1.push(l.clone());
         } else {
-            panic!("{}:{}: console block does not start with `$ `", b.page, b.line);
+            panic!(
+                "{}:{}: console block does not start with `$ `",
+                b.page, b.line
+            );
         }
         i += 1;
     }
@@ -195,7 +208,8 @@ fn temp_dir(name: &str) -> PathBuf {
 
 #[test]
 fn the_parameter_reference_is_what_docs_params_prints() {
-    let page = std::fs::read_to_string(common::repo("docs/configuration.md")).expect("docs/configuration.md");
+    let page = std::fs::read_to_string(common::repo("docs/configuration.md"))
+        .expect("docs/configuration.md");
     let shown = section_of(&page).unwrap_or_else(|e| panic!("docs/configuration.md: {e}"));
     let generated = parameter_reference();
     assert_eq!(
@@ -216,18 +230,28 @@ fn docs_params_update_rewrites_only_the_generated_section() {
     let file = dir.join("page.md");
     let stale = format!(
         "# Page\n\nintro\n\n{}\n\noutro\n",
-        parameter_reference().replace("| `method` |", "| `methd` |").trim_end()
+        parameter_reference()
+            .replace("| `method` |", "| `methd` |")
+            .trim_end()
     );
     std::fs::write(&file, &stale).unwrap();
     let (ok, out) = run_binary(
-        &["docs".into(), "params".into(), "--update".into(), file.display().to_string()],
+        &[
+            "docs".into(),
+            "params".into(),
+            "--update".into(),
+            file.display().to_string(),
+        ],
         &dir,
     );
     assert!(ok, "docs params --update failed: {out}");
     let updated = std::fs::read_to_string(&file).unwrap();
-        assert_eq!(
+    assert_eq!(
         updated,
-        format!("# Page\n\nintro\n\n{}\n\noutro\n", parameter_reference().trim_end())
+        format!(
+            "# Page\n\nintro\n\n{}\n\noutro\n",
+            parameter_reference().trim_end()
+        )
     );
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -237,7 +261,10 @@ fn every_console_example_prints_what_the_page_shows() {
     let mut ran = 0;
     let mut failures = Vec::new();
     for (page, text) in pages() {
-        for b in blocks(&page, &text).iter().filter(|b| b.lang == "console" && b.not_run.is_none()) {
+        for b in blocks(&page, &text)
+            .iter()
+            .filter(|b| b.lang == "console" && b.not_run.is_none())
+        {
             for (cmd, shown) in console_examples(b) {
                 let args = binary_args(&cmd).unwrap_or_else(|| {
                     panic!(
@@ -279,7 +306,9 @@ fn every_offline_command_in_a_sh_block_runs() {
     for (page, text) in pages() {
         for b in blocks(&page, &text).iter().filter(|b| b.lang == "sh") {
             for line in logical_lines(&b.lines) {
-                let Some(mut args) = binary_args(&line) else { continue };
+                let Some(mut args) = binary_args(&line) else {
+                    continue;
+                };
                 if !args.first().is_some_and(|a| OFFLINE.contains(&a.as_str())) {
                     continue;
                 }
@@ -287,7 +316,10 @@ fn every_offline_command_in_a_sh_block_runs() {
                 let mut outputs = Vec::new();
                 for i in 1..args.len() {
                     if args[i - 1] == "-o" || args[i - 1] == "--update" {
-                        let name = Path::new(&args[i]).file_name().expect("a file name").to_owned();
+                        let name = Path::new(&args[i])
+                            .file_name()
+                            .expect("a file name")
+                            .to_owned();
                         let target = dir.join(name);
                         if args[i - 1] == "--update" {
                             std::fs::copy(common::repo(&args[i]), &target).unwrap();
@@ -299,13 +331,18 @@ fn every_offline_command_in_a_sh_block_runs() {
                 let (ok, out) = run_binary(&args, &common::repo(""));
                 assert!(ok, "{page}:{}: `{line}` failed:\n{out}", b.line);
                 for o in outputs {
-                    assert!(o.exists(), "{page}:{}: `{line}` wrote no {}", b.line, o.display());
+                    assert!(
+                        o.exists(),
+                        "{page}:{}: `{line}` wrote no {}",
+                        b.line,
+                        o.display()
+                    );
                 }
                 ran += 1;
             }
         }
     }
-        assert!(ran >= 2, "only {ran} offline commands found in sh blocks");
+    assert!(ran >= 2, "only {ran} offline commands found in sh blocks");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -320,7 +357,10 @@ fn not_run_examples_are_marked_and_listed() {
                     "{page}:{}: `{NOT_RUN} -->` must say why the example is not run",
                     b.line
                 );
-                listed.push(format!("{page}:{}: console block, not run: {reason}", b.line));
+                listed.push(format!(
+                    "{page}:{}: console block, not run: {reason}",
+                    b.line
+                ));
             }
             if b.lang == "sh" {
                 for line in logical_lines(&b.lines) {
@@ -380,10 +420,16 @@ fn the_history_check_sees_issue_numbers_and_nothing_else() {
 fn the_readme_links_every_docs_page_and_stays_short() {
     let readme = std::fs::read_to_string(common::repo("README.md")).expect("README.md");
     for (page, _) in pages().into_iter().skip(1) {
-        assert!(readme.contains(&format!("]({page}")), "README.md does not link {page}");
+        assert!(
+            readme.contains(&format!("]({page}")),
+            "README.md does not link {page}"
+        );
     }
     let lines = readme.lines().count();
-    assert!(lines <= README_MAX_LINES, "README.md has {lines} lines, more than {README_MAX_LINES}");
+    assert!(
+        lines <= README_MAX_LINES,
+        "README.md has {lines} lines, more than {README_MAX_LINES}"
+    );
 }
 
 #[test]

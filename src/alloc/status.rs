@@ -44,7 +44,7 @@ pub enum FallbackReason {
     /// answered (a defect guard: no test has produced it).
     BadOutput(Method),
     /// `walsh` lost its structure to a disabled thruster; `pseudoinverse` answers (see
-        /// [`Allocator::degraded_reason`](crate::alloc::Allocator::degraded_reason)).
+    /// [`Allocator::degraded_reason`](crate::alloc::Allocator::degraded_reason)).
     WalshStructureLost,
 }
 

@@ -56,13 +56,21 @@ pub fn parameter_reference() -> String {
     let mut s = format!("{BEGIN}\n");
     for (heading, prefix, docs) in [
         ("Top-level parameters", "", PARAMETERS),
-        ("Thruster parameters", "thrusters.<name>.", THRUSTER_PARAMETERS),
+        (
+            "Thruster parameters",
+            "thrusters.<name>.",
+            THRUSTER_PARAMETERS,
+        ),
         (
             "Thruster defaults",
             "thruster_defaults.",
             THRUSTER_DEFAULT_PARAMETERS,
         ),
-        ("Thrust-curve parameters", "curves.<curve>.", CURVE_PARAMETERS),
+        (
+            "Thrust-curve parameters",
+            "curves.<curve>.",
+            CURVE_PARAMETERS,
+        ),
     ] {
         s.push_str(&format!("\n### {heading}\n\n"));
         s.push_str(&table(prefix, docs));
