@@ -28,6 +28,14 @@
 //! 7. [`replay`]: a recorded bag's wrenches through the allocators (bag reading, CDR, the
 //!    per-method statistics, a written MCAP bag of the node's outputs);
 //! 8. [`cli`] (the offline commands) and `ros` (the ROS 2 node, feature `node`).
+//!
+//! The binary, `src/main.rs`, is thin: arguments → the node or an offline command, errors
+//! printed once. Beside the code: `params/` (shipped vehicles), `urdf/` (their robot
+//! descriptions), `msgs/` (the interface package `rov_thrust_allocator_msgs`; `ros`'s
+//! message mirrors are checked against it), `launch/`, `package.xml` (the ROS 2 package,
+//! `ament_cargo`), `docs/` (the user documentation; its parameter reference comes from
+//! [`config::docs`] through [`cli::docs`]) and `tests/` (the tiers beyond the unit tests,
+//! `tests/run.sh` runs them all).
 
 pub mod alloc;
 pub mod cli;
