@@ -2,8 +2,8 @@
 //!
 //! The latest `allocation_status`, `thrust_command` and the node's own entry of `/diagnostics`,
 //! each with its arrival time; the parameters read from the node (the thruster limits and
-//! `dofs`); and the answer to the last parameter change asked for. [`Model::rows`] and
-//! [`Model::snapshot`] turn them into what the screen and `--once --json` show.
+//! `dofs`); and the answer to the last parameter change asked for. [`Model::dof_rows`],
+//! [`Model::thruster_rows`] and [`Model::snapshot`] turn them into what the screen and `--once --json` show.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -181,7 +181,7 @@ impl Model {
     }
 
     /// The parameter reads due now, each a small request (a reply that does not fit one
-    /// datagram is lost over a real network, see the README): the shared ones, then one per
+    /// datagram is lost over a real network, see docs/ros2.md): the shared ones, then one per
     /// thruster. Due when the thrusters change, and every [`PARAMS_REFRESH`].
     pub fn params_due(&mut self, now: Instant) -> Vec<Vec<String>> {
         let Some((_, status)) = &self.status else {
