@@ -212,12 +212,23 @@ fn the_parameter_reference_is_what_docs_params_prints() {
         .expect("docs/configuration.md");
     let shown = section_of(&page).unwrap_or_else(|e| panic!("docs/configuration.md: {e}"));
     let generated = parameter_reference();
-    assert_eq!(
-        shown,
-        generated.trim_end(),
-        "docs/configuration.md's parameter reference differs from src/config/docs.rs; \
-         regenerate it: cargo run --release -- docs params --update docs/configuration.md"
-    );
+    if shown != generated.trim_end() {
+        let missing: Vec<&str> = generated
+            .lines()
+            .filter(|l| !shown.lines().any(|s| s == *l))
+            .collect();
+        let stale: Vec<&str> = shown
+            .lines()
+            .filter(|l| !generated.lines().any(|g| g == *l))
+            .collect();
+        panic!(
+            "docs/configuration.md's parameter reference differs from src/config/docs.rs; \
+             regenerate it: cargo run --release -- docs params --update docs/configuration.md\n\n\
+             lines the code has and the page lacks:\n{}\n\nlines on the page the code no longer has:\n{}",
+            missing.join("\n"),
+            stale.join("\n")
+        );
+    }
     // The command the page names prints the same.
     let (ok, printed) = run_binary(&["docs".into(), "params".into()], &common::repo(""));
     assert!(ok, "docs params failed: {printed}");
