@@ -102,7 +102,7 @@ pub struct Allocation {
     /// The full 6-DOF body wrench of the commanded thrust, `[Fx, Fy, Fz, Mx, My, Mz]`.
     pub achieved6: [f64; 6],
     pub saturated: Vec<bool>,
-    /// A per thruster, file order, when [`crate::alloc::Allocator::max_current`] is set (the
+    /// A per thruster, file order, when the configuration's `max_current` is set (the
     /// budget needs them); else 0 until [`crate::alloc::Allocator::currents`] fills them in.
     pub current: Vec<f64>,
     /// A: the sum of `current`.
