@@ -179,7 +179,10 @@ mod tests {
         let mut b = Battery::new(16.0, 2.0, 5.0, Some((10.0, 20.0)));
         assert_eq!(b.reading(16.0, t0), Ok(16.0));
         let v = b.reading(13.0, t0 + Duration::from_secs(2)).unwrap();
-        assert!((v - (16.0 - 3.0 * (1.0 - (-1.0f64).exp()))).abs() < 1e-12, "{v}");
+        assert!(
+            (v - (16.0 - 3.0 * (1.0 - (-1.0f64).exp()))).abs() < 1e-12,
+            "{v}"
+        );
     }
 
     #[test]
@@ -187,7 +190,10 @@ mod tests {
         let t0 = Instant::now();
         let mut b = Battery::new(16.0, 0.0, 5.0, Some((10.0, 20.0)));
         b.reading(13.5, t0).unwrap();
-        assert_eq!(b.source(t0 + Duration::from_secs(4)), VoltageSource::Battery);
+        assert_eq!(
+            b.source(t0 + Duration::from_secs(4)),
+            VoltageSource::Battery
+        );
         let later = t0 + Duration::from_secs(6);
         assert!(matches!(b.source(later), VoltageSource::Stale { .. }));
         assert_eq!(b.voltage(), 13.5);

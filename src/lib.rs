@@ -20,8 +20,9 @@
 //!    section matching);
 //! 2. [`dof`]: the degrees of freedom of a wrench;
 //! 3. [`geometry`] (mountings → T, rank and controllability), [`urdf`] (the robot
-//!    description: thruster joints and their axes by forward kinematics) and [`thruster`]
-//!    (thrust → command curves);
+//!    description: thruster joints and their axes by forward kinematics), [`thruster`]
+//!    (thrust → command curves; measured curves at supply voltages, with currents) and
+//!    [`battery`] (the supply voltage from `supply_voltage` and battery readings);
 //! 4. [`config`]: parameters → validated [`config::Config`];
 //! 5. [`alloc`]: the allocators, built once per configuration, called per tick;
 //! 6. [`plot`]: pictures (SVG / PNG): the attainable set, the thruster layout, time series;

@@ -264,7 +264,7 @@ fn top_level_modules_import_only_lower_layers() {
     let layers: &[&[&str]] = &[
         &["params"],
         &["dof"],
-        &["geometry", "thruster", "urdf"],
+        &["geometry", "thruster", "urdf", "battery"],
         &["config"],
         &["alloc"],
         &["plot"],

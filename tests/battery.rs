@@ -17,8 +17,8 @@ struct Sheet {
 }
 
 fn sheet(v: u32) -> Sheet {
-    let text = std::fs::read_to_string(common::repo(&format!("data/t200/t200_{v}V.csv")))
-        .expect("sheet");
+    let text =
+        std::fs::read_to_string(common::repo(&format!("data/t200/t200_{v}V.csv"))).expect("sheet");
     let mut s = Sheet {
         voltage: v as f64,
         pwm: vec![],
@@ -77,15 +77,28 @@ fn at_each_sheet_voltage_force_and_current_are_the_sheet_after_the_monotone_fix(
         assert!(!at.clamped());
         for i in 0..s.pwm.len() {
             let f = at.force_at(s.pwm[i]);
-            assert!((f - fit[i]).abs() <= 1e-9, "{v} V, {} us: {f} vs {}", s.pwm[i], fit[i]);
-            assert_eq!(at.current_at(s.pwm[i]), s.current[i], "{v} V, {} us", s.pwm[i]);
+            assert!(
+                (f - fit[i]).abs() <= 1e-9,
+                "{v} V, {} us: {f} vs {}",
+                s.pwm[i],
+                fit[i]
+            );
+            assert_eq!(
+                at.current_at(s.pwm[i]),
+                s.current[i],
+                "{v} V, {} us",
+                s.pwm[i]
+            );
             if (fit[i] - s.force[i]).abs() > 1e-9 {
                 fixed_rows += 1;
             }
         }
     }
     // The README of the data: one or two rows out of order at 10, 12, 14 and 18 V.
-    assert!((4..=12).contains(&fixed_rows), "{fixed_rows} rows changed by the fix");
+    assert!(
+        (4..=12).contains(&fixed_rows),
+        "{fixed_rows} rows changed by the fix"
+    );
 }
 
 #[test]
@@ -114,8 +127,16 @@ fn the_limits_at_13_v_lie_between_the_12_and_14_v_sheets() {
     let (lo12, hi12) = (sheet(12).force[0], *sheet(12).force.last().unwrap());
     let (lo14, hi14) = (sheet(14).force[0], *sheet(14).force.last().unwrap());
     let at = measured(&c, 13.0);
-    assert!(at.max_thrust() > hi12 && at.max_thrust() < hi14, "{}", at.max_thrust());
-    assert!(at.min_thrust() < lo12 && at.min_thrust() > lo14, "{}", at.min_thrust());
+    assert!(
+        at.max_thrust() > hi12 && at.max_thrust() < hi14,
+        "{}",
+        at.max_thrust()
+    );
+    assert!(
+        at.min_thrust() < lo12 && at.min_thrust() > lo14,
+        "{}",
+        at.min_thrust()
+    );
     // And the allocator's limits follow: the params file gives none of its own.
     let mut config = common::load("params/bluerov2_heavy.yaml");
     config.supply_voltage = 13.0;
@@ -129,8 +150,16 @@ fn the_limits_at_13_v_lie_between_the_12_and_14_v_sheets() {
 fn the_16_v_sheet_gives_what_the_old_hand_made_table_got_wrong() {
     // The table these files used to ship mapped 10 N to 1660 us and 20 N to 1740 us.
     let at = measured(&t200(), 16.0);
-    assert!((at.force_at(1660.0) - 12.5).abs() < 0.05, "{}", at.force_at(1660.0));
-    assert!((at.force_at(1740.0) - 23.8).abs() < 0.05, "{}", at.force_at(1740.0));
+    assert!(
+        (at.force_at(1660.0) - 12.5).abs() < 0.05,
+        "{}",
+        at.force_at(1660.0)
+    );
+    assert!(
+        (at.force_at(1740.0) - 23.8).abs() < 0.05,
+        "{}",
+        at.force_at(1740.0)
+    );
     // The dead band: 1472-1528 us give 0 N; neutral is their middle.
     assert_eq!(at.neutral, 1500.0);
     assert_eq!(at.force_at(1472.0), 0.0);
@@ -144,7 +173,10 @@ fn outside_the_measured_voltages_the_nearest_sheet_is_used_and_said() {
     config.supply_voltage = 25.0;
     let allocator = Allocator::new(&config).unwrap();
     assert!(allocator.voltage_clamped());
-    assert_eq!(allocator.limits().1[0], measured(&t200(), 20.0).max_thrust());
+    assert_eq!(
+        allocator.limits().1[0],
+        measured(&t200(), 20.0).max_thrust()
+    );
 }
 
 #[test]
@@ -153,9 +185,15 @@ fn a_small_wrench_inside_the_dead_bands_is_reported_as_not_produced() {
     let config = common::load("params/bluerov2_heavy.yaml");
     for method in common::ALL_METHODS {
         let mut a = Allocator::new(&common::with_method(&config, method)).unwrap();
-        let out = a.allocate_wrench(&[0.4, 0.0, 0.0, 0.0, 0.0, 0.0], None).unwrap();
+        let out = a
+            .allocate_wrench(&[0.4, 0.0, 0.0, 0.0, 0.0, 0.0], None)
+            .unwrap();
         assert_eq!(out.status, Status::DeadBand, "{method}");
-        assert!(out.thrust.iter().all(|&f| f == 0.0), "{method}: {:?}", out.thrust);
+        assert!(
+            out.thrust.iter().all(|&f| f == 0.0),
+            "{method}: {:?}",
+            out.thrust
+        );
         assert_eq!(out.achieved[0], 0.0);
         assert_eq!(out.unallocated[0], 0.4);
     }
@@ -164,16 +202,30 @@ fn a_small_wrench_inside_the_dead_bands_is_reported_as_not_produced() {
 #[test]
 fn max_current_needs_a_measured_curve_on_every_enabled_thruster() {
     let mut map = common::params("params/ukwial.yaml");
-    common::set(&mut map, "max_current", rov_thrust_allocator::params::ParamValue::Double(10.0));
+    common::set(
+        &mut map,
+        "max_current",
+        rov_thrust_allocator::params::ParamValue::Double(10.0),
+    );
     let e = Config::from_params(&map).unwrap_err().to_string();
-    assert!(e.starts_with("max_current (10 A) needs the current of every enabled thruster"), "{e}");
+    assert!(
+        e.starts_with("max_current (10 A) needs the current of every enabled thruster"),
+        "{e}"
+    );
 }
 
 /// Every (method, policy) the node can run on the Heavy.
 fn engines() -> Vec<(Method, SaturationPolicy)> {
-    let mut v = vec![(Method::Qp, SaturationPolicy::Redistribute), (Method::Wls, SaturationPolicy::Redistribute)];
+    let mut v = vec![
+        (Method::Qp, SaturationPolicy::Redistribute),
+        (Method::Wls, SaturationPolicy::Redistribute),
+    ];
     for m in [Method::Pseudoinverse, Method::Svd, Method::Walsh] {
-        for p in [SaturationPolicy::Clip, SaturationPolicy::Scale, SaturationPolicy::Redistribute] {
+        for p in [
+            SaturationPolicy::Clip,
+            SaturationPolicy::Scale,
+            SaturationPolicy::Redistribute,
+        ] {
             v.push((m, p));
         }
     }
@@ -226,6 +278,157 @@ proptest! {
         }
         if out.status == Status::Ok {
             prop_assert!(out.unallocated.iter().all(|u| u.abs() <= 1e-6 * (1.0 + size)));
+        }
+    }
+}
+
+/// The problem `qp` solves with a budget, solved independently: Clarabel on the slack form
+/// (x = [f; s; c], the slack s and the current epigraph c explicit, not condensed), objective
+/// (fᵀHf + sᵀΓs)/Γ₀. Returns f.
+fn budget_reference(
+    t: &[f64],
+    m: usize,
+    k: usize,
+    tau: &[f64],
+    lb: &[f64],
+    ub: &[f64],
+    priority: &[f64],
+    lines: &[Vec<(f64, f64)>],
+    budget: f64,
+) -> Vec<f64> {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::*;
+    let n = k + m + k;
+    let gamma0 = rov_thrust_allocator::alloc::qp::SLACK_PENALTY;
+    // P = 2 diag(1/Γ₀ (f), Π (s), 0 (c)); unit thruster weights.
+    let mut p = vec![vec![0.0; n]; n];
+    for j in 0..k {
+        p[j][j] = 2.0 / gamma0;
+    }
+    for r in 0..m {
+        p[k + r][k + r] = 2.0 * priority[r];
+    }
+    let mut a: Vec<Vec<f64>> = Vec::new();
+    let mut b = Vec::new();
+    for r in 0..m {
+        let mut row = vec![0.0; n];
+        row[..k].copy_from_slice(&t[r * k..(r + 1) * k]);
+        row[k + r] = 1.0;
+        a.push(row);
+        b.push(tau[r]);
+    }
+    for j in 0..k {
+        let mut up = vec![0.0; n];
+        up[j] = 1.0;
+        a.push(up);
+        b.push(ub[j]);
+        let mut down = vec![0.0; n];
+        down[j] = -1.0;
+        a.push(down);
+        b.push(-lb[j]);
+    }
+    for (i, ls) in lines.iter().enumerate() {
+        for &(slope, intercept) in ls {
+            let mut row = vec![0.0; n];
+            row[i] = slope;
+            row[k + m + i] = -1.0;
+            a.push(row);
+            b.push(-intercept);
+        }
+    }
+    let mut row = vec![0.0; n];
+    row[k + m..].iter_mut().for_each(|x| *x = 1.0);
+    a.push(row);
+    b.push(budget);
+    let rows = a.len();
+    let pm = CscMatrix::from(&p).to_triu();
+    let am = CscMatrix::from(&a);
+    let cones = [
+        SupportedConeT::ZeroConeT(m),
+        SupportedConeT::NonnegativeConeT(rows - m),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .build()
+        .unwrap();
+    let mut solver =
+        DefaultSolver::new(&pm, &vec![0.0; n], &am, &b, &cones, settings).unwrap();
+    solver.solve();
+    assert!(
+        matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
+        "reference: {:?}",
+        solver.solution.status
+    );
+    solver.solution.x[..k].to_vec()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    #[test]
+    fn qp_with_a_budget_is_optimal_and_within_it(
+        raw in prop::array::uniform6(-1.0f64..1.0),
+        size in prop_oneof![Just(30.0), Just(100.0), Just(300.0)],
+        voltage in 10.0f64..20.0,
+        budget in 3.0f64..120.0,
+    ) {
+        use rov_thrust_allocator::alloc::qp::QpEngine;
+        use rov_thrust_allocator::alloc::thrusters::{CurrentModel, CURRENT_SEGMENTS};
+        use rov_thrust_allocator::alloc::Engine;
+        let mut config = common::load("params/bluerov2_heavy.yaml");
+        config.supply_voltage = voltage;
+        let t = config.allocation_matrix();
+        let (m, k) = t.shape();
+        let t_rows: Vec<f64> = (0..m * k).map(|x| t[(x / k, x % k)]).collect();
+        let priority: Vec<f64> = config.dofs.iter().map(|d| config.dof_priority[d.index()]).collect();
+        let at = measured(&t200(), voltage);
+        let (lb, ub) = (vec![at.min_thrust(); k], vec![at.max_thrust(); k]);
+        let lines = vec![at.current_bound(CURRENT_SEGMENTS); k];
+        let model = CurrentModel { lines: lines.clone() };
+        let mut e = QpEngine::new(&t_rows, m, k, &vec![1.0; k], &priority).unwrap();
+        e.set_current_budget(Some(model.clone()), budget).unwrap();
+        let tau: Vec<f64> = raw.iter().map(|r| r * size).collect();
+        let mut f = vec![0.0; k];
+        e.solve(&tau, &lb, &ub, &mut f).unwrap();
+        // Within the model's budget (so within the data's), and the limits.
+        prop_assert!(model.total(&f) <= budget * (1.0 + 1e-7) + 1e-7, "{} A > {budget} A", model.total(&f));
+        let data: f64 = f.iter().map(|&x| at.current(x)).sum();
+        prop_assert!(data <= budget * (1.0 + 1e-7) + 1e-7, "data {data} A > {budget} A");
+        for j in 0..k {
+            prop_assert!(f[j] >= lb[j] && f[j] <= ub[j]);
+        }
+        // Optimal: the independent solve finds no lower objective.
+        let reference = budget_reference(&t_rows, m, k, &tau, &lb, &ub, &priority, &lines, budget);
+        let j = |f: &[f64]| {
+            let mut s = 0.0;
+            for r in 0..m {
+                let tf: f64 = (0..k).map(|c| t_rows[r * k + c] * f[c]).sum();
+                s += priority[r] * (tau[r] - tf).powi(2);
+            }
+            s + f.iter().map(|x| x * x).sum::<f64>() / rov_thrust_allocator::alloc::qp::SLACK_PENALTY
+        };
+        let (jq, jr) = (j(&f), j(&reference));
+        prop_assert!(jq <= jr * (1.0 + 1e-6) + 1e-6, "qp J {jq} > reference J {jr}");
+    }
+}
+
+#[test]
+fn the_current_bound_is_never_below_the_data() {
+    use rov_thrust_allocator::alloc::thrusters::CURRENT_SEGMENTS;
+    let c = t200();
+    for v in [10.0, 12.7, 14.8, 16.0, 16.8, 20.0] {
+        let at = measured(&c, v);
+        let lines = at.current_bound(CURRENT_SEGMENTS);
+        assert!(lines.len() <= CURRENT_SEGMENTS + 2);
+        let (lo, hi) = (at.min_thrust(), at.max_thrust());
+        for i in 0..=4000 {
+            let f = lo + (hi - lo) * i as f64 / 4000.0;
+            let bound = lines.iter().map(|&(a, b)| a * f + b).fold(f64::MIN, f64::max);
+            // The data's current at the command of f (0 A inside the dead band).
+            assert!(bound >= at.current(f) - 1e-12, "{v} V, {f} N: {bound} < {}", at.current(f));
         }
     }
 }

@@ -220,13 +220,18 @@ fn inspect_prints_matrix_rank_walsh_and_ranges() {
             .contains("has 16 enabled thrusters"),
         "{u}"
     );
-    // Four verticals of 51.5 N push up 206 N at most, 4 × 40 N down.
+    // Four verticals push up 4 x the T200's largest force at 16 V (the 1900 us row of
+    // data/t200/t200_16V.csv, kgf) at most, and down 4 x its 1100 us row.
+    let sheet = std::fs::read_to_string(common::repo("data/t200/t200_16V.csv")).unwrap();
+    let kgf = |line: &str| line.split(',').nth(5).unwrap().parse::<f64>().unwrap() * 9.80665;
+    let rows: Vec<&str> = sheet.lines().skip(1).collect();
+    let (down, up) = (kgf(rows[0]), kgf(rows[rows.len() - 1]));
     assert!(
-        (v["attainable"]["heave"]["max"].as_f64().unwrap() - 206.0).abs() < 1e-4,
+        (v["attainable"]["heave"]["max"].as_f64().unwrap() - 4.0 * up).abs() < 1e-6,
         "{v}"
     );
     assert!(
-        (v["attainable"]["heave"]["min"].as_f64().unwrap() + 160.0).abs() < 1e-4,
+        (v["attainable"]["heave"]["min"].as_f64().unwrap() - 4.0 * down).abs() < 1e-6,
         "{v}"
     );
 }

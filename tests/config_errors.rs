@@ -213,6 +213,11 @@ rejects!(config_rejects_reference_to_undefined_curve:
 
 rejects!(config_rejects_non_monotone_curve_table:
     file_with("params/bluerov2.yaml", |p| {
+        p.retain(|k, _| !k.starts_with("curves.t200."));
+        set(p, "curves.t200.type", s("table"));
+        set(p, "curves.t200.thrust", doubles(&[
+            -40.0, -30.0, -20.0, -10.0, -2.0, 0.0, 2.0, 10.0, 20.0, 30.0, 40.0, 51.5,
+        ]));
         set(p, "curves.t200.command", doubles(&[
             1100.0, 1160.0, 1240.0, 1330.0, 1430.0, 1500.0, 1570.0, 1660.0, 1740.0, 1800.0, 1790.0,
             1900.0,
@@ -226,7 +231,73 @@ rejects!(config_rejects_non_positive_propeller_coefficient:
 
 rejects!(config_rejects_unknown_curve_type:
     ukwial_with(|p| set(p, "curves.ukwial_propeller.type", s("cubic")))
-    => is "curves.ukwial_propeller.type (\"cubic\") is not a curve type; choose quadratic | table");
+    => is "curves.ukwial_propeller.type (\"cubic\") is not a curve type; choose quadratic | table | measured");
+
+// ------------------------------------------------------------------ measured curves, battery
+
+/// The BlueROV2's measured T200 curve with table `v16` replaced by inline rows.
+fn inline_t200(command: &[f64], force: &[f64], current: &[f64]) -> String {
+    file_with("params/bluerov2.yaml", |p| {
+        p.remove("curves.t200.tables.v16.file");
+        set(p, "curves.t200.tables.v16.command", doubles(command));
+        set(p, "curves.t200.tables.v16.force", doubles(force));
+        set(p, "curves.t200.tables.v16.current", doubles(current));
+    })
+}
+
+rejects!(config_rejects_a_measured_table_without_its_voltage:
+    file_with("params/bluerov2.yaml", |p| {
+        p.remove("curves.t200.tables.v12.voltage");
+    })
+    => starts_with "missing parameter `curves.t200.tables.v12.voltage`: the supply voltage the table was measured at");
+
+rejects!(config_rejects_a_measured_table_file_that_does_not_exist:
+    file_with("params/bluerov2.yaml", |p| {
+        set(p, "curves.t200.tables.v12.file", s("no/such/t200_12V.csv"));
+    })
+    => starts_with "curves.t200.tables.v12.file (\"no/such/t200_12V.csv\") cannot be read:");
+
+rejects!(config_rejects_a_measured_table_given_both_as_file_and_inline:
+    file_with("params/bluerov2.yaml", |p| {
+        set(p, "curves.t200.tables.v12.force", doubles(&[-1.0, 0.0, 1.0]));
+    })
+    => is "curves.t200.tables.v12.force (given) cannot be set with file: give the rows in the file or inline, not both");
+
+rejects!(config_rejects_inline_rows_of_unequal_length:
+    inline_t200(&[1100.0, 1500.0, 1900.0], &[-40.0, 0.0, 50.0], &[20.0, 0.0])
+    => is "curves.t200.tables.v16.current (2 rows) must have as many rows as command (3)");
+
+rejects!(config_rejects_a_measured_table_that_gives_no_reverse_thrust:
+    inline_t200(&[1100.0, 1500.0, 1900.0], &[0.0, 0.0, 50.0], &[0.0, 0.0, 20.0])
+    => starts_with "curves.t200.tables.v16.force ([0, 50] N) must run from a reverse (negative) force to a forward (positive) one");
+
+rejects!(config_rejects_a_negative_measured_current:
+    inline_t200(&[1100.0, 1500.0, 1900.0], &[-40.0, 0.0, 50.0], &[20.0, -0.5, 20.0])
+    => is "curves.t200.tables.v16.current (-0.5 A) row 2 is negative: a thruster draws current, it does not give it");
+
+rejects!(config_rejects_a_dead_band_on_a_measured_curve:
+    file_with("params/bluerov2.yaml", |p| set(p, "curves.t200.deadband", d(0.2)))
+    => starts_with "curves.t200.deadband (given) does not apply to a measured curve");
+
+rejects!(config_rejects_an_unknown_force_unit:
+    file_with("params/bluerov2.yaml", |p| set(p, "curves.t200.force_unit", s("lbf")))
+    => is "curves.t200.force_unit (\"lbf\") is not a force unit; choose N | kgf");
+
+rejects!(config_rejects_a_supply_voltage_of_zero:
+    file_with("params/bluerov2.yaml", |p| set(p, "supply_voltage", d(0.0)))
+    => is "supply_voltage (0 V) must be in (0, 1000] V");
+
+rejects!(config_rejects_a_negative_current_budget:
+    file_with("params/bluerov2.yaml", |p| set(p, "max_current", d(-3.0)))
+    => is "max_current (-3 A) must be >= 0 A (0 = no budget)");
+
+rejects!(config_rejects_an_unknown_dead_band_policy:
+    file_with("params/bluerov2.yaml", |p| set(p, "deadband", s("nullspace")))
+    => is "deadband (\"nullspace\") is not a dead-band policy; choose one of ignore");
+
+rejects!(config_rejects_a_battery_timeout_of_zero:
+    file_with("params/bluerov2.yaml", |p| set(p, "battery_timeout", d(0.0)))
+    => is "battery_timeout (0 s) must be greater than 0 s");
 
 rejects!(config_rejects_a_curve_table_that_does_not_span_zero:
     ukwial_with(|p| {

@@ -590,23 +590,38 @@ fn the_battery_voltage_moves_the_limits_and_the_current_budget_holds_live() {
         .create_publisher::<BatteryState>(&battery_topic, Some(support::qos()))
         .expect("battery_state publisher");
     let full = wrench(100, [400.0, 0.0, 0.0, 0.0, 0.0, 0.0], "");
-    let status = p.until(Some(&full), Duration::from_secs(20), "no status at 16.8 V", |p| {
-        let _ = batteries.publish(battery(16.8));
-        p.statuses
-            .latest(full.header.stamp)
-            .filter(|s| (s.supply_voltage - 16.8).abs() < 1e-3)
-    });
-    assert_eq!(status.status, AllocationStatus::STATUS_SATURATED, "{}", status.status_text);
+    let status = p.until(
+        Some(&full),
+        Duration::from_secs(20),
+        "no status at 16.8 V",
+        |p| {
+            let _ = batteries.publish(battery(16.8));
+            p.statuses
+                .latest(full.header.stamp)
+                .filter(|s| (s.supply_voltage - 16.8).abs() < 1e-3)
+        },
+    );
+    assert_eq!(
+        status.status,
+        AllocationStatus::STATUS_SATURATED,
+        "{}",
+        status.status_text
+    );
     let surge_full = status.achieved.force.x;
     assert!(status.total_current > 50.0, "{} A", status.total_current);
     // The battery sags to 13 V: the same saturating wrench gives less, live.
     let low = wrench(101, [400.0, 0.0, 0.0, 0.0, 0.0, 0.0], "");
-    let status = p.until(Some(&low), Duration::from_secs(10), "no status at 13 V", |p| {
-        let _ = batteries.publish(battery(13.0));
-        p.statuses
-            .latest(low.header.stamp)
-            .filter(|s| (s.supply_voltage - 13.0).abs() < 1e-3)
-    });
+    let status = p.until(
+        Some(&low),
+        Duration::from_secs(10),
+        "no status at 13 V",
+        |p| {
+            let _ = batteries.publish(battery(13.0));
+            p.statuses
+                .latest(low.header.stamp)
+                .filter(|s| (s.supply_voltage - 13.0).abs() < 1e-3)
+        },
+    );
     assert_eq!(status.status, AllocationStatus::STATUS_SATURATED);
     assert!(
         status.achieved.force.x < 0.85 * surge_full,
@@ -619,10 +634,17 @@ fn the_battery_voltage_moves_the_limits_and_the_current_budget_holds_live() {
     }
     let after = wrench(102, [400.0, 0.0, 0.0, 0.0, 0.0, 0.0], "");
     std::thread::sleep(Duration::from_millis(300));
-    let status = p.until(Some(&after), Duration::from_secs(10), "no status after bad readings", |p| {
-        p.statuses.latest(after.header.stamp)
-    });
-    assert!((status.supply_voltage - 13.0).abs() < 1e-3, "{} V", status.supply_voltage);
+    let status = p.until(
+        Some(&after),
+        Duration::from_secs(10),
+        "no status after bad readings",
+        |p| p.statuses.latest(after.header.stamp),
+    );
+    assert!(
+        (status.supply_voltage - 13.0).abs() < 1e-3,
+        "{} V",
+        status.supply_voltage
+    );
     // A budget, set live, holds; a negative one is refused.
     let refused = p.set("max_current", ParameterValue::Double(-1.0));
     assert!(!refused.successful);
@@ -630,11 +652,23 @@ fn the_battery_voltage_moves_the_limits_and_the_current_budget_holds_live() {
     let set = p.set("max_current", ParameterValue::Double(20.0));
     assert!(set.successful, "{}", set.reason);
     let limited = wrench(103, [400.0, 0.0, 0.0, 0.0, 0.0, 0.0], "");
-    let status = p.until(Some(&limited), Duration::from_secs(10), "no current-limited status", |p| {
-        p.statuses.latest(limited.header.stamp)
-    });
-    assert_eq!(status.status, AllocationStatus::STATUS_CURRENT_LIMITED, "{}", status.status_text);
-    assert!(status.total_current <= 20.0 * (1.0 + 1e-9), "{} A", status.total_current);
+    let status = p.until(
+        Some(&limited),
+        Duration::from_secs(10),
+        "no current-limited status",
+        |p| p.statuses.latest(limited.header.stamp),
+    );
+    assert_eq!(
+        status.status,
+        AllocationStatus::STATUS_CURRENT_LIMITED,
+        "{}",
+        status.status_text
+    );
+    assert!(
+        status.total_current <= 20.0 * (1.0 + 1e-9),
+        "{} A",
+        status.total_current
+    );
     assert!((status.current.iter().sum::<f64>() - status.total_current).abs() < 1e-9);
     assert_eq!(status.max_current, 20.0);
     node.shutdown().expect("clean shutdown");

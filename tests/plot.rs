@@ -190,8 +190,14 @@ fn brute_force_slice(config: &Config, x: Dof, y: Dof, held: &[(Dof, f64)]) -> Ve
     let k = t.ncols();
     let row = |d: Dof| config.dofs.iter().position(|&c| c == d).unwrap();
     let en = config.enabled_indices();
-    let lb: Vec<f64> = en.iter().map(|&i| config.thrusters[i].min_thrust).collect();
-    let ub: Vec<f64> = en.iter().map(|&i| config.thrusters[i].max_thrust).collect();
+    let lb: Vec<f64> = en
+        .iter()
+        .map(|&i| config.limits_at(i, config.supply_voltage).0)
+        .collect();
+    let ub: Vec<f64> = en
+        .iter()
+        .map(|&i| config.limits_at(i, config.supply_voltage).1)
+        .collect();
     let rows: Vec<usize> = held.iter().map(|&(d, _)| row(d)).collect();
     let h = rows.len();
     let mut points = Vec::new();
@@ -327,11 +333,12 @@ fn a_two_dof_file_slice_is_the_hull_of_all_projected_thrust_box_corners() {
         .map(|bits| {
             let f: Vec<f64> = (0..k)
                 .map(|j| {
-                    let th = &config.thrusters[config.enabled_indices()[j]];
+                    let (lo, hi) =
+                        config.limits_at(config.enabled_indices()[j], config.supply_voltage);
                     if bits & (1 << j) != 0 {
-                        th.max_thrust
+                        hi
                     } else {
-                        th.min_thrust
+                        lo
                     }
                 })
                 .collect();
@@ -589,9 +596,9 @@ fn the_readme_plot_figures_are_what_the_binary_computes() {
         assert!(readme.contains(cmd), "README lacks `{cmd}`");
     }
     for quoted in [
-        "(±129.401 N, 0) and (0, ±31.056 N·m)",
-        "(129.401 N, 0 N·m)",
-        "(72.731 N, 9.697 N·m)",
+        "(±129.180 N, 0) and (0, ±31.003 N·m)",
+        "(129.180 N, 0 N·m)",
+        "(72.564 N, 9.675 N·m)",
     ] {
         assert!(readme.contains(quoted), "README lacks {quoted}");
     }
@@ -629,22 +636,22 @@ fn the_readme_plot_figures_are_what_the_binary_computes() {
     assert_same_polygon(
         &got,
         &[
-            [129.401, 0.0],
-            [0.0, 31.056],
-            [-129.401, 0.0],
-            [0.0, -31.056],
+            [129.180, 0.0],
+            [0.0, 31.003],
+            [-129.180, 0.0],
+            [0.0, -31.003],
         ],
         1e-9,
     );
     for m in ["wls", "qp"] {
         assert_eq!(
             (r3(&v["achieved"][m][0]), r3(&v["achieved"][m][1]).abs()),
-            (129.401, 0.0),
+            (129.180, 0.0),
             "{m}"
         );
     }
     let pi = &v["achieved"]["pseudoinverse"];
-    assert_eq!((r3(&pi[0]), r3(&pi[1])), (72.731, 9.697));
+    assert_eq!((r3(&pi[0]), r3(&pi[1])), (72.564, 9.675));
     // The committed pictures are PNGs of the sizes the commands make.
     assert_eq!(
         png_summary(Path::new(&repo("docs/img/attainable_bluerov2_heavy.png"))).0,

@@ -5,6 +5,7 @@
 //! circle.
 
 use super::status::SolveFailure;
+use super::thrusters::CurrentModel;
 
 /// A solver for `τ ≈ T f` within `[lb, ub]`, built once per configuration.
 pub trait Engine {
@@ -29,6 +30,23 @@ pub trait Engine {
 
     /// Forgets any warm start (after the node commanded zero thrust).
     fn reset(&mut self) {}
+
+    /// Takes the current budget as a constraint of its own, where the engine can (`qp`):
+    /// `model` bounds each thruster's current, `budget` (A) their total. `None`: no budget.
+    /// An engine that cannot leaves the budget to the allocator, which scales the thrust.
+    /// Builds solvers: called when the configuration or the voltage changes, not per tick.
+    fn set_current_budget(
+        &mut self,
+        _model: Option<CurrentModel>,
+        _budget: f64,
+    ) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// Whether the last answer was bounded by the engine's own current budget.
+    fn current_limited(&self) -> bool {
+        false
+    }
 
     /// The engine that answers when [`Engine::solve`] fails (`qp`: its active-set probe,
     /// `wls`), if any.

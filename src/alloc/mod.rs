@@ -19,6 +19,7 @@ mod free_set;
 pub mod linear;
 mod output;
 pub mod qp;
+mod qp_budget;
 pub mod screen;
 pub mod sparse;
 pub mod status;
@@ -189,6 +190,9 @@ impl Allocator {
             .iter()
             .map(|&i| config.thrusters[i].max_rate)
             .collect();
+        let models = Models::new(config, config.supply_voltage);
+        let mut engine = engine;
+        set_budget(&mut *engine, &models)?;
         Ok(Allocator {
             config: config.clone(),
             method: config.method,
@@ -200,7 +204,7 @@ impl Allocator {
             pass: OutputPass::new(config, config.supply_voltage),
             uncontrollable,
             units,
-            models: Models::new(config, config.supply_voltage),
+            models,
             commands: vec![0.0; n],
             has_rate: rate.iter().any(|r| r.is_some()),
             rate,
@@ -263,7 +267,9 @@ impl Allocator {
     /// data) and their total, filled into [`Allocation::current`] and
     /// [`Allocation::total_current`]. Computed by every call when `max_current` is set.
     pub fn currents(&mut self) -> &Allocation {
-        self.out.total_current = self.models.currents(&self.out.thrust, &mut self.out.current);
+        self.out.total_current = self
+            .models
+            .currents(&self.out.thrust, &mut self.out.current);
         &self.out
     }
 
@@ -293,6 +299,11 @@ impl Allocator {
     pub fn set_voltage(&mut self, voltage: f64) {
         self.models = Models::new(&self.config, voltage);
         self.pass = OutputPass::new(&self.config, voltage);
+        if set_budget(&mut *self.engine, &self.models).is_err() {
+            // The budgeted solver could not be built at this voltage: the engine answers
+            // without it, and the allocator's scaling keeps the budget.
+            let _ = self.engine.set_current_budget(None, 0.0);
+        }
     }
 
     /// Unit of each thruster's command: "N" without a curve.
@@ -336,7 +347,10 @@ impl Allocator {
                 .position(|p| p.name == th.name)
                 .map_or(0.0, |j| previous.origin()[j]);
             self.prev[i] = if th.enabled {
-                last.max(th.min_thrust).min(th.max_thrust)
+                {
+                    let (lo, hi) = self.config.limits_at(i, self.models.voltage);
+                    last.max(lo).min(hi)
+                }
             } else {
                 0.0
             };
@@ -508,6 +522,7 @@ impl Allocator {
         };
         self.pass
             .publish(&mut self.f, &self.tau, lb, ub, answer, &mut self.out);
+        let limited = limited || (fallback.is_none() && self.engine.current_limited());
         if !matches!(self.out.status, Status::Fallback { .. } | Status::Ok) {
             if limited {
                 self.out.status = Status::CurrentLimited;
@@ -516,8 +531,9 @@ impl Allocator {
             }
         }
         if self.models.max_current > 0.0 {
-            self.out.total_current =
-                self.models.currents(&self.out.thrust, &mut self.out.current);
+            self.out.total_current = self
+                .models
+                .currents(&self.out.thrust, &mut self.out.current);
         }
         // The next rate-limit origin is this output's thrust (read there, not copied).
         self.prev_is_last = true;
@@ -530,6 +546,21 @@ impl Allocator {
         let f: Vec<f64> = self.pass.enabled.iter().map(|&i| thrust[i]).collect();
         self.problem.objective(tau, &f)
     }
+}
+
+/// Gives the engine the current budget of `models` (its current model and `max_current`), or
+/// none when there is no budget.
+fn set_budget(engine: &mut dyn Engine, models: &Models) -> Result<(), ConfigError> {
+    let model = (models.max_current > 0.0)
+        .then(|| models.current_model())
+        .flatten();
+    engine
+        .set_current_budget(model, models.max_current)
+        .map_err(|reason| ConfigError::Invalid {
+            key: "max_current".into(),
+            value: format!("{} A", models.max_current),
+            reason,
+        })
 }
 
 /// Copies `src` into `dst` (the same length) if every entry is finite; false, and `dst`

@@ -51,14 +51,16 @@
 //! The exact stage's constraint rows and cones are those of [`super::sparse`]; the slack
 //! stage has only its bound rows.
 
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolution, DefaultSolver, IPSolver,
-    SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{DefaultSolution, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 use super::engine::Engine;
-use super::sparse::{bounded_thrust_b, bounded_thrust_cones, bounded_thrust_rows, csc};
+use super::qp_budget::BudgetQp;
+use super::sparse::{
+    bounded_thrust_b, bounded_thrust_cones, bounded_thrust_rows, clarabel_settings,
+    condensed_slack, csc,
+};
 use super::status::SolveFailure;
+use super::thrusters::CurrentModel;
 use super::wls::WlsEngine;
 pub use super::wls::SLACK_PENALTY;
 
@@ -99,6 +101,14 @@ pub struct QpEngine {
     probe_f: Vec<f64>,
     /// The active set Clarabel's answer identifies, for the polish.
     active: Vec<i8>,
+    /// The problem's data, for the budgeted problem: T (row-major), H, the priorities.
+    t: Vec<f64>,
+    weights: Vec<f64>,
+    priority: Vec<f64>,
+    /// The current budget as a constraint (`max_current`), and whether it bounded the last
+    /// answer.
+    budget: Option<BudgetQp>,
+    budget_limited: bool,
 }
 
 /// The active set of a Clarabel answer to either stage, whose rows are `m` equalities (the
@@ -133,21 +143,6 @@ fn on_active_bounds(x: &[f64], active: &[i8], lb: &[f64], ub: &[f64], out: &mut 
     }
 }
 
-fn settings(tolerance: f64) -> Result<DefaultSettings<f64>, String> {
-    DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .max_iter(MAX_ITERATIONS)
-        .tol_gap_abs(tolerance)
-        .tol_gap_rel(tolerance)
-        .tol_feas(tolerance)
-        .tol_ktratio(1e-8)
-        .max_threads(1)
-        .iterative_refinement_enable(false)
-        .build()
-        .map_err(|e| format!("clarabel settings: {e}"))
-}
-
 impl QpEngine {
     /// `t`: m × k row-major; `weights`: H diagonal; `priority`: per DOF row.
     pub fn new(
@@ -157,8 +152,6 @@ impl QpEngine {
         weights: &[f64],
         priority: &[f64],
     ) -> Result<QpEngine, String> {
-        let hmax = weights.iter().cloned().fold(0.0, f64::max);
-        let gamma0 = SLACK_PENALTY * hmax;
         // The exact stage's constraint rows: [T f = τ] then [f ≤ ub] then [−f ≤ −lb].
         let a_exact = bounded_thrust_rows(t, m, k);
         let rows = m + 2 * k;
@@ -173,25 +166,15 @@ impl QpEngine {
             &csc(rows, k, a_exact),
             &b0,
             &cones,
-            settings(TOLERANCE)?,
+            clarabel_settings(TOLERANCE, MAX_ITERATIONS)?,
         )
         .map_err(|e| format!("clarabel setup (exact stage): {e}"))?;
 
         // Stage 2, condensed: the slack s = τ − T f eliminated, x = f alone, objective
         // (fᵀHf + (τ − Tf)ᵀΓ(τ − Tf))/Γ₀ = fᵀ(H/Γ₀ + TᵀΠT)f − 2τᵀΠTf + const (Π = diag of the
         // priorities), i.e. P = 2(H/Γ₀ + TᵀΠT), q = −2TᵀΠτ, and only the bound rows.
-        let mut p_slack = Vec::with_capacity(k * (k + 1) / 2);
-        for j in 0..k {
-            for i in 0..=j {
-                let ttpt: f64 = (0..m)
-                    .map(|r| priority[r] * t[r * k + i] * t[r * k + j])
-                    .sum();
-                let v = 2.0 * (ttpt + if i == j { weights[j] / gamma0 } else { 0.0 });
-                if v != 0.0 {
-                    p_slack.push((i, j, v));
-                }
-            }
-        }
+        let gamma0 = SLACK_PENALTY * weights.iter().cloned().fold(0.0, f64::max);
+        let (p_slack, tpt) = condensed_slack(t, m, k, weights, priority, gamma0);
         let slack = DefaultSolver::new(
             &csc(k, k, p_slack),
             &vec![0.0; k],
@@ -199,15 +182,9 @@ impl QpEngine {
             &csc(2 * k, k, bounded_thrust_rows(t, 0, k)),
             &vec![0.0; 2 * k],
             &[SupportedConeT::NonnegativeConeT(2 * k)],
-            settings(SLACK_TOLERANCE)?,
+            clarabel_settings(SLACK_TOLERANCE, MAX_ITERATIONS)?,
         )
         .map_err(|e| format!("clarabel setup (slack stage): {e}"))?;
-        let mut tpt = vec![0.0; k * m];
-        for j in 0..k {
-            for r in 0..m {
-                tpt[j * m + r] = -2.0 * priority[r] * t[r * k + j];
-            }
-        }
 
         Ok(QpEngine {
             m,
@@ -221,14 +198,77 @@ impl QpEngine {
             wls: WlsEngine::new(t, m, k, weights, priority),
             probe_f: vec![0.0; k],
             active: vec![0; k],
+            t: t.to_vec(),
+            weights: weights.to_vec(),
+            priority: priority.to_vec(),
+            budget: None,
+            budget_limited: false,
         })
     }
 }
 
 impl Engine for QpEngine {
-    /// Solves for τ within `[lb, ub]` into `out` (k). Returns the total interior-point
-    /// iterations, or why neither stage produced a solution.
+    /// Solves for τ within `[lb, ub]` into `out` (k), then, when a current budget is set and
+    /// the answer's modelled current exceeds it, the budgeted problem ([`super::qp_budget`]).
+    /// Returns the total interior-point iterations, or why no stage produced a solution.
     fn solve(
+        &mut self,
+        tau: &[f64],
+        lb: &[f64],
+        ub: &[f64],
+        out: &mut [f64],
+    ) -> Result<u32, SolveFailure> {
+        self.budget_limited = false;
+        let iterations = self.solve_without_budget(tau, lb, ub, out)?;
+        let Some(budget) = self.budget.as_mut() else {
+            return Ok(iterations);
+        };
+        if budget.model.total(out) <= budget.budget {
+            return Ok(iterations);
+        }
+        self.budget_limited = true;
+        let (m, k) = (self.m, self.k);
+        Ok(iterations + budget.solve(&tau[..m], &lb[..k], &ub[..k], out)?)
+    }
+
+    fn set_current_budget(
+        &mut self,
+        model: Option<CurrentModel>,
+        budget: f64,
+    ) -> Result<(), String> {
+        self.budget = match model {
+            Some(model) if budget > 0.0 => Some(BudgetQp::new(
+                &self.t,
+                self.m,
+                self.k,
+                &self.weights,
+                &self.priority,
+                model,
+                budget,
+            )?),
+            _ => None,
+        };
+        Ok(())
+    }
+
+    fn current_limited(&self) -> bool {
+        self.budget_limited
+    }
+
+    /// Forgets the warm start of the active-set probe.
+    fn reset(&mut self) {
+        self.wls.reset();
+    }
+
+    /// `wls`, the probe's engine.
+    fn fallback(&mut self) -> Option<&mut dyn Engine> {
+        Some(&mut self.wls)
+    }
+}
+
+impl QpEngine {
+    /// The two stages without the current budget (the module doc).
+    fn solve_without_budget(
         &mut self,
         tau: &[f64],
         lb: &[f64],
@@ -288,16 +328,6 @@ impl Engine for QpEngine {
             return Ok(iterations);
         }
         Err(SolveFailure { stage: 2, status })
-    }
-
-    /// Forgets the warm start of the active-set probe.
-    fn reset(&mut self) {
-        self.wls.reset();
-    }
-
-    /// `wls`, the probe's engine.
-    fn fallback(&mut self) -> Option<&mut dyn Engine> {
-        Some(&mut self.wls)
     }
 }
 

@@ -3,7 +3,7 @@
 //! `lb ≤ f ≤ ub`, with `b = [τ; ub; −lb]`.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::SupportedConeT;
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, SupportedConeT};
 
 /// A CSC matrix from (row, col, value) triplets, in any order (they are sorted by column, then
 /// row).
@@ -85,4 +85,56 @@ mod tests {
         bounded_thrust_b(&mut b, &[7.0], &[-1.0, -2.0], &[3.0, 4.0]);
         assert_eq!(b, [7.0, 3.0, 4.0, 1.0, 2.0]);
     }
+}
+
+/// The condensed slack stage's data (see the `qp` module doc), with Γ₀ = `gamma0`: the upper triangle of
+/// P = 2(H/Γ₀ + TᵀΠT) as (row, col, value) triplets, and −2TᵀΠ (k × m row-major), so that
+/// q = (−2TᵀΠ) τ.
+pub fn condensed_slack(
+    t: &[f64],
+    m: usize,
+    k: usize,
+    weights: &[f64],
+    priority: &[f64],
+    gamma0: f64,
+) -> (Vec<(usize, usize, f64)>, Vec<f64>) {
+    let mut p = Vec::with_capacity(k * (k + 1) / 2);
+    for j in 0..k {
+        for i in 0..=j {
+            let ttpt: f64 = (0..m)
+                .map(|r| priority[r] * t[r * k + i] * t[r * k + j])
+                .sum();
+            let v = 2.0 * (ttpt + if i == j { weights[j] / gamma0 } else { 0.0 });
+            if v != 0.0 {
+                p.push((i, j, v));
+            }
+        }
+    }
+    let mut q_of_tau = vec![0.0; k * m];
+    for j in 0..k {
+        for r in 0..m {
+            q_of_tau[j * m + r] = -2.0 * priority[r] * t[r * k + j];
+        }
+    }
+    (p, q_of_tau)
+}
+
+/// Clarabel settings of `qp`'s problems: no output, no presolve, one thread, no iterative
+/// refinement, this optimality and feasibility `tolerance` and at most `max_iterations`.
+pub fn clarabel_settings(
+    tolerance: f64,
+    max_iterations: u32,
+) -> Result<DefaultSettings<f64>, String> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .max_iter(max_iterations)
+        .tol_gap_abs(tolerance)
+        .tol_gap_rel(tolerance)
+        .tol_feas(tolerance)
+        .tol_ktratio(1e-8)
+        .max_threads(1)
+        .iterative_refinement_enable(false)
+        .build()
+        .map_err(|e| format!("clarabel settings: {e}"))
 }

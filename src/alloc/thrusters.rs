@@ -11,6 +11,30 @@ use crate::thruster::CurveAt;
 /// Relative slack of the budget test: a total within `B (1 + this)` counts as within.
 pub const CURRENT_TOLERANCE: f64 = 1e-12;
 
+/// Lines per thruster of the current model (the bound's segments).
+pub const CURRENT_SEGMENTS: usize = 8;
+
+/// The convex upper bound of each enabled thruster's current: lines `(a, b)` per thruster.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurrentModel {
+    pub lines: Vec<Vec<(f64, f64)>>,
+}
+
+impl CurrentModel {
+    /// A: Σ_i max_j (a_ij f_i + b_ij), the model's total current at thrust `f`.
+    pub fn total(&self, f: &[f64]) -> f64 {
+        f.iter()
+            .zip(&self.lines)
+            .map(|(&f, lines)| {
+                lines
+                    .iter()
+                    .map(|&(a, b)| a * f + b)
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .sum()
+    }
+}
+
 /// The thrusters' curves at one voltage.
 pub struct Models {
     /// V, as asked.
@@ -51,6 +75,20 @@ impl Models {
         }
     }
 
+    /// The convex upper bound of each enabled thruster's current (engine columns), if every
+    /// one has current data.
+    pub fn current_model(&self) -> Option<CurrentModel> {
+        let lines = self
+            .enabled
+            .iter()
+            .map(|&i| match &self.at[i] {
+                Some(CurveAt::Measured(m)) => Some(m.current_bound(CURRENT_SEGMENTS)),
+                _ => None,
+            })
+            .collect::<Option<Vec<_>>>()?;
+        Some(CurrentModel { lines })
+    }
+
     /// Whether a thruster's curve was evaluated outside its measured voltages (clamped).
     pub fn clamped(&self) -> bool {
         self.at
@@ -76,7 +114,12 @@ impl Models {
     pub fn total_current(&self, f: &[f64]) -> f64 {
         f.iter()
             .zip(&self.enabled)
-            .map(|(&f, &i)| self.at[i].as_ref().and_then(|c| c.current(f)).unwrap_or(0.0))
+            .map(|(&f, &i)| {
+                self.at[i]
+                    .as_ref()
+                    .and_then(|c| c.current(f))
+                    .unwrap_or(0.0)
+            })
             .sum()
     }
 

@@ -389,9 +389,30 @@ pub const DEADBAND: ParamDoc = doc(
 pub const FORCE_UNIT: ParamDoc = doc("force_unit", "string", "", Str("N"), "measured: unit of the inline tables' force, N | kgf (a CSV file's header names its own: force_kgf or force_n)", false);
 pub const TABLE_VOLTAGE: ParamDoc = doc("tables.<table>.voltage", "double", "V", NoDefault("required for measured"), "measured: the supply voltage this table was measured at; between two tables force and current interpolate linearly in voltage", false).bounded(range(0.0, 1000.0));
 pub const TABLE_FILE: ParamDoc = doc("tables.<table>.file", "string", "", Str(""), "measured: CSV file of the table (columns pwm_us or command, force_kgf or force_n, current_a; a relative path is resolved against the params file that sets it); \"\" = inline rows", false);
-pub const TABLE_ROW_COMMAND: ParamDoc = doc("tables.<table>.command", "double array", "curve unit", NoDefault("inline tables"), "measured, inline: the command of each row (e.g. ESC pulse width)", false);
-pub const TABLE_ROW_FORCE: ParamDoc = doc("tables.<table>.force", "double array", "force_unit", NoDefault("inline tables"), "measured, inline: the thrust of each row; made non-decreasing by pool-adjacent-violators", false);
-pub const TABLE_ROW_CURRENT: ParamDoc = doc("tables.<table>.current", "double array", "A", NoDefault("inline tables"), "measured, inline: the current one thruster draws at each row; >= 0", false);
+pub const TABLE_ROW_COMMAND: ParamDoc = doc(
+    "tables.<table>.command",
+    "double array",
+    "curve unit",
+    NoDefault("inline tables"),
+    "measured, inline: the command of each row (e.g. ESC pulse width)",
+    false,
+);
+pub const TABLE_ROW_FORCE: ParamDoc = doc(
+    "tables.<table>.force",
+    "double array",
+    "force_unit",
+    NoDefault("inline tables"),
+    "measured, inline: the thrust of each row; made non-decreasing by pool-adjacent-violators",
+    false,
+);
+pub const TABLE_ROW_CURRENT: ParamDoc = doc(
+    "tables.<table>.current",
+    "double array",
+    "A",
+    NoDefault("inline tables"),
+    "measured, inline: the current one thruster draws at each row; >= 0",
+    false,
+);
 
 /// Thrust-curve parameters, `curves.<curve>.<key>`.
 pub const CURVE_PARAMETERS: &[ParamDoc] = &[

@@ -50,7 +50,10 @@ pub(super) fn read_measured(
     let mut files = Vec::new();
     for label in labels {
         let t = |f: &str| format!("curves.{name}.tables.{label}.{f}");
-        let voltage = r.f64_req(&t("voltage"), "the supply voltage the table was measured at, V")?;
+        let voltage = r.f64_req(
+            &t("voltage"),
+            "the supply voltage the table was measured at, V",
+        )?;
         if !(voltage > 0.0 && voltage <= MAX_SUPPLY_VOLTAGE) {
             return Err(ConfigError::invalid(
                 t("voltage"),
@@ -114,8 +117,8 @@ pub(super) fn read_measured(
     order.sort_by(|&a, &b| tables[a].voltage.total_cmp(&tables[b].voltage));
     let files = order.iter().map(|&i| files[i].clone()).collect();
     let tables = order.iter().map(|&i| tables[i].clone()).collect();
-    let measured = Measured::new(tables)
-        .map_err(|e| ConfigError::invalid(k("tables"), e.value, e.reason))?;
+    let measured =
+        Measured::new(tables).map_err(|e| ConfigError::invalid(k("tables"), e.value, e.reason))?;
     Ok(Curve::measured(measured, unit, files))
 }
 

@@ -378,7 +378,11 @@ impl Config {
     /// its measured curve's limits there when it has one.
     pub fn limits_at(&self, thruster: usize, voltage: f64) -> (f64, f64) {
         let t = &self.thrusters[thruster];
-        match self.curve_of(thruster).map(|c| c.at(voltage)).and_then(|c| c.limits()) {
+        match self
+            .curve_of(thruster)
+            .map(|c| c.at(voltage))
+            .and_then(|c| c.limits())
+        {
             Some((lo, hi)) => (t.min_thrust.max(lo), t.max_thrust.min(hi)),
             None => (t.min_thrust, t.max_thrust),
         }

@@ -7,12 +7,12 @@ use super::description::{read_source, read_urdf_vehicle};
 use super::docs::{
     self, CURVE_PARAMETERS, PARAMETERS, THRUSTER_DEFAULT_PARAMETERS, THRUSTER_PARAMETERS,
 };
+use super::measured_curve::MAX_SUPPLY_VOLTAGE;
 use super::reader::Reader;
 use super::thrusters::{read_curve, read_thruster};
-use super::measured_curve::MAX_SUPPLY_VOLTAGE;
 use super::{
-    Config, ConfigError, DeadbandPolicy, DescriptionSource, Method, NodeSettings,
-    SaturationPolicy, MAX_DOF_PRIORITY, MAX_THRUSTERS,
+    Config, ConfigError, DeadbandPolicy, DescriptionSource, Method, NodeSettings, SaturationPolicy,
+    MAX_DOF_PRIORITY, MAX_THRUSTERS,
 };
 use crate::dof::Dof;
 use crate::params::{fmt_num, ParamMap, ParamValue};

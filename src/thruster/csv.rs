@@ -20,19 +20,27 @@ pub fn parse_rows(text: &str) -> Result<Rows, String> {
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let (_, header) = lines.next().ok_or("is empty: it needs a header row and rows")?;
+    let (_, header) = lines
+        .next()
+        .ok_or("is empty: it needs a header row and rows")?;
     let names: Vec<String> = header
         .split(',')
         .map(|h| h.trim().trim_matches('"').to_ascii_lowercase())
         .collect();
-    let find = |choices: &[&str]| choices.iter().find_map(|c| names.iter().position(|n| n == c));
+    let find = |choices: &[&str]| {
+        choices
+            .iter()
+            .find_map(|c| names.iter().position(|n| n == c))
+    };
     let command = find(&["pwm_us", "command"])
         .ok_or("has no command column (pwm_us or command) in its header row")?;
     let (force, scale) = match (find(&["force_kgf"]), find(&["force_n", "force"])) {
         (Some(i), _) => (i, KGF),
         (None, Some(i)) => (i, 1.0),
         (None, None) => {
-            return Err("has no force column (force_kgf, force_n or force) in its header row".into())
+            return Err(
+                "has no force column (force_kgf, force_n or force) in its header row".into(),
+            )
         }
     };
     let current = find(&["current_a", "current"])

@@ -67,7 +67,11 @@ impl Table {
     /// Validates one table and applies the monotone fix. Rows may come in any order of command.
     pub fn new(voltage: f64, rows: Rows, source: String) -> Result<Table, TableError> {
         if !(voltage.is_finite() && voltage > 0.0) {
-            return Err(table_err("voltage", format!("{voltage} V"), "must be > 0 V"));
+            return Err(table_err(
+                "voltage",
+                format!("{voltage} V"),
+                "must be > 0 V",
+            ));
         }
         let n = rows.command.len();
         if n < 3 {
@@ -92,14 +96,21 @@ impl Table {
             ("current", &rows.current),
         ] {
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(table_err(field, v[i], format!("row {} is not a finite number", i + 1)));
+                return Err(table_err(
+                    field,
+                    v[i],
+                    format!("row {} is not a finite number", i + 1),
+                ));
             }
         }
         if let Some(i) = rows.current.iter().position(|&c| c < 0.0) {
             return Err(table_err(
                 "current",
                 format!("{} A", rows.current[i]),
-                format!("row {} is negative: a thruster draws current, it does not give it", i + 1),
+                format!(
+                    "row {} is negative: a thruster draws current, it does not give it",
+                    i + 1
+                ),
             ));
         }
         let mut order: Vec<usize> = (0..n).collect();
@@ -184,7 +195,10 @@ impl Measured {
 
     /// The measured voltages, V: `(lowest, highest)`.
     pub fn voltage_range(&self) -> (f64, f64) {
-        (self.tables[0].voltage, self.tables[self.tables.len() - 1].voltage)
+        (
+            self.tables[0].voltage,
+            self.tables[self.tables.len() - 1].voltage,
+        )
     }
 
     /// The widest thrust limits over every table, N: `(min, max)`.
@@ -218,7 +232,10 @@ impl Measured {
                 (1.0 - w) * va + w * vb
             }
         };
-        let force: Vec<f64> = command.iter().map(|&x| mix(&a.force, &b.force, x)).collect();
+        let force: Vec<f64> = command
+            .iter()
+            .map(|&x| mix(&a.force, &b.force, x))
+            .collect();
         let current: Vec<f64> = command
             .iter()
             .map(|&x| mix(&a.current, &b.current, x))
@@ -262,7 +279,11 @@ impl AtVoltage {
         // Rows [zero_first, zero_last) give exactly 0 N; Table::new ensures both ends exist.
         let (neutral, deadband, zf, zl) = if zero_last > zero_first {
             let neutral = 0.5 * (command[zero_first] + command[zero_last - 1]);
-            let below = if zero_first > 0 { force[zero_first - 1] } else { 0.0 };
+            let below = if zero_first > 0 {
+                force[zero_first - 1]
+            } else {
+                0.0
+            };
             let above = if zero_last < n { force[zero_last] } else { 0.0 };
             (neutral, (below, above), zero_first, zero_last - 1)
         } else {
@@ -332,10 +353,16 @@ impl AtVoltage {
             (from + self.force[from..].partition_point(|&x| x < f)).min(self.force.len() - 1)
         } else {
             // The first row whose force exceeds f, at most the first zero row.
-            self.force[..self.zero_first].partition_point(|&x| x <= f).max(1)
+            self.force[..self.zero_first]
+                .partition_point(|&x| x <= f)
+                .max(1)
         };
         let (f0, f1) = (self.force[i - 1], self.force[i]);
-        let t = if f1 > f0 { ((f - f0) / (f1 - f0)).clamp(0.0, 1.0) } else { 1.0 };
+        let t = if f1 > f0 {
+            ((f - f0) / (f1 - f0)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         (i, t)
     }
 
@@ -362,6 +389,68 @@ impl AtVoltage {
         self.current[i - 1] + t * (self.current[i] - self.current[i - 1])
     }
 
+    /// A convex, piecewise-linear bound on the current as a function of thrust that is never
+    /// below the data: lines `(a, b)` with `current(f) <= max_j (a_j f + b_j)` for every `f`
+    /// within the limits, at most `segments` of them.
+    ///
+    /// The construction: the lower convex hull `L` of the rows (force, current), lifted by the
+    /// largest amount a row lies above it (`L + d >= every row`, and so between rows, where
+    /// both are linear), then interpolated at a subset of its vertices (the ends, the lowest
+    /// vertex, the rest spread evenly): an interpolant of a convex function at some of its
+    /// points is above it between them, and convex.
+    pub fn current_bound(&self, segments: usize) -> Vec<(f64, f64)> {
+        // Rows by force; rows of equal force keep their largest current.
+        let mut pts: Vec<(f64, f64)> = Vec::with_capacity(self.force.len());
+        for (&f, &c) in self.force.iter().zip(&self.current) {
+            match pts.last_mut() {
+                Some(last) if last.0 == f => last.1 = last.1.max(c),
+                _ => pts.push((f, c)),
+            }
+        }
+        // Lower hull, monotone chain.
+        let mut hull: Vec<(f64, f64)> = Vec::with_capacity(pts.len());
+        for &p in &pts {
+            while hull.len() >= 2 {
+                let (o, a) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+                let cross = (a.0 - o.0) * (p.1 - o.1) - (a.1 - o.1) * (p.0 - o.0);
+                if cross <= 0.0 {
+                    hull.pop();
+                } else {
+                    break;
+                }
+            }
+            hull.push(p);
+        }
+        let lift = pts
+            .iter()
+            .map(|&(f, c)| c - lerp_points(&hull, f))
+            .fold(0.0, f64::max);
+        // Knots: the ends, the lowest vertex, and the rest spread evenly by index.
+        let n = hull.len();
+        let lowest = (0..n)
+            .min_by(|&a, &b| hull[a].1.total_cmp(&hull[b].1))
+            .unwrap_or(0);
+        let mut knots: Vec<usize> = vec![0, lowest, n - 1];
+        let want = segments.max(2) + 1;
+        if n > want {
+            for i in 1..want - 1 {
+                knots.push(i * (n - 1) / (want - 1));
+            }
+        } else {
+            knots.extend(0..n);
+        }
+        knots.sort_unstable();
+        knots.dedup();
+        knots
+            .windows(2)
+            .map(|w| {
+                let ((f0, c0), (f1, c1)) = (hull[w[0]], hull[w[1]]);
+                let a = (c1 - c0) / (f1 - f0);
+                (a, c0 + lift - a * f0)
+            })
+            .collect()
+    }
+
     /// The force at a command (interpolated in the rows, clamped to the ends).
     pub fn force_at(&self, command: f64) -> f64 {
         lerp_table(&self.command, &self.force, command)
@@ -371,6 +460,19 @@ impl AtVoltage {
     pub fn current_at(&self, command: f64) -> f64 {
         lerp_table(&self.command, &self.current, command)
     }
+}
+
+/// Linear interpolation through points sorted by strictly increasing x, clamped to the ends.
+fn lerp_points(p: &[(f64, f64)], x: f64) -> f64 {
+    let i = p.partition_point(|q| q.0 <= x);
+    if i == 0 {
+        return p[0].1;
+    }
+    if i == p.len() {
+        return p[p.len() - 1].1;
+    }
+    let ((x0, y0), (x1, y1)) = (p[i - 1], p[i]);
+    y0 + (y1 - y0) * (x - x0) / (x1 - x0)
 }
 
 /// Linear interpolation in a table with strictly increasing `xs`, clamped to its ends.
@@ -468,7 +570,11 @@ mod tests {
         assert!(t.is_err(), "two rows are too few");
         let t = Table::new(
             16.0,
-            rows(&[1100.0, 1400.0, 1900.0], &[-10.0, -2.0, 10.0], &[1.0, 0.2, 1.0]),
+            rows(
+                &[1100.0, 1400.0, 1900.0],
+                &[-10.0, -2.0, 10.0],
+                &[1.0, 0.2, 1.0],
+            ),
             "inline".into(),
         )
         .unwrap();
@@ -498,7 +604,11 @@ mod tests {
         assert_eq!(e.field, "command");
         let e = Table::new(
             16.0,
-            rows(&[1100.0, 1500.0, 1900.0], &[-1.0, 0.0, 1.0], &[1.0, -0.1, 1.0]),
+            rows(
+                &[1100.0, 1500.0, 1900.0],
+                &[-1.0, 0.0, 1.0],
+                &[1.0, -0.1, 1.0],
+            ),
             "inline".into(),
         )
         .unwrap_err();

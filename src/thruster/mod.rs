@@ -103,7 +103,11 @@ impl CurveAt {
             CurveAt::Fixed(Curve::Quadratic { deadband, .. })
             | CurveAt::Fixed(Curve::Table { deadband, .. }) => {
                 // |f| <= deadband is not produced: the open interval just past it.
-                let d = if *deadband > 0.0 { deadband.next_up() } else { 0.0 };
+                let d = if *deadband > 0.0 {
+                    deadband.next_up()
+                } else {
+                    0.0
+                };
                 (-d, d)
             }
             CurveAt::Fixed(Curve::Measured { .. }) => (0.0, 0.0),

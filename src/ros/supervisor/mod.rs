@@ -24,9 +24,9 @@ use crate::alloc::screen::screen_wrench;
 
 use super::log::LogLevel;
 use super::msgs::{AllocationStatus, DiagnosticArray, DiagnosticStatus, Time, WrenchStamped};
-use crate::battery::{Battery, Refusal, VoltageSource};
 use super::vehicle::{Outcome, Vehicle};
 use super::writers::Sample;
+use crate::battery::{Battery, Refusal, VoltageSource};
 
 use messages::{Counts, Diagnostic, Messages, SaturatedNames, Text};
 pub use messages::{LogEvent, LogText, Logs, Outputs, HARDWARE_ID, LOG_THROTTLE};
@@ -602,7 +602,10 @@ impl Supervisor {
                 Text::CurrentLimited {
                     total: self.vehicle.total_current(),
                     budget: self.vehicle.max_current(),
-                    worst_residual: messages::worst_residual(&self.last_desired, &self.vehicle.solution().achieved),
+                    worst_residual: messages::worst_residual(
+                        &self.last_desired,
+                        &self.vehicle.solution().achieved,
+                    ),
                 },
             ),
             _ => (DiagnosticStatus::OK, Text::Static(messages::OK)),
@@ -634,7 +637,8 @@ fn voltage_source_text(battery: &Battery, now: Instant, clamped: bool) -> String
         ),
     };
     if let Some((v, why)) = battery.last_refusal {
-        let _ = std::fmt::Write::write_fmt(&mut s, format_args!("; last refused reading {v} V {why}"));
+        let _ =
+            std::fmt::Write::write_fmt(&mut s, format_args!("; last refused reading {v} V {why}"));
     }
     if clamped {
         s.push_str("; outside a thrust curve's measured voltages: its nearest table is used");
