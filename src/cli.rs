@@ -64,6 +64,11 @@ pub struct ReplayArgs {
     /// Topic of the geometry_msgs/msg/WrenchStamped messages.
     #[arg(long, value_name = "TOPIC", default_value = "/wrench")]
     pub topic: String,
+    /// Topic of sensor_msgs/msg/BatteryState messages: when the bag has it, its voltages move
+    /// the supply voltage as the node's battery_state does (filtered, bad readings refused);
+    /// else supply_voltage (or --voltage) holds throughout.
+    #[arg(long, value_name = "TOPIC", default_value = "/battery_state")]
+    pub battery_topic: String,
     /// Method to replay (repeatable, or comma-separated; each is an independent run):
     /// qp | wls | pseudoinverse | svd | walsh. Default: the file's method.
     #[arg(long = "method", value_name = "METHOD", value_delimiter = ',')]
@@ -83,6 +88,10 @@ pub struct ReplayArgs {
     /// method (SVG or PNG, by the extension).
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    /// The --plot panels to draw, comma separated: DOF names, `voltage`, `current`,
+    /// thruster names (default: all).
+    #[arg(long, value_name = "PANEL,...", value_delimiter = ',')]
+    pub panels: Vec<String>,
 }
 
 /// How a command that ran ended: everything done, or part of the input unread (exit 1).
@@ -93,7 +102,7 @@ pub enum Done {
     Partial(String),
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct FileArgs {
     /// ROS 2 params file (repeatable; later files override earlier ones).
     #[arg(long = "params-file", value_name = "FILE", required = true)]
@@ -108,9 +117,10 @@ pub struct FileArgs {
     /// Print one JSON object instead of tables.
     #[arg(long)]
     pub json: bool,
-    /// Supply voltage, V: sets `supply_voltage`, where measured thrust curves are evaluated.
+    /// Supply voltage, V: sets `supply_voltage`, where measured thrust curves are evaluated
+    /// (`plot attainable` takes several: one slice each).
     #[arg(long, value_name = "V", allow_hyphen_values = true)]
-    pub voltage: Option<f64>,
+    pub voltage: Vec<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -203,6 +213,7 @@ pub fn replay(args: &ReplayArgs) -> Result<crate::replay::Replayed, String> {
     let replayed = crate::replay::replay(&crate::replay::Options {
         bag: &args.bag,
         topic: &args.topic,
+        battery_topic: &args.battery_topic,
         configs,
         json: args.files.json,
         jsonl: args.jsonl.clone(),
@@ -233,7 +244,7 @@ pub fn replay(args: &ReplayArgs) -> Result<crate::replay::Replayed, String> {
             .map(|((c, _), points)| (c, points.as_slice()))
             .collect();
         let t0 = replayed.samples.first().map_or(0.0, |s| s.seconds());
-        crate::replay::plot::draw(p, &title, &runs, t0)?;
+        crate::replay::plot::draw(p, &title, &runs, t0, &args.panels)?;
     }
     Ok(replayed)
 }
@@ -255,14 +266,24 @@ fn load(files: &FileArgs, overrides: &[(&str, Option<&String>)]) -> Result<Confi
             map.insert((*key).to_string(), ParamValue::String((*v).clone()));
         }
     }
-    if let Some(v) = files.voltage {
+    let voltage = match files.voltage.as_slice() {
+        [] => None,
+        [v] => Some(*v),
+        more => {
+            return Err(format!(
+                "--voltage: given {} times; this command takes one supply voltage",
+                more.len()
+            ))
+        }
+    };
+    if let Some(v) = voltage {
         map.insert("supply_voltage".into(), ParamValue::Double(v));
     }
     // Say where the error came from: a flag that overrides the file, or the file.
     let from = |e: config::ConfigError| {
         if let Some(key) = e.key().filter(|k| {
             overrides.iter().any(|(o, v)| o == k && v.is_some())
-                || (*k == "supply_voltage" && files.voltage.is_some())
+                || (*k == "supply_voltage" && voltage.is_some())
         }) {
             let flag = match key {
                 "urdf_file" => "urdf",
@@ -554,6 +575,12 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
             "walsh_reason": walsh.as_ref().err().map(|e| e.to_string()),
             "walsh_groups": walsh.as_ref().map_or(Value::Null, |w| walsh_json(w, &config, &names)),
             "attainable": range,
+            "supply_voltage": config.supply_voltage,
+            "max_current": config.max_current,
+            "limits": thruster_limits(&config).iter().map(|l| json!({
+                "thruster": l.name, "min_thrust": l.min, "max_thrust": l.max,
+                "max_current": l.max_current, "deadband": l.deadband.map(|(a, b)| json!([a, b])),
+            })).collect::<Vec<_>>(),
             "urdf": urdf_json(&config),
         });
         return Ok(format!(
@@ -608,6 +635,42 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
             let _ = writeln!(s, "walsh: does not apply: {reason}");
         }
     }
+    let limits = thruster_limits(&config);
+    if limits.iter().any(|l| l.max_current.is_some()) {
+        let _ = writeln!(s);
+        let budget = if config.max_current > 0.0 {
+            format!("; max_current {} A for all", config.max_current)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            s,
+            "thrust limits at {} V (measured curves{budget}):",
+            config.supply_voltage
+        );
+        let w = limits
+            .iter()
+            .map(|l| l.name.len())
+            .max()
+            .unwrap_or(0)
+            .max(8);
+        let _ = writeln!(
+            s,
+            "  {:<w$} {:>10} {:>10} {:>16} {:>15}",
+            "thruster", "min [N]", "max [N]", "dead band [N]", "max current [A]"
+        );
+        for l in &limits {
+            let band = l
+                .deadband
+                .map_or("-".to_string(), |(a, b)| format!("{a:.3} .. {b:.3}"));
+            let current = l.max_current.map_or("-".to_string(), |c| format!("{c:.2}"));
+            let _ = writeln!(
+                s,
+                "  {:<w$} {:>10.3} {:>10.3} {:>16} {:>15}",
+                l.name, l.min, l.max, band, current
+            );
+        }
+    }
     let _ = writeln!(s);
     let _ = writeln!(
         s,
@@ -624,6 +687,40 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         );
     }
     Ok(s)
+}
+
+/// One thruster's limits at the supply voltage, for `inspect`.
+struct Limits<'a> {
+    name: &'a str,
+    min: f64,
+    max: f64,
+    /// A: the largest current over its measured rows (None without a measured curve).
+    max_current: Option<f64>,
+    /// N: the thrusts it does not give (None without a dead band).
+    deadband: Option<(f64, f64)>,
+}
+
+fn thruster_limits(config: &Config) -> Vec<Limits<'_>> {
+    (0..config.thrusters.len())
+        .map(|i| {
+            let (min, max) = config.limits_at(i, config.supply_voltage);
+            let at = config.curve_of(i).map(|c| c.at(config.supply_voltage));
+            let max_current = match &at {
+                Some(crate::thruster::CurveAt::Measured(m)) => Some(m.max_current()),
+                _ => None,
+            };
+            let deadband = at
+                .map(|c| c.deadband())
+                .filter(|&(a, b)| a < 0.0 || b > 0.0);
+            Limits {
+                name: &config.thrusters[i].name,
+                min,
+                max,
+                max_current,
+                deadband,
+            }
+        })
+        .collect()
 }
 
 /// Where a URDF vehicle's thrusters came from, for `inspect --json` (null without a URDF).

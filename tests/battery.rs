@@ -354,11 +354,13 @@ fn budget_reference(
         .tol_feas(1e-10)
         .build()
         .unwrap();
-    let mut solver =
-        DefaultSolver::new(&pm, &vec![0.0; n], &am, &b, &cones, settings).unwrap();
+    let mut solver = DefaultSolver::new(&pm, &vec![0.0; n], &am, &b, &cones, settings).unwrap();
     solver.solve();
     assert!(
-        matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
+        matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ),
         "reference: {:?}",
         solver.solution.status
     );
@@ -426,9 +428,16 @@ fn the_current_bound_is_never_below_the_data() {
         let (lo, hi) = (at.min_thrust(), at.max_thrust());
         for i in 0..=4000 {
             let f = lo + (hi - lo) * i as f64 / 4000.0;
-            let bound = lines.iter().map(|&(a, b)| a * f + b).fold(f64::MIN, f64::max);
+            let bound = lines
+                .iter()
+                .map(|&(a, b)| a * f + b)
+                .fold(f64::MIN, f64::max);
             // The data's current at the command of f (0 A inside the dead band).
-            assert!(bound >= at.current(f) - 1e-12, "{v} V, {f} N: {bound} < {}", at.current(f));
+            assert!(
+                bound >= at.current(f) - 1e-12,
+                "{v} V, {f} N: {bound} < {}",
+                at.current(f)
+            );
         }
     }
 }

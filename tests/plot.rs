@@ -47,6 +47,8 @@ fn three_panels() -> Vec<Panel> {
         points: (0..50)
             .map(|i| (i as f64 * 0.1, k * (i as f64 * 0.1).sin()))
             .collect(),
+        dots: false,
+        color: None,
     };
     vec![
         Panel {
@@ -65,6 +67,8 @@ fn three_panels() -> Vec<Panel> {
             series: vec![Series {
                 label: "constant".into(),
                 points: vec![(0.0, 3.0), (4.9, 3.0), (f64::NAN, 1.0)],
+                dots: false,
+                color: None,
             }],
         },
     ]
@@ -306,6 +310,11 @@ fn a_two_dof_file_slice_is_the_hull_of_all_projected_thrust_box_corners() {
         .replace(
             "dofs: [surge, sway, heave, roll, yaw]",
             "dofs: [surge, yaw]",
+        )
+        // The copy lives elsewhere: its T200 tables by absolute path.
+        .replace(
+            "file: ../data/",
+            &format!("file: {}/data/", env!("CARGO_MANIFEST_DIR")),
         );
     assert!(text.contains("dofs: [surge, yaw]"));
     let file = dir.join("two_dof.yaml");

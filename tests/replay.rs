@@ -533,7 +533,7 @@ fn plot_draws_a_panel_per_dof_and_per_thruster_with_a_line_per_method() {
         assert_eq!(count(&format!("{d}: desired and achieved")), 1, "{d}");
     }
     let heavy = std::fs::read_to_string(repo(HEAVY)).unwrap();
-    let thrusters = heavy.matches("min_thrust:").count();
+    let thrusters = heavy.matches("curve: t200").count();
     assert_eq!(thrusters, 8, "the Heavy's thrusters");
     assert_eq!(
         texts
@@ -547,17 +547,20 @@ fn plot_draws_a_panel_per_dof_and_per_thruster_with_a_line_per_method() {
     assert_eq!(count("desired"), 6);
     assert_eq!(count("wls achieved"), 6);
     assert_eq!(count("pseudoinverse achieved"), 6);
-    assert_eq!(count("wls"), thrusters);
-    assert_eq!(count("pseudoinverse"), thrusters);
-    // 197 allocated wrenches per method: 3 lines per DOF panel, 2 per thruster panel.
-    assert_eq!(lines, 6 * 3 + thrusters * 2);
+    // Each method in every thruster panel and in the total-current panel (measured curves).
+    assert_eq!(count("wls"), thrusters + 1);
+    assert_eq!(count("pseudoinverse"), thrusters + 1);
+    assert_eq!(count("voltage"), 1);
+    // 197 allocated wrenches per method: 3 lines per DOF panel, 2 per thruster panel, 1 in the
+    // voltage panel and 2 in the current panel.
+    assert_eq!(lines, 6 * 3 + thrusters * 2 + 1 + 2);
 
     let decoder = png::Decoder::new(std::fs::File::open(&png).unwrap());
     let mut reader = decoder.read_info().expect("a PNG header");
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).expect("PNG pixel data");
-    // 1000 px wide; a 40 px title band and 260 px per panel, 6 + 8 panels.
-    assert_eq!((info.width, info.height), (1000, 40 + 14 * 260));
+    // 1000 px wide; a 40 px title band and 260 px per panel, 6 + 2 + 8 panels.
+    assert_eq!((info.width, info.height), (1000, 40 + 16 * 260));
 
     assert_user_error(
         &[
@@ -570,4 +573,80 @@ fn plot_draws_a_panel_per_dof_and_per_thruster_with_a_line_per_method() {
         ],
         "--plot: ",
     );
+}
+
+#[test]
+fn a_battery_dive_moves_the_limits_and_the_budget_holds_on_every_wrench() {
+    // make_bags.py's battery_dive: 60 s, /battery_state from 16.8 V to 13 V (with sag), one
+    // NaN and one 0 V reading; the BlueROV2 Heavy with and without max_current 60 A.
+    let budget = scratch("budget60.yaml");
+    std::fs::write(&budget, "/**:\n  ros__parameters:\n    max_current: 60.0\n").unwrap();
+    let lines = |extra: &[&str]| -> Vec<Value> {
+        let out = scratch(&format!("battery{}.jsonl", extra.len()));
+        let dive = bag("battery_dive");
+        let mut args = vec!["replay", dive.as_str(), "--params-file", HEAVY];
+        args.extend_from_slice(extra);
+        let out_s = out.to_str().unwrap().to_string();
+        args.extend_from_slice(&["--method", "wls,qp,pseudoinverse", "--jsonl", &out_s]);
+        let o = run(&args);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let report = String::from_utf8_lossy(&o.stdout).to_string();
+        assert!(
+            report.contains("supply voltage: /battery_state (120 readings, 12.66-16.80 V"),
+            "{report}"
+        );
+        assert!(report.contains("2 not a voltage"), "{report}");
+        std::fs::read_to_string(&out)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let free = lines(&[]);
+    let limited = lines(&["--params-file", budget.to_str().unwrap()]);
+    assert_eq!(free.len(), 3 * 1200);
+    let peak = |v: &[Value]| {
+        v.iter()
+            .map(|l| l["total_current"].as_f64().unwrap())
+            .fold(0.0, f64::max)
+    };
+    assert!(peak(&free) > 80.0, "without a budget: {} A", peak(&free));
+    for l in &limited {
+        let total = l["total_current"].as_f64().unwrap();
+        assert!(
+            total <= 60.0 * (1.0 + 1e-9),
+            "{} at {}: {total} A",
+            l["method"],
+            l["stamp"]
+        );
+    }
+    assert!(limited.iter().any(|l| l["status"] == "current_limited"));
+    // The voltage falls, and the limits with it: the last wrench's max_thrust is the curve's
+    // near 13 V, a quarter below the first's.
+    let (first, last) = (&free[0], &free[1199]);
+    let v0 = first["supply_voltage"].as_f64().unwrap();
+    let v1 = last["supply_voltage"].as_f64().unwrap();
+    assert!(v0 > 16.7 && v1 < 13.2, "{v0} V -> {v1} V");
+    let max = |l: &Value| l["max_thrust"][0].as_f64().unwrap();
+    assert!(
+        max(last) < 0.8 * max(first),
+        "{} N -> {} N",
+        max(first),
+        max(last)
+    );
+    for l in &free {
+        for (f, hi) in l["thrust"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(l["max_thrust"].as_array().unwrap())
+        {
+            assert!(f.as_f64().unwrap() <= hi.as_f64().unwrap());
+        }
+    }
 }

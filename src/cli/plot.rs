@@ -61,6 +61,11 @@ pub struct AttainableArgs {
 pub struct ThrustersArgs {
     #[command(flatten)]
     pub files: FileArgs,
+    /// Draw the measured thrust curves instead of the layout: force and current against the
+    /// command for each table, the data points and the fitted (monotone) curve; with
+    /// --voltage (repeatable), the curves interpolated at those voltages instead.
+    #[arg(long)]
+    pub curves: bool,
     /// Output picture: .svg or .png.
     #[arg(short = 'o', long = "output", value_name = "FILE")]
     pub output: PathBuf,
@@ -107,6 +112,20 @@ pub fn attainable(args: &AttainableArgs) -> Result<String, String> {
     if x == y {
         return Err(format!("--x and --y are both {x}; pick two different DOFs"));
     }
+    // Several --voltage: the slice at each (the first is the main one, with the methods).
+    let voltages = args.files.voltage.clone();
+    let mut files = args.files.clone();
+    files.voltage = voltages.first().map(|&v| vec![v]).unwrap_or_default();
+    let args = &AttainableArgs {
+        files,
+        x: args.x.clone(),
+        y: args.y.clone(),
+        fix: args.fix.clone(),
+        wrench: args.wrench.clone(),
+        method: args.method.clone(),
+        saturation: args.saturation.clone(),
+        output: args.output.clone(),
+    };
     let config = load(&args.files, &[("saturation", args.saturation.as_ref())])?;
     let controlled = |flag: &str, d: Dof| {
         if config.dofs.contains(&d) {
@@ -161,6 +180,16 @@ pub fn attainable(args: &AttainableArgs) -> Result<String, String> {
         other => other.to_string(),
     })?;
 
+    let mut more = Vec::new();
+    for &v in voltages.iter().skip(1) {
+        let mut files = args.files.clone();
+        files.voltage = vec![v];
+        let c = load(&files, &[("saturation", args.saturation.as_ref())])?;
+        let s = attainable_slice(&c, x, y, &held).map_err(|e| format!("--voltage {v}: {e}"))?;
+        more.push((v, s.vertices));
+    }
+    let at = |v: f64| format!("attainable at {} V", crate::params::fmt_num(v));
+
     let methods: Vec<String> = match &args.method {
         Some(list) => list
             .split(',')
@@ -210,6 +239,8 @@ pub fn attainable(args: &AttainableArgs) -> Result<String, String> {
             x_label: axis_label(x),
             y_label: axis_label(y),
             vertices: slice.vertices.clone(),
+            label: voltages.first().map_or(String::new(), |&v| at(v)),
+            more: more.iter().map(|(v, s)| (at(*v), s.clone())).collect(),
             desired,
             achieved,
         },
@@ -227,6 +258,8 @@ pub fn attainable(args: &AttainableArgs) -> Result<String, String> {
             "y": y.name(),
             "held": held_json,
             "vertices": slice.vertices,
+            "supply_voltage": config.supply_voltage,
+            "slices": more.iter().map(|(v, s)| json!({"supply_voltage": v, "vertices": s})).collect::<Vec<_>>(),
             "lps": slice.lps,
             "desired": desired,
             "achieved": Value::Object(achieved_json),
@@ -237,6 +270,9 @@ pub fn attainable(args: &AttainableArgs) -> Result<String, String> {
         ));
     }
     let mut s = String::new();
+    for (v, vertices) in &more {
+        let _ = writeln!(s, "slice at {v} V: {} vertices", vertices.len());
+    }
     let _ = writeln!(
         s,
         "wrote {}: {x}-{y} slice with {} vertices ({} LPs){}",
@@ -284,6 +320,12 @@ fn mounting_pose(m: &Mounting) -> Option<([f64; 3], [f64; 3])> {
 /// `plot thrusters`.
 pub fn thrusters(args: &ThrustersArgs) -> Result<String, String> {
     plot::PlotError::check_extension(&args.output).map_err(|e| format!("-o: {e}"))?;
+    if args.curves {
+        // --voltage here picks the voltages to draw the curves at.
+        let mut files = args.files.clone();
+        files.voltage.clear();
+        return curves(args, &load(&files, &[])?);
+    }
     let config = load(&args.files, &[])?;
     let mut marks = Vec::new();
     for t in &config.thrusters {
@@ -334,5 +376,118 @@ pub fn thrusters(args: &ThrustersArgs) -> Result<String, String> {
         "wrote {}: {} thrusters, top and side views\n",
         args.output.display(),
         marks.len()
+    ))
+}
+
+/// `plot thrusters --curves`: every measured curve's tables, force and current against the
+/// command.
+fn curves(args: &ThrustersArgs, config: &Config) -> Result<String, String> {
+    use crate::plot::{time_series, Panel, Series};
+    use crate::thruster::Curve;
+    let measured: Vec<(&String, &crate::thruster::Measured, &str)> = config
+        .curves
+        .iter()
+        .filter_map(|(name, c)| match c {
+            Curve::Measured { curve, unit, .. } => Some((name, curve.as_ref(), unit.as_str())),
+            _ => None,
+        })
+        .collect();
+    let Some(&(_, _, unit)) = measured.first() else {
+        return Err(
+            "--curves: this vehicle has no measured curve (curves.<curve>.type: measured)".into(),
+        );
+    };
+    let mut force = Vec::new();
+    let mut current = Vec::new();
+    let mut colour = 0;
+    for (name, curve, _) in &measured {
+        let prefix = if measured.len() > 1 {
+            format!("{name} ")
+        } else {
+            String::new()
+        };
+        for &v in &args.files.voltage {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("--voltage {v}: must be a voltage above 0 V"));
+            }
+            let at = curve.at(v);
+            let rows: Vec<(f64, f64, f64)> = at.rows().collect();
+            let clamped = if at.clamped() { " (nearest table)" } else { "" };
+            let label = format!("{prefix}{} V{clamped}", crate::params::fmt_num(v));
+            force.push(Series {
+                label: label.clone(),
+                points: rows.iter().map(|r| (r.0, r.1)).collect(),
+                dots: false,
+                color: Some(colour),
+            });
+            current.push(Series {
+                label,
+                points: rows.iter().map(|r| (r.0, r.2)).collect(),
+                dots: false,
+                color: Some(colour),
+            });
+            colour += 1;
+        }
+        if !args.files.voltage.is_empty() {
+            continue;
+        }
+        for t in &curve.tables {
+            let v = crate::params::fmt_num(t.voltage);
+            let pts = |ys: &[f64]| {
+                t.command
+                    .iter()
+                    .copied()
+                    .zip(ys.iter().copied())
+                    .collect::<Vec<_>>()
+            };
+            let series = |label: String, ys: &[f64], dots: bool| Series {
+                label,
+                points: pts(ys),
+                dots,
+                color: Some(colour),
+            };
+            force.push(series(format!("{prefix}{v} V data"), &t.raw_force, true));
+            force.push(series(format!("{prefix}{v} V fitted"), &t.force, false));
+            current.push(series(format!("{prefix}{v} V data"), &t.current, true));
+            current.push(series(format!("{prefix}{v} V"), &t.current, false));
+            colour += 1;
+        }
+    }
+    let x_label = format!("command [{unit}]");
+    let panels = [
+        Panel {
+            title: "thrust (data: dots; monotone fit: line)".into(),
+            y_label: "thrust [N]".into(),
+            series: force,
+        },
+        Panel {
+            title: "current of one thruster".into(),
+            y_label: "current [A]".into(),
+            series: current,
+        },
+    ];
+    let title = format!("{}: measured thrust curves", vehicle_name(&args.files));
+    time_series(&args.output, &title, &x_label, &panels).map_err(|e| e.to_string())?;
+    let tables: usize = measured.iter().map(|(_, c, _)| c.tables.len()).sum();
+    if args.files.json {
+        let list: Vec<Value> = measured
+            .iter()
+            .map(|(name, c, _)| json!({"curve": name, "voltages": c.tables.iter().map(|t| t.voltage).collect::<Vec<_>>()}))
+            .collect();
+        let v = json!({"output": args.output.display().to_string(), "curves": list});
+        return Ok(format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        ));
+    }
+    let drawn = if args.files.voltage.is_empty() {
+        format!("{tables} tables")
+    } else {
+        format!("at {} voltages", args.files.voltage.len())
+    };
+    Ok(format!(
+        "wrote {}: {} measured curve(s), {drawn}, force and current against the command\n",
+        args.output.display(),
+        measured.len()
     ))
 }

@@ -18,6 +18,11 @@ pub struct AttainablePlot {
     pub x_label: String,
     pub y_label: String,
     pub vertices: Vec<[f64; 2]>,
+    /// The slice's name in the legend ("attainable slice" when empty).
+    pub label: String,
+    /// More slices drawn as outlines over the first (e.g. at other supply voltages): (legend
+    /// name, vertices).
+    pub more: Vec<(String, Vec<[f64; 2]>)>,
     pub desired: Option<[f64; 2]>,
     /// (method, achieved point).
     pub achieved: Vec<(String, [f64; 2])>,
@@ -50,6 +55,7 @@ impl Figure for AttainablePlot {
         let all = self
             .vertices
             .iter()
+            .chain(self.more.iter().flat_map(|(_, v)| v))
             .chain(&self.desired)
             .chain(self.achieved.iter().map(|(_, p)| p))
             .chain(std::iter::once(&[0.0, 0.0]));
@@ -89,7 +95,12 @@ impl Figure for AttainablePlot {
         let mut outline = corners.clone();
         outline.push(corners[0]);
         let label = format!(
-            "attainable slice ({n} vert{})",
+            "{} ({n} vert{})",
+            if self.label.is_empty() {
+                "attainable slice"
+            } else {
+                &self.label
+            },
             if n == 1 { "ex" } else { "ices" }
         );
         chart
@@ -106,6 +117,23 @@ impl Figure for AttainablePlot {
             fill.stroke_width(2),
         )))?;
         chart.draw_series(corners.iter().map(|&p| Circle::new(p, 3, fill.filled())))?;
+        for (i, (name, vertices)) in self.more.iter().enumerate() {
+            // Colours after the methods' (which start at 1).
+            let c = color(self.achieved.len() + 1 + i);
+            let mut outline: Vec<(f64, f64)> = vertices.iter().map(|p| (p[0], p[1])).collect();
+            if let Some(&first) = outline.first() {
+                outline.push(first);
+            }
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    outline,
+                    c.stroke_width(3),
+                )))?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
+                });
+        }
         if let Some(d) = self.desired {
             let d = (d[0], d[1]);
             for (i, (method, a)) in self.achieved.iter().enumerate() {

@@ -13,6 +13,10 @@ use super::figure::{color, padded, render, Figure, PlotError, FONT};
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
+    /// Drawn as dots (measured points) instead of a line.
+    pub dots: bool,
+    /// Colour index ([`super::figure::color`]); `None`: the series' place in its panel.
+    pub color: Option<usize>,
 }
 
 /// One panel: its title, the y axis' label (quantity and unit) and its lines.
@@ -125,18 +129,25 @@ impl Figure for TimeSeries<'_> {
                 .light_line_style(WHITE.mix(0.0))
                 .draw()?;
             for (i, series) in panel.series.iter().enumerate() {
-                let c = color(i);
+                let c = color(series.color.unwrap_or(i));
                 let points = series
                     .points
                     .iter()
                     .copied()
                     .filter(|(x, y)| x.is_finite() && y.is_finite());
-                chart
-                    .draw_series(LineSeries::new(points, c.stroke_width(2)))?
-                    .label(&series.label)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                    });
+                if series.dots {
+                    chart
+                        .draw_series(points.map(|p| Circle::new(p, 2, c.mix(0.6).filled())))?
+                        .label(&series.label)
+                        .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(points, c.stroke_width(2)))?
+                        .label(&series.label)
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                        });
+                }
             }
             if !panel.series.is_empty() {
                 chart

@@ -52,6 +52,25 @@ pub fn absolute_topic(topic: &str) -> String {
 /// Reads `topic` (type `WrenchStamped`) from the bag at `path`. The error is the user-facing
 /// message (exit 2); a truncated file is not an error but [`BagMessages::truncated`].
 pub fn read(path: &Path, topic: &str) -> Result<BagMessages, String> {
+    read_typed(path, topic, WRENCH_STAMPED, "--topic")
+        .and_then(|found| found.ok_or_else(|| unreachable_topic(path, topic)))
+}
+
+/// The message that `read_typed` cannot give `None` for a wanted `--topic`.
+fn unreachable_topic(path: &Path, topic: &str) -> String {
+    format!("{}: --topic: no topic {topic} in the bag", path.display())
+}
+
+/// The messages of `topic` (of type `ty`) in the bag, or `None` when it has no such topic and
+/// `flag` is not `--topic` (an optional topic). A topic of another type is an error naming
+/// `flag`.
+pub fn read_typed(
+    path: &Path,
+    topic: &str,
+    ty: &str,
+    flag: &str,
+) -> Result<Option<BagMessages>, String> {
+    let optional = flag != "--topic";
     let topic = absolute_topic(topic);
     let shown = path.display();
     let (storage, files) = if path.is_dir() {
@@ -70,8 +89,8 @@ pub fn read(path: &Path, topic: &str) -> Result<BagMessages, String> {
     let mut all = FileRead::default();
     for file in &files {
         let one = match storage {
-            "mcap" => read_mcap(file, &topic)?,
-            _ => read_sqlite(file, &topic)?,
+            "mcap" => read_mcap(file, &topic, ty)?,
+            _ => read_sqlite(file, &topic, ty)?,
         };
         all.messages.extend(one.messages);
         for (name, (ty, n)) in one.topics {
@@ -83,6 +102,7 @@ pub fn read(path: &Path, topic: &str) -> Result<BagMessages, String> {
         }
     }
     match all.topics.get(&topic) {
+        None if optional => Ok(None),
         None => {
             let listed: Vec<String> = all
                 .topics
@@ -102,15 +122,15 @@ pub fn read(path: &Path, topic: &str) -> Result<BagMessages, String> {
                 "{shown}: --topic: no topic {topic} in the bag{cut}; its topics: {listed}"
             ))
         }
-        Some((ty, _)) if ty != WRENCH_STAMPED => Err(format!(
-            "{shown}: --topic: {topic} has type {ty}, not {WRENCH_STAMPED}"
+        Some((found, _)) if found != ty => Err(format!(
+            "{shown}: {flag}: {topic} has type {found}, not {ty}"
         )),
-        Some(_) => Ok(BagMessages {
+        Some(_) => Ok(Some(BagMessages {
             storage,
             topic,
             messages: all.messages,
             truncated: all.truncated,
-        }),
+        })),
     }
 }
 
@@ -196,7 +216,7 @@ fn from_metadata(dir: &Path, meta: &Path) -> Result<(&'static str, Vec<PathBuf>)
     Ok((storage, files))
 }
 
-fn read_mcap(path: &Path, topic: &str) -> Result<FileRead, String> {
+fn read_mcap(path: &Path, topic: &str, wanted_ty: &str) -> Result<FileRead, String> {
     let shown = path.display();
     let bytes = std::fs::read(path).map_err(|e| format!("{shown}: {e}"))?;
     if !bytes.starts_with(MCAP_MAGIC) {
@@ -226,7 +246,7 @@ fn read_mcap(path: &Path, topic: &str) -> Result<FileRead, String> {
         };
         let entry = out.topics.entry(m.channel.topic.clone()).or_insert((ty, 0));
         entry.1 += 1;
-        if m.channel.topic == topic && entry.0 == WRENCH_STAMPED {
+        if m.channel.topic == topic && entry.0 == wanted_ty {
             out.messages.push(Raw {
                 receive_ns: m.log_time,
                 data: m.data.into_owned(),
@@ -284,7 +304,7 @@ impl Drop for TempFile {
     }
 }
 
-fn read_sqlite(path: &Path, topic: &str) -> Result<FileRead, String> {
+fn read_sqlite(path: &Path, topic: &str, wanted_ty: &str) -> Result<FileRead, String> {
     use rusqlite::{Connection, OpenFlags};
     let shown = path.display();
     let short = short_sqlite(path)?;
@@ -325,7 +345,7 @@ fn read_sqlite(path: &Path, topic: &str) -> Result<FileRead, String> {
                     |r| r.get::<_, i64>(0),
                 )
                 .map_or(0, |n| n.max(0) as u64);
-            if name == topic && ty == WRENCH_STAMPED {
+            if name == topic && ty == wanted_ty {
                 wanted = Some(id);
             }
             out.topics.insert(name, (ty, count));

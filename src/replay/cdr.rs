@@ -11,6 +11,54 @@
 pub const WRENCH_STAMPED: &str = "geometry_msgs/msg/WrenchStamped";
 pub const THRUST_COMMAND: &str = "rov_thrust_allocator/msg/ThrustCommand";
 pub const ALLOCATION_STATUS: &str = "rov_thrust_allocator/msg/AllocationStatus";
+pub const BATTERY_STATE: &str = "sensor_msgs/msg/BatteryState";
+
+/// The stamp and voltage of a CDR `sensor_msgs/msg/BatteryState` (its first fields:
+/// `header`, then `float32 voltage`): `(sec, nanosec, volts)`.
+pub fn decode_battery_voltage(data: &[u8]) -> Result<(i32, u32, f32), DecodeError> {
+    let short = || {
+        DecodeError(format!(
+            "{} bytes is too short for a BatteryState",
+            data.len()
+        ))
+    };
+    let little = match data.get(..2) {
+        Some([0, 1]) | Some([0, 3]) => true,
+        Some([0, 0]) | Some([0, 2]) => false,
+        Some(h) => {
+            return Err(DecodeError(format!(
+                "encapsulation {:02x}{:02x} is not CDR",
+                h[0], h[1]
+            )))
+        }
+        None => return Err(short()),
+    };
+    let b = &data[4.min(data.len())..];
+    let word = |at: usize| -> Result<[u8; 4], DecodeError> {
+        b.get(at..at + 4)
+            .and_then(|x| x.try_into().ok())
+            .ok_or_else(short)
+    };
+    let u32v = |at: usize| -> Result<u32, DecodeError> {
+        let x = word(at)?;
+        Ok(if little {
+            u32::from_le_bytes(x)
+        } else {
+            u32::from_be_bytes(x)
+        })
+    };
+    let sec = u32v(0)? as i32;
+    let nanosec = u32v(4)?;
+    let len = u32v(8)? as usize;
+    let at = (12 + len).next_multiple_of(4);
+    let x = word(at)?;
+    let volts = if little {
+        f32::from_le_bytes(x)
+    } else {
+        f32::from_be_bytes(x)
+    };
+    Ok((sec, nanosec, volts))
+}
 
 /// One decoded `geometry_msgs/msg/WrenchStamped`; `frame_id` borrows the message bytes.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -30,6 +30,8 @@ use run::{Sample, Stats, Step};
 pub struct Options<'a> {
     pub bag: &'a Path,
     pub topic: &'a str,
+    /// The optional `sensor_msgs/BatteryState` topic.
+    pub battery_topic: &'a str,
     /// One validated configuration per method, in the order given.
     pub configs: Vec<Config>,
     pub json: bool,
@@ -55,6 +57,9 @@ pub struct Point {
     pub desired: Vec<f64>,
     pub achieved: Vec<f64>,
     pub thrust: Vec<f64>,
+    /// V in use, and the total current, A (0 without measured curves).
+    pub voltage: f64,
+    pub total_current: f64,
 }
 
 /// Decodes and screens every message (the first stage of every run).
@@ -77,6 +82,19 @@ pub fn replay(opts: &Options<'_>) -> Result<Replayed, String> {
     }
     let bag = bag::read(opts.bag, opts.topic)?;
     let samples = decode_all(&bag.messages, &first.node.body_frame);
+    let battery = bag::read_typed(
+        opts.bag,
+        opts.battery_topic,
+        cdr::BATTERY_STATE,
+        "--battery-topic",
+    )?;
+    let mut readings: Vec<run::VoltageReading> = battery
+        .as_ref()
+        .map_or(&[][..], |b| &b.messages[..])
+        .iter()
+        .map(run::VoltageReading::decode)
+        .collect();
+    readings.sort_by_key(|r| r.time_ns);
     let mut reasons: BTreeMap<String, u64> = BTreeMap::new();
     for s in &samples {
         if let Some(r) = &s.rejected {
@@ -101,7 +119,7 @@ pub fn replay(opts: &Options<'_>) -> Result<Replayed, String> {
         let method = config.method.as_str();
         let mut method_out = out_bag.as_mut().map(|b| b.method(config));
         let mut points = Vec::new();
-        let stats = run::run(config, &samples, |mut step| {
+        let stats = run::run(config, &samples, &readings, |mut step| {
             if let Some(w) = jsonl.as_mut() {
                 let line = step_json(config, &mut step);
                 if let Err(e) = writeln!(w, "{line}") {
@@ -124,6 +142,8 @@ pub fn replay(opts: &Options<'_>) -> Result<Replayed, String> {
                     desired: a.desired.clone(),
                     achieved: a.achieved.clone(),
                     thrust: a.thrust.clone(),
+                    voltage: allocator.voltage(),
+                    total_current: a.total_current,
                 });
             }
             if let (Some(b), Some(m)) = (out_bag.as_mut(), method_out.as_mut()) {
@@ -157,7 +177,36 @@ pub fn replay(opts: &Options<'_>) -> Result<Replayed, String> {
             bag.messages.len()
         )
     });
+    let voltage = match &battery {
+        Some(b) => {
+            let good: Vec<f64> = readings
+                .iter()
+                .filter_map(|r| r.volts)
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .collect();
+            let (lo, hi) = good
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            let range = if good.is_empty() {
+                "none decodable".to_string()
+            } else {
+                format!("{lo:.2}-{hi:.2} V")
+            };
+            format!(
+                "{} ({} readings, {range}; {} not a voltage; filtered and screened as the node does, from supply_voltage {} V until the first)",
+                b.topic,
+                readings.len(),
+                readings.len() - good.len(),
+                first.supply_voltage
+            )
+        }
+        None => format!(
+            "supply_voltage {} V (the bag has no {} topic)",
+            first.supply_voltage, opts.battery_topic
+        ),
+    };
     let header = Header {
+        voltage: &voltage,
         bag: &bag_name,
         storage: bag.storage,
         topic: &bag.topic,

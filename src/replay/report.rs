@@ -95,6 +95,8 @@ pub fn stats_json(config: &Config, s: &Stats) -> Value {
         "failed": s.failed,
         "watchdog_gaps": s.watchdog,
         "saturated_wrenches": s.saturated,
+        "current_limited_wrenches": s.current_limited,
+        "total_current_peak_a": s.current_peak,
         "saturated_time_fraction": s.saturated_fraction(),
         "output_time_s": s.output_time,
         "unallocated_max": by_dof(config, &s.unallocated_max),
@@ -109,6 +111,8 @@ pub fn stats_json(config: &Config, s: &Stats) -> Value {
 
 /// What every method shares: the bag and the screening.
 pub struct Header<'a> {
+    /// Where the supply voltage came from.
+    pub voltage: &'a str,
     pub bag: &'a str,
     pub storage: &'a str,
     pub topic: &'a str,
@@ -133,6 +137,7 @@ pub fn summary_json(h: &Header<'_>, runs: &[(Config, Stats)]) -> Value {
         "bag": h.bag,
         "storage": h.storage,
         "topic": h.topic,
+        "voltage": h.voltage,
         "wrenches": h.messages,
         "duration_s": h.duration_s,
         "rejected": h.rejected.iter().map(|(_, n)| n).sum::<u64>(),
@@ -150,6 +155,7 @@ pub fn summary_table(h: &Header<'_>, runs: &[(Config, Stats)]) -> String {
         "bag: {} ({}), topic {}: {} wrenches over {:.3} s",
         h.bag, h.storage, h.topic, h.messages, h.duration_s
     );
+    let _ = writeln!(s, "supply voltage: {}", h.voltage);
     let total: u64 = h.rejected.iter().map(|(_, n)| n).sum();
     let _ = writeln!(s, "rejected by the node's screening: {total}");
     for (r, n) in h.rejected {

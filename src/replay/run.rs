@@ -61,6 +61,33 @@ pub fn decode(index: usize, raw: &Raw, body: &str) -> Sample {
     }
 }
 
+/// One `sensor_msgs/BatteryState` of the bag: its time (as a wrench's: the stamp, or the
+/// receive time where the stamp is zero) and voltage (`None`: undecodable).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoltageReading {
+    pub time_ns: i128,
+    pub volts: Option<f64>,
+}
+
+impl VoltageReading {
+    pub fn decode(raw: &Raw) -> VoltageReading {
+        match super::cdr::decode_battery_voltage(&raw.data) {
+            Ok((sec, ns, v)) => VoltageReading {
+                time_ns: if (sec, ns) == (0, 0) {
+                    i128::from(raw.receive_ns)
+                } else {
+                    i128::from(sec) * 1_000_000_000 + i128::from(ns)
+                },
+                volts: Some(f64::from(v)),
+            },
+            Err(_) => VoltageReading {
+                time_ns: i128::from(raw.receive_ns),
+                volts: None,
+            },
+        }
+    }
+}
+
 /// What one method did over the whole bag.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stats {
@@ -73,6 +100,10 @@ pub struct Stats {
     pub watchdog: u64,
     /// Wrenches whose status was `saturated` (the desired wrench not met).
     pub saturated: u64,
+    /// Wrenches whose status was `current_limited` (the thrust bounded by `max_current`),
+    /// and the largest total current, A.
+    pub current_limited: u64,
+    pub current_peak: f64,
     /// s during which the standing output was saturated, and s of output in all: each
     /// output stands until the next valid wrench, at most `wrench_timeout`.
     pub saturated_time: f64,
@@ -99,6 +130,8 @@ impl Stats {
             failed: 0,
             watchdog: 0,
             saturated: 0,
+            current_limited: 0,
+            current_peak: 0.0,
             saturated_time: 0.0,
             output_time: 0.0,
             unallocated_max: vec![0.0; d],
@@ -163,6 +196,9 @@ impl Stats {
         if a.status == Status::Saturated {
             self.saturated += 1;
         }
+        if a.status == Status::CurrentLimited {
+            self.current_limited += 1;
+        }
         for ((m, s), u) in self
             .unallocated_max
             .iter_mut()
@@ -225,9 +261,35 @@ fn ns_to_f64(ns: i128) -> f64 {
 pub fn run(
     config: &Config,
     samples: &[Sample],
+    readings: &[VoltageReading],
     mut observe: impl FnMut(Step<'_>),
 ) -> Result<Stats, String> {
     let mut allocator = Allocator::new(config).map_err(|e| e.to_string())?;
+    // The supply voltage, as the node follows battery_state: readings up to each wrench's
+    // time are applied before it (bag time, from the first message).
+    let measured = config
+        .curves
+        .values()
+        .filter_map(|c| match c {
+            crate::thruster::Curve::Measured { curve, .. } => Some(curve.voltage_range()),
+            _ => None,
+        })
+        .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let mut battery = crate::battery::Battery::new(
+        config.supply_voltage,
+        config.node.voltage_filter,
+        config.node.battery_timeout,
+        measured,
+    );
+    let origin = Instant::now();
+    let t0 = samples
+        .iter()
+        .map(|s| s.time_ns)
+        .chain(readings.iter().map(|r| r.time_ns))
+        .min()
+        .unwrap_or(0);
+    let at = |t: i128| origin + std::time::Duration::from_nanos((t - t0).max(0) as u64);
+    let mut next_reading = 0;
     let mut stats = Stats::new(config);
     stats.solve_us.reserve(samples.len());
     let timeout = config.node.wrench_timeout;
@@ -235,6 +297,17 @@ pub fn run(
     let mut standing: Option<(bool, f64)> = None;
     let mut last: Option<i128> = None;
     for s in samples {
+        while let Some(r) = readings
+            .get(next_reading)
+            .filter(|r| r.time_ns <= s.time_ns)
+        {
+            next_reading += 1;
+            if let Some(Ok(v)) = r.volts.map(|v| battery.reading(v, at(r.time_ns))) {
+                if (v - allocator.voltage()).abs() >= 0.005 {
+                    allocator.set_voltage(v);
+                }
+            }
+        }
         if let Some(reason) = &s.rejected {
             stats.rejected += 1;
             observe(Step::Rejected {
@@ -267,7 +340,9 @@ pub fn run(
         let solve_us = started.elapsed().as_secs_f64() * 1e6;
         stats.solve_us.push(solve_us);
         match result {
-            Ok(a) => {
+            Ok(_) => {
+                let a = allocator.currents();
+                stats.current_peak = stats.current_peak.max(a.total_current);
                 let sum_abs = stats.add(a);
                 standing = Some((a.status == Status::Saturated, sum_abs));
                 observe(Step::Allocated {

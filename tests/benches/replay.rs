@@ -59,7 +59,7 @@ fn heavy() -> Config {
 #[inline(never)]
 fn once(config: &Config, raws: &[Raw]) -> run::Stats {
     let samples = decode_all(raws, &config.node.body_frame);
-    run::run(config, &samples, |_| {}).unwrap()
+    run::run(config, &samples, &[], |_| {}).unwrap()
 }
 
 /// The floor: the allocator alone on the same wrenches and dts (already decoded), a new

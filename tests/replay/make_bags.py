@@ -9,6 +9,10 @@ makes, for STORAGE in mcap and sqlite3:
                                   4-byte message that is not a WrenchStamped, a 1 s gap), /depth
                                   (std_msgs/msg/Float64) and /note (std_msgs/msg/String)
   OUT_DIR/zero_stamps_STORAGE/    /wrench with every header stamp zero (receive times 20 ms apart)
+and OUT_DIR/battery_dive/ (mcap): a 60 s dive on a 4S pack, /wrench at 20 Hz (a manoeuvre that
+saturates the BlueROV2 Heavy now and then) and /battery_state (sensor_msgs/msg/BatteryState,
+2 Hz) falling from 16.8 V to 13.0 V with 0.4 V of sag under full load, one NaN and one 0 V
+reading among them;
 and OUT_DIR/dive_wrenches.json: each /wrench message of the dive, {index, stamp (s), frame,
 wrench [fx, fy, fz, mx, my, mz] or null where undecodable or not finite}.
 """
@@ -83,6 +87,45 @@ def write_bag(path, storage, messages, extra_topics=True):
                 bag.write(depth, recv + 1, TS.serialize_cdr(d, "std_msgs/msg/Float64"))
 
 
+BS = "sensor_msgs/msg/BatteryState"
+
+
+def battery_msg(sec, nanosec, volts):
+    return T[BS](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id="battery"
+        ),
+        voltage=volts, temperature=float("nan"), current=float("nan"), charge=float("nan"),
+        capacity=float("nan"), design_capacity=float("nan"), percentage=float("nan"),
+        power_supply_status=2, power_supply_health=1, power_supply_technology=3, present=True,
+        cell_voltage=__import__("numpy").array([volts / 4] * 4, dtype="float32"),
+        cell_temperature=__import__("numpy").array([], dtype="float32"),
+        location="main", serial_number="",
+    )
+
+
+def battery_dive(path):
+    """The 60 s dive of the module doc, a rosbag2 directory (mcap)."""
+    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as bag:
+        wrench = bag.add_connection("/wrench", WS, typestore=TS)
+        battery = bag.add_connection("/battery_state", BS, typestore=TS)
+        for i in range(1200):
+            t = i * 0.05
+            load = max(0.0, math.sin(0.35 * t))
+            w = [160.0 * math.sin(0.35 * t), 0.0, -20.0, 0.0, 0.0, 8.0 * math.cos(0.5 * t)]
+            sec, ns = 200 + int(t), round((t % 1.0) * 1e9) % 1_000_000_000
+            recv = T0_NS + round(t * 1e9)
+            bag.write(wrench, recv, bytes(TS.serialize_cdr(wrench_msg(sec, ns, "base_link", w), WS)))
+            if i % 10 == 0:
+                volts = 16.8 - 3.8 * t / 60.0 - 0.4 * load
+                if i == 300:
+                    volts = float("nan")
+                if i == 600:
+                    volts = 0.0
+                data = TS.serialize_cdr(battery_msg(sec, ns, volts), BS)
+                bag.write(battery, recv + 1, bytes(data))
+
+
 def main():
     out = Path(sys.argv[1])
     out.mkdir(parents=True, exist_ok=True)
@@ -102,6 +145,7 @@ def main():
         for i, (_, sec, ns, frame, w) in enumerate(d)
     ]
     (out / "dive_wrenches.json").write_text(json.dumps(listed))
+    battery_dive(out / "battery_dive")
 
 
 if __name__ == "__main__":
