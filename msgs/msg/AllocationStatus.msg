@@ -34,3 +34,5 @@ float64 supply_voltage            # V: the voltage the thrust curves are evaluat
 float64[] current                 # A per thruster (same order as name), from its measured curve; 0 without one
 float64 total_current             # A: sum of current
 float64 max_current               # A: the budget (parameter max_current); 0 = none
+float64[] min_thrust              # N per thruster (same order as name): the limits in force at supply_voltage (a measured curve's, narrowed by the parameters)
+float64[] max_thrust              # N per thruster

@@ -53,6 +53,9 @@ pub struct MethodOut {
     current: Vec<f64>,
     total_current: f64,
     max_current: f64,
+    /// N: the limits in force of each thruster (at the voltage).
+    min_thrust: Vec<f64>,
+    max_thrust: Vec<f64>,
 }
 
 impl BagOut {
@@ -99,6 +102,12 @@ impl BagOut {
             current: vec![0.0; n],
             total_current: 0.0,
             max_current: config.max_current,
+            min_thrust: (0..n)
+                .map(|i| config.limits_at(i, config.supply_voltage).0)
+                .collect(),
+            max_thrust: (0..n)
+                .map(|i| config.limits_at(i, config.supply_voltage).1)
+                .collect(),
         }
     }
 
@@ -142,6 +151,9 @@ impl BagOut {
                 m.method_used = a.method_used.as_str();
                 let iterations = a.iterations;
                 m.voltage = allocator.voltage();
+                for i in 0..m.min_thrust.len() {
+                    (m.min_thrust[i], m.max_thrust[i]) = config.limits_at(i, m.voltage);
+                }
                 let a = allocator.currents();
                 m.current.copy_from_slice(&a.current);
                 m.total_current = a.total_current;
@@ -197,6 +209,8 @@ impl BagOut {
         w.f64s(&m.current);
         w.f64(m.total_current);
         w.f64(m.max_current);
+        w.f64s(&m.min_thrust);
+        w.f64s(&m.max_thrust);
         self.messages.push((t, m.status, w.finish()));
         if code != STATUS_REJECTED_INPUT {
             let mut w = Writer::new();

@@ -204,6 +204,8 @@ pub struct AllocationStatus {
     pub current: Vec<f64>,
     pub total_current: f64,
     pub max_current: f64,
+    pub min_thrust: Vec<f64>,
+    pub max_thrust: Vec<f64>,
 }
 
 impl AllocationStatus {
@@ -262,6 +264,8 @@ impl AllocationStatus {
         ("current", "float64[]"),
         ("total_current", "float64"),
         ("max_current", "float64"),
+        ("min_thrust", "float64[]"),
+        ("max_thrust", "float64[]"),
     ];
 }
 

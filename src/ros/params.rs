@@ -160,8 +160,10 @@ impl ParamStore {
         names
             .iter()
             .map(|n| {
+                // A thruster's inherited value (thruster_defaults) answers for it too.
                 self.values
                     .get(n)
+                    .or_else(|| self.inherited(n))
                     .map_or(ParameterValue::NotSet, to_ros)
                     .into()
             })
@@ -235,6 +237,23 @@ impl ParamStore {
             .collect()
     }
 
+    /// For `thrusters.<name>.<key>` of a thruster that takes `<key>` from
+    /// `thruster_defaults.<key>` (so the node declares no such parameter for it): that default's
+    /// value, so that one thruster can be given its own value live (e.g. derated) like any
+    /// other. `None` for any other name.
+    fn inherited(&self, name: &str) -> Option<&ParamValue> {
+        let rest = name.strip_prefix("thrusters.")?;
+        let (thruster, key) = rest.split_once('.')?;
+        let known = match self.values.get("thruster_names") {
+            Some(ParamValue::StringArray(names)) => names.iter().any(|n| n == thruster),
+            _ => false,
+        };
+        if !known {
+            return None;
+        }
+        self.values.get(&format!("thruster_defaults.{key}"))
+    }
+
     /// The candidate map after setting `name` to `value`, or why that is not allowed
     /// (unknown, read-only, deletion). The core's validation is not run here.
     fn candidate_change(
@@ -243,7 +262,7 @@ impl ParamStore {
         value: ParameterValue,
         map: &mut ParamMap,
     ) -> Result<bool, String> {
-        let Some(declared) = self.values.get(name) else {
+        let Some(declared) = self.values.get(name).or_else(|| self.inherited(name)) else {
             return Err(format!(
                 "parameter `{name}` is not declared by this node (`ros2 param list` shows the declared ones)"
             ));
@@ -535,6 +554,46 @@ mod tests {
             out.changed,
             vec![("wrench_timeout".to_string(), ParamValue::Double(2.0))]
         );
+    }
+
+    #[test]
+    fn one_thruster_can_be_given_its_own_value_where_it_inherits_thruster_defaults() {
+        let mut m = store().values().clone();
+        m.insert(
+            "thruster_defaults.min_thrust".into(),
+            ParamValue::Double(-40.0),
+        );
+        let mut s = ParamStore::new(m);
+        // Inherited: readable under the thruster's own name, and settable (as an integer too).
+        let got = s.get(&names(&["thrusters.a.min_thrust"]));
+        assert_eq!(
+            ParameterValue::from(got[0].clone()),
+            ParameterValue::Double(-40.0)
+        );
+        let out = s.set_each(
+            vec![(
+                "thrusters.a.min_thrust".into(),
+                ParameterValue::Integer(-30),
+            )],
+            check,
+        );
+        assert!(out.results[0].is_ok(), "{:?}", out.results);
+        assert_eq!(
+            s.values()["thrusters.a.min_thrust"],
+            ParamValue::Double(-30.0)
+        );
+        // Not for a thruster the node does not have, nor a key without a default.
+        let out = s.set_each(
+            vec![
+                (
+                    "thrusters.b.min_thrust".into(),
+                    ParameterValue::Double(-30.0),
+                ),
+                ("thrusters.a.weight".into(), ParameterValue::Double(2.0)),
+            ],
+            check,
+        );
+        assert!(out.results.iter().all(|r| r.is_err()), "{:?}", out.results);
     }
 
     #[test]

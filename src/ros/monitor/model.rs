@@ -77,6 +77,8 @@ pub fn status_name(code: u8) -> &'static str {
         AllocationStatus::STATUS_WATCHDOG => "watchdog",
         AllocationStatus::STATUS_IDLE => "idle",
         AllocationStatus::STATUS_FAILED => "failed",
+        AllocationStatus::STATUS_CURRENT_LIMITED => "current_limited",
+        AllocationStatus::STATUS_DEAD_BAND => "dead_band",
         _ => "unknown",
     }
 }
@@ -319,7 +321,12 @@ impl Model {
                     key: thruster_key(i),
                     name: name.clone(),
                     thrust: pick(cmd.map(|c| &c.thrust)),
-                    limits: self.limits(name),
+                    // The limits in force the status carries (at the voltage), else the
+                    // parameters'.
+                    limits: match (s.min_thrust.get(i), s.max_thrust.get(i)) {
+                        (Some(&lo), Some(&hi)) => Some((lo, hi)),
+                        _ => self.limits(name),
+                    },
                     command: pick(cmd.map(|c| &c.command)),
                     unit: at
                         .and_then(|j| cmd?.command_unit.get(j).cloned())
@@ -382,6 +389,10 @@ impl Model {
             "rejected_count": status.map(|s| s.rejected_count),
             "skipped_count": status.map(|s| s.skipped_count),
             "uncontrollable_dofs": status.map(|s| s.uncontrollable_dofs.clone()),
+            "supply_voltage": status.map(|s| s.supply_voltage),
+            "voltage_source": self.diagnostic("voltage_source"),
+            "total_current": status.map(|s| s.total_current),
+            "max_current": status.map(|s| s.max_current),
             "input_rate_hz": diag_number("input_rate_hz"),
             "watchdog": self.diagnostic("watchdog"),
             "diagnostics_level": self.diagnostics.as_ref().map(|(_, d)| d.level),

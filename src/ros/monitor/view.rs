@@ -153,6 +153,24 @@ fn node_lines(m: &Model) -> Vec<Line<'static>> {
             s.skipped_count,
             diag("watchdog"),
         )),
+        Line::raw(if s.current.iter().any(|&c| c > 0.0)
+            || s.max_current > 0.0
+            || m.diagnostic("voltage_source").is_some_and(|v| v.starts_with("battery_state"))
+        {
+            let budget = if s.max_current > 0.0 {
+                format!(" of max_current {:.1} A ({:.0} %)", s.max_current, 100.0 * s.total_current / s.max_current)
+            } else {
+                "  (no max_current)".to_string()
+            };
+            format!(
+                " supply {:.2} V ({})    current {:.2} A{budget}",
+                s.supply_voltage,
+                diag("voltage_source"),
+                s.total_current
+            )
+        } else {
+            String::new()
+        }),
         Line::raw(match s.uncontrollable_dofs.is_empty() {
             true => String::new(),
             false => format!(" uncontrollable: {}", s.uncontrollable_dofs.join(", ")),

@@ -440,6 +440,12 @@ impl Messages {
         status.current.extend_from_slice(&s.current);
         status.total_current = s.total_current;
         status.max_current = vehicle.max_current();
+        status.min_thrust.clear();
+        status.max_thrust.clear();
+        for &(lo, hi) in vehicle.limits() {
+            status.min_thrust.push(lo);
+            status.max_thrust.push(hi);
+        }
         Outputs {
             status: Some(Arc::clone(&self.status)),
             ..Outputs::default()
