@@ -69,9 +69,9 @@ fn main() {
             let (m, k) = t.shape();
             assert_eq!((m, k), (6, 8));
             let rows: Vec<f32> = (0..m * k).map(|x| t[(x / k, x % k)] as f32).collect();
-            let th = &config.thrusters;
-            let lo = VecN::<8>::from_iterator(th.iter().map(|t| t.min_thrust as f32));
-            let hi = VecN::<8>::from_iterator(th.iter().map(|t| t.max_thrust as f32));
+            let v = config.supply_voltage;
+            let lo = VecN::<8>::from_iterator((0..8).map(|i| config.limits_at(i, v).0 as f32));
+            let hi = VecN::<8>::from_iterator((0..8).map(|i| config.limits_at(i, v).1 as f32));
             let wv = VecN::<6>::from_iterator(
                 config
                     .dofs

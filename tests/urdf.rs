@@ -166,10 +166,20 @@ fn urdf_vehicles_round_trip_through_parameters() {
         .any(|k| k.ends_with(".position") || k.ends_with(".direction")));
     assert!(!p.contains_key("thruster_names"));
     assert!(
-        !p.contains_key("thrusters.front_port.max_thrust"),
+        !p.contains_key("thrusters.front_port.curve"),
         "left to thruster_defaults"
     );
-    assert_eq!(p.get("thruster_defaults.max_thrust"), Some(&d(51.5)));
+    assert_eq!(
+        p.get("thruster_defaults.curve"),
+        Some(&ParamValue::String("t200".into()))
+    );
+    // The limits come from the measured curve: each thruster's widest, as its own value (so
+    // that it can be derated live), over the 10-20 V tables.
+    let widest = match &c.curves["t200"] {
+        rov_thrust_allocator::thruster::Curve::Measured { curve, .. } => curve.envelope().1,
+        _ => panic!("t200 is measured"),
+    };
+    assert_eq!(p.get("thrusters.front_port.max_thrust"), Some(&d(widest)));
     assert_eq!(Config::from_params(&p).unwrap(), c);
     // From the topic: with the same description.
     let text = std::fs::read_to_string(repo("urdf/bluerov2_heavy.urdf")).unwrap();

@@ -111,15 +111,13 @@ pub fn peer(config: &Config, wrenches: &[Vec<f64>]) -> Box<dyn FnMut(usize)> {
     let t = config.allocation_matrix();
     let (m, k) = t.shape();
     let rows: Vec<f32> = (0..m * k).map(|x| t[(x / k, x % k)] as f32).collect();
-    let lo: Vec<f32> = config
-        .thrusters
-        .iter()
-        .map(|t| t.min_thrust as f32)
+    // The limits in force at the supply voltage, as the allocator has them.
+    let n = config.thrusters.len();
+    let lo: Vec<f32> = (0..n)
+        .map(|i| config.limits_at(i, config.supply_voltage).0 as f32)
         .collect();
-    let hi: Vec<f32> = config
-        .thrusters
-        .iter()
-        .map(|t| t.max_thrust as f32)
+    let hi: Vec<f32> = (0..n)
+        .map(|i| config.limits_at(i, config.supply_voltage).1 as f32)
         .collect();
     let wv: Vec<f32> = config
         .dofs
@@ -204,8 +202,13 @@ pub fn engine_floor(config: &Config, wrenches: &[Vec<f64>]) -> impl FnMut(usize)
         weights,
         SaturationPolicy::Clip,
     );
-    let lb: Vec<f64> = config.thrusters.iter().map(|t| t.min_thrust).collect();
-    let ub: Vec<f64> = config.thrusters.iter().map(|t| t.max_thrust).collect();
+    let n = config.thrusters.len();
+    let lb: Vec<f64> = (0..n)
+        .map(|i| config.limits_at(i, config.supply_voltage).0)
+        .collect();
+    let ub: Vec<f64> = (0..n)
+        .map(|i| config.limits_at(i, config.supply_voltage).1)
+        .collect();
     let mut f = vec![0.0; lb.len()];
     let ws = wrenches.to_vec();
     move |i: usize| {
