@@ -78,7 +78,7 @@ fn main() {
                     .iter()
                     .map(|d| config.dof_priority[d.index()] as f32),
             );
-            let wu = VecN::<8>::from_iterator(th.iter().map(|t| t.weight as f32));
+            let wu = VecN::<8>::from_iterator(config.thrusters.iter().map(|t| t.weight as f32));
             let mut alloc = ControlAllocator::<8, 6, 14>::new(
                 &MatA::<6, 8>::from_row_slice(&rows),
                 &wv,
