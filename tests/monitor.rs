@@ -59,6 +59,11 @@ fn heavy_unequal_weights() -> String {
         "{}weight: 2.0{}",
         &text[..at],
         &text[at + "weight: 1.0".len()..]
+    )
+    // The copy lives elsewhere: its T200 tables by absolute path.
+    .replace(
+        "file: ../data/",
+        &format!("file: {}/data/", env!("CARGO_MANIFEST_DIR")),
     );
     let path =
         std::env::temp_dir().join(format!("rov_monitor_heavy_w2_{}.yaml", std::process::id()));
@@ -312,16 +317,25 @@ fn live_view_shows_the_nodes_numbers_switches_method_and_shows_a_refusal() {
         status.status_text
     );
     let offline = allocate(&heavy, &HEAVY_OK);
-    let limits: Vec<(f64, f64)> = cmd
-        .name
+    // The limits in force, as the status carries them (the measured curves' at the supply
+    // voltage, inside the thrusters' parameters, which default to the curves' widest).
+    let limits: Vec<(f64, f64)> = status
+        .min_thrust
         .iter()
-        .map(|n| {
-            (
-                double(p.get(&format!("thrusters.{n}.min_thrust"))),
-                double(p.get(&format!("thrusters.{n}.max_thrust"))),
-            )
-        })
+        .copied()
+        .zip(status.max_thrust.iter().copied())
         .collect();
+    assert_eq!(limits.len(), cmd.name.len());
+    for (n, &(lo, hi)) in cmd.name.iter().zip(&limits) {
+        let (plo, phi) = (
+            double(p.get(&format!("thrusters.{n}.min_thrust"))),
+            double(p.get(&format!("thrusters.{n}.max_thrust"))),
+        );
+        assert!(
+            plo <= lo && hi <= phi,
+            "{n}: [{lo}, {hi}] not inside [{plo}, {phi}]"
+        );
+    }
     let first = &cmd.name[0];
     let screen = until_screen(
         &t,

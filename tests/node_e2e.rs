@@ -577,7 +577,11 @@ fn the_battery_voltage_moves_the_limits_and_the_current_budget_holds_live() {
         .display()
         .to_string();
     // Unfiltered, so that one reading is the voltage in use.
-    let node = support::start_for(&heavy, &ns, &["-p", "voltage_filter:=0.0"]);
+    let node = support::start_for(
+        &heavy,
+        &ns,
+        &["-p", "voltage_filter:=0.0", "-p", "battery_timeout:=1.0"],
+    );
     let mut p = Probe::new(&ns, support::qos());
     let battery_topic = support::topic(
         &p.node,
@@ -671,5 +675,33 @@ fn the_battery_voltage_moves_the_limits_and_the_current_budget_holds_live() {
     );
     assert!((status.current.iter().sum::<f64>() - status.total_current).abs() < 1e-9);
     assert_eq!(status.max_current, 20.0);
+    // The battery falls silent: after battery_timeout the diagnostics say it is stale, with
+    // the last voltage still in use, and count the refused readings.
+    let silent = Instant::now();
+    let diag = p.until(
+        None,
+        Duration::from_secs(6),
+        "no stale-battery diagnostic",
+        |p| {
+            p.diagnostics
+                .since(silent + Duration::from_millis(1100))
+                .flat_map(|a| a.status.iter())
+                .find(|s| {
+                    s.values.iter().any(|kv| {
+                        kv.key == "voltage_source" && kv.value.starts_with("battery_state stale")
+                    })
+                })
+                .cloned()
+        },
+    );
+    let value = |k: &str| {
+        diag.values
+            .iter()
+            .find(|kv| kv.key == k)
+            .map(|kv| kv.value.clone())
+            .unwrap_or_default()
+    };
+    assert_eq!(value("supply_voltage"), "13.000");
+    assert!(value("battery_refused_count").parse::<u64>().unwrap() >= 4);
     node.shutdown().expect("clean shutdown");
 }

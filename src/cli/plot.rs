@@ -456,7 +456,11 @@ fn curves(args: &ThrustersArgs, config: &Config) -> Result<String, String> {
     let x_label = format!("command [{unit}]");
     let panels = [
         Panel {
-            title: "thrust (data: dots; monotone fit: line)".into(),
+            title: if args.files.voltage.is_empty() {
+                "thrust (data: dots; monotone fit: line)".into()
+            } else {
+                "thrust (the tables interpolated at each voltage)".into()
+            },
             y_label: "thrust [N]".into(),
             series: force,
         },

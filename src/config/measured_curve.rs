@@ -125,7 +125,11 @@ pub(super) fn read_measured(
 /// The rows of a CSV table file; an error names the key, the path and the line.
 fn read_file(key: &str, path: &str) -> Result<Rows, ConfigError> {
     let bad = |reason: String| ConfigError::invalid(key, format!("\"{path}\""), reason);
-    let meta = std::fs::metadata(path).map_err(|e| bad(format!("cannot be read: {e}")))?;
+    let meta = std::fs::metadata(path).map_err(|e| {
+        bad(format!(
+            "cannot be read: {e} (a relative path is resolved against the directory of the params file that sets it: a copied params file needs the tables beside it, or absolute paths)"
+        ))
+    })?;
     if meta.len() > MAX_TABLE_FILE_BYTES {
         return Err(bad(format!(
             "is larger than the {} MiB cap for a table",

@@ -20,7 +20,7 @@ pub fn status_text(allocator: &Allocator) -> String {
         Status::Saturated => "the desired wrench exceeds the thrust limits; see unallocated".into(),
         Status::Ok => "desired wrench achieved".into(),
         Status::CurrentLimited => format!(
-            "current-limited: the thrust is scaled to max_current ({} A); see unallocated",
+            "current-limited: the total current is held to max_current ({} A); see unallocated",
             allocator.config().max_current
         ),
         Status::DeadBand => {

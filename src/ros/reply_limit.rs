@@ -298,7 +298,10 @@ mod tests {
             .check("list_parameters", 1707, 1372, true)
             .expect("warned");
         assert!(text.contains("list_parameters") && text.contains("1707") && text.contains("1372"));
-        assert!(text.contains("Drive it from ROS 2"), "{text}");
+        assert!(
+            text.contains("Parameter services across a network"),
+            "{text}"
+        );
         assert_eq!(w.check("describe_parameters", 9488, 1372, false), None);
     }
 

@@ -80,6 +80,11 @@ pub enum Text<'a> {
     DeadBand {
         worst_residual: f64,
     },
+    /// `battery_state` stopped: the last filtered voltage (V) stays in use.
+    BatteryStale {
+        since_s: f64,
+        voltage: f64,
+    },
     Fallback(FallbackReason),
     Failed(&'a str),
     Rejected(&'a str),
@@ -160,6 +165,10 @@ impl fmt::Display for Text<'_> {
             } => write!(
                 f,
                 "current-limited: {total:.2} A of max_current {budget} A; worst unallocated {worst_residual:.3} (N or N·m)"
+            ),
+            Text::BatteryStale { since_s, voltage } => write!(
+                f,
+                "battery_state stale: no good reading for {since_s:.1} s; its last voltage, {voltage:.2} V, stays in use"
             ),
             Text::DeadBand { worst_residual } => write!(
                 f,

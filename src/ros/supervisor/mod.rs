@@ -518,7 +518,17 @@ impl Supervisor {
             names: self.vehicle.names(),
             saturated: &s.saturated,
         };
-        let (level, summary) = self.diagnostic_summary(now, elapsed, saturated);
+        let (mut level, mut summary) = self.diagnostic_summary(now, elapsed, saturated);
+        // A battery that stopped reporting: its last voltage is still in use, say so.
+        if let VoltageSource::Stale { since } = self.battery.source(now) {
+            if level == DiagnosticStatus::OK {
+                level = DiagnosticStatus::WARN;
+                summary = Text::BatteryStale {
+                    since_s: since.as_secs_f64(),
+                    voltage: self.vehicle.voltage(),
+                };
+            }
+        }
         let watchdog = match self.mode {
             Mode::Idle => "idle",
             Mode::Active => "ok",

@@ -390,7 +390,12 @@ fn diagnostics_carry_the_documented_keys() {
             "stale_count",
             "wrench_publishers",
             "config_generation",
-            "watchdog"
+            "watchdog",
+            "supply_voltage",
+            "voltage_source",
+            "battery_refused_count",
+            "total_current",
+            "max_current"
         ]
     );
     assert_eq!(st.values[3].value, "1.000");
