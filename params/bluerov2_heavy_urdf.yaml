@@ -24,7 +24,7 @@
       yaw: 1.0
     supply_voltage: 16.0                # V: where the T200 curves are evaluated until a battery_state message says otherwise; default 16.0
     # max_current: 60.0                 # A: budget for the total thruster current (battery/tether fuse); default 0.0 = off
-    deadband: ignore                    # a thrust inside a T200's dead band gives 0 N, and the achieved wrench says so; default ignore
+    deadband: ignore                    # ignore | nullspace: a thrust inside a T200's dead band gives 0 N and the achieved wrench says so, or (nullspace) goes to 0 N with the others taking its part; default ignore
     battery_timeout: 5.0                # s: battery_state is stale after this long (the last good voltage stays in use); default 5.0
     voltage_filter: 2.0                 # s: low-pass time constant of the battery voltage; default 2.0
     curves:

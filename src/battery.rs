@@ -13,6 +13,10 @@
 
 use std::time::{Duration, Instant};
 
+/// Filtered-voltage changes smaller than this (V) leave the curves as they are: a change
+/// re-evaluates every curve and rebuilds `qp`'s budgeted solver.
+pub const VOLTAGE_STEP: f64 = 0.02;
+
 /// Where the voltage in use comes from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum VoltageSource {
@@ -70,7 +74,7 @@ impl Battery {
         Battery {
             supply_voltage,
             filter: filter_s,
-            timeout: Duration::from_secs_f64(timeout_s),
+            timeout: Duration::try_from_secs_f64(timeout_s).unwrap_or(Duration::MAX),
             low,
             high,
             filtered: None,

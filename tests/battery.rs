@@ -441,3 +441,110 @@ fn the_current_bound_is_never_below_the_data() {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    /// With rate limits, a falling voltage and a budget between calls, over a run of wrenches:
+    /// every output within the limits at its voltage, within the budget, produced by the
+    /// thrusters (nothing inside a dead band but 0 N), achieved = T f; and a thruster at rest
+    /// is not held at 0 N by a rate window narrower than its dead band.
+    #[test]
+    fn rate_limits_the_dead_band_and_the_budget_agree_over_a_run(
+        raws in prop::collection::vec(prop::array::uniform6(-1.0f64..1.0), 8..20),
+        size in prop_oneof![Just(2.0), Just(40.0), Just(300.0)],
+        rate in prop_oneof![Just(50.0), Just(300.0), Just(5000.0)],
+        budget in prop_oneof![Just(0.0), 10.0f64..120.0],
+        engine in 0usize..11,
+        policy in prop_oneof![Just(DeadbandPolicy::Ignore), Just(DeadbandPolicy::Nullspace)],
+    ) {
+        let (method, saturation) = engines()[engine];
+        let mut config = common::load("params/bluerov2_heavy.yaml");
+        config.method = method;
+        config.saturation = saturation;
+        config.max_current = budget;
+        config.deadband = policy;
+        config.supply_voltage = 16.8;
+        for t in config.thrusters.iter_mut() {
+            t.max_rate = Some(rate);
+        }
+        let t = config.full_matrix();
+        let curve = t200();
+        let mut a = Allocator::new(&config).unwrap();
+        for (n, raw) in raws.iter().enumerate() {
+            // The pack sags from 16.8 V by 0.25 V a call.
+            let voltage = 16.8 - 0.25 * n as f64;
+            a.set_voltage(voltage);
+            let at = curve.at(voltage);
+            let (lo, hi) = at.limits().unwrap();
+            let wrench: [f64; 6] = std::array::from_fn(|i| raw[i] * size);
+            a.allocate_wrench(&wrench, Some(0.01)).unwrap();
+            let out = a.currents().clone();
+            for &f in &out.thrust {
+                prop_assert!(f.is_finite() && f >= lo && f <= hi, "{f} N outside [{lo}, {hi}] at {voltage} V");
+                prop_assert_eq!(at.produced(f), f);
+            }
+            if budget > 0.0 {
+                prop_assert!(out.total_current <= budget * (1.0 + 1e-9), "{} A > {budget} A", out.total_current);
+            }
+            for r in 0..6 {
+                let tf: f64 = (0..8).map(|c| t[(r, c)] * out.thrust[c]).sum();
+                prop_assert!((out.achieved6[r] - tf).abs() <= 1e-9 * (1.0 + tf.abs()));
+            }
+        }
+    }
+}
+
+#[test]
+fn a_thruster_at_rest_starts_despite_a_rate_window_inside_its_dead_band() {
+    // 50 N/s at 1 kHz is a 0.05 N window, inside the T200's 0.40 N band at 16 V: the thruster
+    // starts at once at the band's edge and ramps from there.
+    let mut config = common::load("params/bluerov2_heavy.yaml");
+    config.method = Method::Wls;
+    for t in config.thrusters.iter_mut() {
+        t.max_rate = Some(50.0);
+    }
+    let mut a = Allocator::new(&config).unwrap();
+    let mut surge = 0.0;
+    for _ in 0..200 {
+        surge = a
+            .allocate_wrench(&[20.0, 0.0, 0.0, 0.0, 0.0, 0.0], Some(0.001))
+            .unwrap()
+            .achieved[0];
+    }
+    // 200 ms at 50 N/s: 10 N more per horizontal thruster than the band's edge, at most.
+    assert!(surge > 5.0, "surge {surge} N after 200 ms");
+}
+
+#[test]
+fn nullspace_keeps_the_wrench_where_ignore_loses_it_to_the_dead_band() {
+    // heave 1 N on the Heavy asks each vertical for 0.25 N, inside its band: ignore gives
+    // nothing; nullspace puts the four verticals' share on fewer of them (or reports as
+    // ignore where it cannot). Sway 30 N keeps the horizontals well outside their bands.
+    let wrench = [0.0, 30.0, 1.0, 0.0, 0.0, 0.0];
+    let mut config = common::load("params/bluerov2_heavy.yaml");
+    config.method = Method::Wls;
+    let mut ignore = Allocator::new(&config).unwrap();
+    let lost = ignore.allocate_wrench(&wrench, None).unwrap().clone();
+    assert_eq!(lost.status, Status::DeadBand);
+    assert_eq!(lost.achieved[2], 0.0);
+    config.deadband = DeadbandPolicy::Nullspace;
+    let mut nullspace = Allocator::new(&config).unwrap();
+    let kept = nullspace.allocate_wrench(&wrench, None).unwrap();
+    let at = measured(&t200(), 16.0);
+    for &f in &kept.thrust {
+        assert_eq!(at.produced(f), f, "{:?}", kept.thrust);
+    }
+    // Two diagonal verticals take 0.5 N each (a pair gives no roll or pitch), the other two
+    // stop: the wrench is met.
+    assert_eq!(kept.status, Status::Ok, "{:?}", kept.thrust);
+    assert!(
+        kept.unallocated.iter().all(|u| u.abs() < 1e-9),
+        "{:?}",
+        kept.unallocated
+    );
+    let mut verticals: Vec<f64> = kept.thrust[4..].to_vec();
+    verticals.sort_by(f64::total_cmp);
+    assert!((verticals[0] - 0.0).abs() < 1e-12 && (verticals[1] - 0.0).abs() < 1e-12);
+    assert!((verticals[2] - 0.5).abs() < 1e-9 && (verticals[3] - 0.5).abs() < 1e-9);
+}

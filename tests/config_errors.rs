@@ -292,8 +292,8 @@ rejects!(config_rejects_a_negative_current_budget:
     => is "max_current (-3 A) must be >= 0 A (0 = no budget)");
 
 rejects!(config_rejects_an_unknown_dead_band_policy:
-    file_with("params/bluerov2.yaml", |p| set(p, "deadband", s("nullspace")))
-    => is "deadband (\"nullspace\") is not a dead-band policy; choose one of ignore");
+    file_with("params/bluerov2.yaml", |p| set(p, "deadband", s("push")))
+    => is "deadband (\"push\") is not a dead-band policy; choose one of ignore | nullspace");
 
 rejects!(config_rejects_a_battery_timeout_of_zero:
     file_with("params/bluerov2.yaml", |p| set(p, "battery_timeout", d(0.0)))

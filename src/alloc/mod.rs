@@ -13,6 +13,7 @@
 //! output pass shared by all of them and [`status`] the types of what one call reports.
 
 pub mod attainable;
+pub mod deadband;
 pub mod dense;
 pub mod engine;
 mod free_set;
@@ -27,7 +28,7 @@ pub mod thrusters;
 pub mod walsh;
 pub mod wls;
 
-use crate::config::{Config, ConfigError, Method, SaturationPolicy};
+use crate::config::{Config, ConfigError, DeadbandPolicy, Method, SaturationPolicy};
 use crate::dof::Dof;
 use crate::geometry;
 use linear::LinearEngine;
@@ -64,6 +65,8 @@ pub struct Allocator {
     units: Vec<String>,
     /// The curves at the supply voltage: dead bands, currents, the budget.
     models: Models,
+    /// `deadband: nullspace`.
+    nullspace: Option<deadband::NullspaceDeadband>,
     commands: Vec<f64>,
     /// Rate limits of the enabled thrusters.
     rate: Vec<Option<f64>>,
@@ -205,6 +208,8 @@ impl Allocator {
             uncontrollable,
             units,
             models,
+            nullspace: (config.deadband == DeadbandPolicy::Nullspace)
+                .then(|| deadband::NullspaceDeadband::new(&t_rows, m, k, &weights)),
             commands: vec![0.0; n],
             has_rate: rate.iter().any(|r| r.is_some()),
             rate,
@@ -297,6 +302,21 @@ impl Allocator {
     /// limits, dead bands and currents follow from the next call on. Allocates (the curves at
     /// the new voltage); not for every tick.
     pub fn set_voltage(&mut self, voltage: f64) {
+        // The rate-limit origin into the new limits (a voltage drop narrows them).
+        for (i, th) in self.config.thrusters.iter().enumerate() {
+            let origin = if self.prev_is_last {
+                self.out.thrust[i]
+            } else {
+                self.prev[i]
+            };
+            let (lo, hi) = self.config.limits_at(i, voltage);
+            self.prev[i] = if th.enabled {
+                origin.max(lo).min(hi)
+            } else {
+                0.0
+            };
+        }
+        self.prev_is_last = false;
         self.models = Models::new(&self.config, voltage);
         self.pass = OutputPass::new(&self.config, voltage);
         if set_budget(&mut *self.engine, &self.models).is_err() {
@@ -329,7 +349,11 @@ impl Allocator {
         };
         t.enabled = enabled;
         let mut rebuilt = Allocator::new(&config)?;
-        // Keep the rate-limit origin: the thrusters that still run continue from where they were.
+        // Keep the voltage and the rate-limit origin: the thrusters that still run continue
+        // from where they were.
+        if rebuilt.voltage() != self.voltage() {
+            rebuilt.set_voltage(self.voltage());
+        }
         rebuilt.continue_from(self);
         *self = rebuilt;
         Ok(())
@@ -373,6 +397,9 @@ impl Allocator {
         self.prev.iter_mut().for_each(|x| *x = 0.0);
         self.prev_is_last = false;
         self.engine.reset();
+        if let Some(ns) = self.nullspace.as_mut() {
+            ns.reset();
+        }
     }
 
     /// Allocates a full body wrench `[Fx, Fy, Fz, Mx, My, Mz]`; components of DOFs that are not
@@ -439,11 +466,23 @@ impl Allocator {
                 } else {
                     &self.prev
                 };
+                let bands = self.models.bands();
                 for (c, &i) in self.pass.enabled.iter().enumerate() {
-                    let (mut lo, mut hi) = (self.pass.min[c], self.pass.max[c]);
+                    let (min, max) = (self.pass.min[c], self.pass.max[c]);
+                    let (mut lo, mut hi) = (min, max);
                     if let Some(rate) = self.rate[c] {
                         lo = lo.max(prev[i] - rate * dt);
                         hi = hi.min(prev[i] + rate * dt);
+                        // A thruster at rest (or inside its dead band) may start at once at
+                        // the smallest thrust it gives: a window inside the band would hold it
+                        // at 0 N for good.
+                        let (below, above) = bands[c];
+                        if prev[i] >= below && prev[i] <= above {
+                            lo = lo.min(below.max(min));
+                            hi = hi.max(above.min(max));
+                        }
+                        // After a voltage drop the origin may lie above the new limits.
+                        lo = lo.min(hi);
                     }
                     self.lb[c] = lo;
                     self.ub[c] = hi;
@@ -512,6 +551,9 @@ impl Allocator {
                 let v = if f.is_nan() { 0.0 } else { *f };
                 *f = v.max(lo).min(hi);
             }
+            if let (true, Some(ns)) = (models.has_band, self.nullspace.as_mut()) {
+                ns.apply(&mut self.f, models.bands(), lb, ub);
+            }
             zeroed = models.has_band && models.apply_deadband(&mut self.f);
             limited = models.limit_current(&mut self.f);
         }
@@ -519,6 +561,20 @@ impl Allocator {
             fallback,
             method_used,
             iterations,
+        };
+        // The dead band and the budget move thrust towards 0 N, and win over a rate limit
+        // (they are what the thruster gives and what the battery allows): the output pass's
+        // bounds then reach 0 N.
+        if rate_limited && (zeroed || limited || self.nullspace.is_some()) {
+            for (lo, hi) in self.lb.iter_mut().zip(self.ub.iter_mut()) {
+                *lo = lo.min(0.0);
+                *hi = hi.max(0.0);
+            }
+        }
+        let (lb, ub) = if rate_limited {
+            (&self.lb[..], &self.ub[..])
+        } else {
+            (&self.pass.min[..], &self.pass.max[..])
         };
         self.pass
             .publish(&mut self.f, &self.tau, lb, ub, answer, &mut self.out);

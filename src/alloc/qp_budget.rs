@@ -133,7 +133,7 @@ impl BudgetQp {
         }
         let x = &self.solver.solution.x;
         for j in 0..k {
-            out[j] = x[j].clamp(lb[j], ub[j]);
+            out[j] = x[j].max(lb[j]).min(ub[j]);
         }
         Ok(self.solver.info.iterations)
     }

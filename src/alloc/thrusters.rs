@@ -96,6 +96,12 @@ impl Models {
             .any(|c| matches!(c, Some(CurveAt::Measured(m)) if m.clamped()))
     }
 
+    /// Each enabled thruster's (engine column) dead band: the thrusts strictly between which
+    /// (0 apart) it gives nothing.
+    pub fn bands(&self) -> &[(f64, f64)] {
+        &self.band
+    }
+
     /// Zeroes each thrust (engine columns) its thruster does not produce; whether any was.
     #[inline]
     pub fn apply_deadband(&self, f: &mut [f64]) -> bool {

@@ -50,12 +50,14 @@ choice_enum! {
 }
 
 choice_enum! {
-    /// What the allocator does with a thrust inside a thruster's dead band. One choice today;
-    /// a null-space policy (moving the thrust along the null space of T so that thrusters
-    /// leave their bands) is not built yet.
+    /// What the allocator does with a thrust inside a thruster's dead band.
     DeadbandPolicy {
         /// Report it honestly: the thruster gives 0 N, and the achieved wrench and the
         /// residuals say so. The thrust is not changed.
         Ignore => "ignore",
+        /// Move the thrust along the null space of T so that the thrusters inside their bands
+        /// go to zero and the others take their part, the wrench unchanged, with a hysteresis
+        /// ([`crate::alloc::deadband`]); where the others cannot, as `ignore`.
+        Nullspace => "nullspace",
     }
 }

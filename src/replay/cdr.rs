@@ -22,18 +22,7 @@ pub fn decode_battery_voltage(data: &[u8]) -> Result<(i32, u32, f32), DecodeErro
             data.len()
         ))
     };
-    let little = match data.get(..2) {
-        Some([0, 1]) | Some([0, 3]) => true,
-        Some([0, 0]) | Some([0, 2]) => false,
-        Some(h) => {
-            return Err(DecodeError(format!(
-                "encapsulation {:02x}{:02x} is not CDR",
-                h[0], h[1]
-            )))
-        }
-        None => return Err(short()),
-    };
-    let b = &data[4.min(data.len())..];
+    let (little, b) = encapsulation(data, short)?;
     let word = |at: usize| -> Result<[u8; 4], DecodeError> {
         b.get(at..at + 4)
             .and_then(|x| x.try_into().ok())
@@ -60,6 +49,26 @@ pub fn decode_battery_voltage(data: &[u8]) -> Result<(i32, u32, f32), DecodeErro
     Ok((sec, nanosec, volts))
 }
 
+/// The byte order a CDR encapsulation header gives (true: little endian), and the message
+/// after it; `short` is the error for a message without a header.
+fn encapsulation(
+    data: &[u8],
+    short: impl Fn() -> DecodeError,
+) -> Result<(bool, &[u8]), DecodeError> {
+    let little = match data.get(..2) {
+        Some([0, 1]) | Some([0, 3]) => true,
+        Some([0, 0]) | Some([0, 2]) => false,
+        Some(h) => {
+            return Err(DecodeError(format!(
+                "encapsulation {:02x}{:02x} is not CDR",
+                h[0], h[1]
+            )))
+        }
+        None => return Err(short()),
+    };
+    Ok((little, &data[4.min(data.len())..]))
+}
+
 /// One decoded `geometry_msgs/msg/WrenchStamped`; `frame_id` borrows the message bytes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WrenchIn<'a> {
@@ -83,18 +92,7 @@ pub fn decode_wrench_stamped(data: &[u8]) -> Result<WrenchIn<'_>, DecodeError> {
             data.len()
         ))
     };
-    let little = match data.get(..2) {
-        Some([0, 1]) | Some([0, 3]) => true,
-        Some([0, 0]) | Some([0, 2]) => false,
-        Some(h) => {
-            return Err(DecodeError(format!(
-                "encapsulation {:02x}{:02x} is not CDR",
-                h[0], h[1]
-            )))
-        }
-        None => return Err(short()),
-    };
-    let b = &data[4.min(data.len())..];
+    let (little, b) = encapsulation(data, short)?;
     let rd4 = |at: usize| -> Option<[u8; 4]> { b.get(at..at + 4)?.try_into().ok() };
     let u32v = |at: usize| {
         rd4(at).map(|x| {

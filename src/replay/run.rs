@@ -303,7 +303,7 @@ pub fn run(
         {
             next_reading += 1;
             if let Some(Ok(v)) = r.volts.map(|v| battery.reading(v, at(r.time_ns))) {
-                if (v - allocator.voltage()).abs() >= 0.005 {
+                if (v - allocator.voltage()).abs() >= crate::battery::VOLTAGE_STEP {
                     allocator.set_voltage(v);
                 }
             }

@@ -366,7 +366,11 @@ pub fn check_target(out: &Path) -> Result<(), String> {
 
 fn zero_commands(config: &Config) -> Vec<f64> {
     (0..config.thrusters.len())
-        .map(|i| config.curve_of(i).map_or(0.0, |c| c.command(0.0)))
+        .map(|i| {
+            config
+                .curve_of(i)
+                .map_or(0.0, |c| c.at(config.supply_voltage).command(0.0))
+        })
         .collect()
 }
 

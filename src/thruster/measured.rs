@@ -212,7 +212,12 @@ impl Measured {
     /// their commands, clamped to the nearest table outside the measured range.
     pub fn at(&self, voltage: f64) -> AtVoltage {
         let (lo, hi) = self.voltage_range();
-        let used = voltage.clamp(lo, hi);
+        // A non-finite voltage (callers refuse it before) is taken as the highest table.
+        let used = if voltage.is_finite() {
+            voltage.clamp(lo, hi)
+        } else {
+            hi
+        };
         let j = self.tables.partition_point(|t| t.voltage <= used).max(1) - 1;
         let (a, b, w) = if j + 1 < self.tables.len() {
             let (a, b) = (&self.tables[j], &self.tables[j + 1]);
@@ -391,7 +396,8 @@ impl AtVoltage {
 
     /// A convex, piecewise-linear bound on the current as a function of thrust that is never
     /// below the data: lines `(a, b)` with `current(f) <= max_j (a_j f + b_j)` for every `f`
-    /// within the limits, at most `segments` of them.
+    /// within the limits: about `segments` of them (at most `segments` + 2: the knots also
+    /// take the lowest vertex).
     ///
     /// The construction: the lower convex hull `L` of the rows (force, current), lifted by the
     /// largest amount a row lies above it (`L + d >= every row`, and so between rows, where

@@ -300,19 +300,7 @@ fn check_deadband(deadband: f64) -> Result<(), CurveError> {
 }
 
 /// Linear interpolation in a strictly increasing table, clamped to its ends.
-fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    let n = xs.len();
-    if x <= xs[0] {
-        return ys[0];
-    }
-    if x >= xs[n - 1] {
-        return ys[n - 1];
-    }
-    // First index with xs[i] > x; 1 <= i <= n-1 here.
-    let i = xs.partition_point(|&v| v <= x);
-    let (x0, x1, y0, y1) = (xs[i - 1], xs[i], ys[i - 1], ys[i]);
-    y0 + (y1 - y0) * (x - x0) / (x1 - x0)
-}
+use measured::lerp_table as interpolate;
 
 #[cfg(test)]
 mod tests {

@@ -13,30 +13,11 @@
 
 mod shared;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion};
-use shared::{rows, vehicles, wrenches, Visit, SETS, WRENCHES};
-
-/// Runs `f` on each wrench in turn, `calls` times, timing each call.
-fn distribution(calls: usize, mut f: impl FnMut(usize)) -> (Duration, Duration, Duration) {
-    for i in 0..1000 {
-        f(i % WRENCHES);
-    }
-    let mut samples = Vec::with_capacity(calls);
-    for i in 0..calls {
-        let t0 = Instant::now();
-        f(i % WRENCHES);
-        samples.push(t0.elapsed());
-    }
-    samples.sort();
-    (
-        samples[calls / 2],
-        samples[calls * 99 / 100],
-        samples[calls - 1],
-    )
-}
+use shared::{distribution, rows, vehicles, wrenches, Visit, SETS, WRENCHES};
 
 type Distribution = (Duration, Duration, Duration);
 

@@ -15,13 +15,13 @@
 mod shared;
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::Criterion;
 use rov_thrust_allocator::config::{Config, Method, SaturationPolicy};
 use rov_thrust_allocator::params::{load_param_files, ParamValue};
 use rov_thrust_allocator::Allocator;
-use shared::{repo, wrenches, WRENCHES};
+use shared::{distribution as percentiles, repo, wrenches, WRENCHES};
 
 fn heavy() -> rov_thrust_allocator::params::ParamMap {
     load_param_files(
@@ -79,20 +79,6 @@ fn with(config: &Config, method: Method, budget: f64) -> Config {
     c.saturation = SaturationPolicy::Redistribute;
     c.max_current = budget;
     c
-}
-
-fn percentiles(calls: usize, mut f: impl FnMut(usize)) -> (Duration, Duration, Duration) {
-    for i in 0..1000 {
-        f(i % WRENCHES);
-    }
-    let mut t = Vec::with_capacity(calls);
-    for i in 0..calls {
-        let t0 = Instant::now();
-        f(i % WRENCHES);
-        t.push(t0.elapsed());
-    }
-    t.sort();
-    (t[calls / 2], t[calls * 99 / 100], t[calls - 1])
 }
 
 fn main() {

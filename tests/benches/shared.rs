@@ -3,6 +3,7 @@
 
 use std::hint::black_box;
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use rov_thrust_allocator::alloc::linear::{weighted_pseudoinverse, LinearEngine};
@@ -252,4 +253,23 @@ pub fn rows(config: &Config, wrenches: &[Vec<f64>], v: &mut impl Visit) {
         }
     }
     v.visit("peer:wls-alloc", peer(config, wrenches));
+}
+
+/// Runs `f` on each wrench in turn, `calls` times, timing each call.
+pub fn distribution(calls: usize, mut f: impl FnMut(usize)) -> (Duration, Duration, Duration) {
+    for i in 0..1000 {
+        f(i % WRENCHES);
+    }
+    let mut samples = Vec::with_capacity(calls);
+    for i in 0..calls {
+        let t0 = Instant::now();
+        f(i % WRENCHES);
+        samples.push(t0.elapsed());
+    }
+    samples.sort();
+    (
+        samples[calls / 2],
+        samples[calls * 99 / 100],
+        samples[calls - 1],
+    )
 }

@@ -31,6 +31,9 @@ def topic_params(tmp_path_factory):
     p = doc["/**"]["ros__parameters"]
     del p["urdf_file"]
     p["use_robot_description"] = True
+    # The copy lives elsewhere: its T200 tables by absolute path.
+    for table in p["curves"]["t200"]["tables"].values():
+        table["file"] = str((VEHICLE.parent / table["file"]).resolve())
     path = tmp_path_factory.mktemp("urdf") / "topic.yaml"
     path.write_text(yaml.safe_dump(doc))
     return path

@@ -138,7 +138,13 @@ def test_paper_example_outputs(h, allocator, expect, params, frame):
     # The counters after rejected_count, and the configuration's identity, in .msg order.
     fields = list(AllocationStatus.get_fields_and_field_types())
     assert fields[fields.index("rejected_count"):] == [
-        "rejected_count", "skipped_count", "stale_count", "uncontrollable_dofs", "config_generation"], fields
+        "rejected_count", "skipped_count", "stale_count", "uncontrollable_dofs", "config_generation",
+        "supply_voltage", "current", "total_current", "max_current", "min_thrust", "max_thrust"], fields
+    # The paper's vehicle has no measured curve: no current, and its own limits in force.
+    n = len(s.name)
+    assert (len(s.current), len(s.min_thrust), len(s.max_thrust)) == (n, n, n)
+    assert s.total_current == 0.0 and s.max_current == 0.0 and math.isfinite(s.supply_voltage)
+    assert all(lo < 0.0 < hi for lo, hi in zip(s.min_thrust, s.max_thrust))
     # The module's node has served earlier streams whose stamps start over (a restarted
     # autopilot): those are counted stale until the watchdog trips, never allocated.
     assert isinstance(s.stale_count, int) and isinstance(s.config_generation, int)

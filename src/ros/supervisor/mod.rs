@@ -95,7 +95,7 @@ impl Supervisor {
     pub fn on_battery(&mut self, volts: f64, now: Instant) -> Result<f64, Refusal> {
         let v = self.battery.reading(volts, now)?;
         // Re-evaluate the curves only when the filtered voltage moved by 5 mV or more.
-        if (v - self.vehicle.voltage()).abs() >= VOLTAGE_STEP {
+        if (v - self.vehicle.voltage()).abs() >= crate::battery::VOLTAGE_STEP {
             self.vehicle.set_voltage(v);
         }
         Ok(v)
@@ -464,8 +464,6 @@ impl Supervisor {
     /// Swaps in a new configuration (a parameter set was accepted) and republishes: the
     /// last valid wrench re-allocated when active, zero thrust otherwise.
     pub fn reconfigure(&mut self, mut vehicle: Vehicle, now: Instant, stamp: Time) -> Outputs {
-        // The thrusters are where the old allocator left them: rate limits continue from there.
-        vehicle.continue_from(&self.vehicle);
         let c = vehicle.config();
         self.battery.reconfigure(
             c.supply_voltage,
@@ -477,6 +475,9 @@ impl Supervisor {
         if self.battery.source(now) != VoltageSource::Parameter {
             vehicle.set_voltage(self.battery.voltage());
         }
+        // The thrusters are where the old allocator left them: rate limits continue from
+        // there (within the limits at the voltage just set).
+        vehicle.continue_from(&self.vehicle);
         self.vehicle = vehicle;
         self.generation += 1;
         self.messages.configure(&self.vehicle);
@@ -632,9 +633,6 @@ fn is_stale(stamp: Time, last: Time) -> bool {
 mod order_tests;
 #[cfg(test)]
 pub(crate) mod tests;
-
-/// Filtered-voltage changes smaller than this (V) leave the curves as they are.
-const VOLTAGE_STEP: f64 = 0.005;
 
 /// Which voltage is in use and why, for `/diagnostics`.
 fn voltage_source_text(battery: &Battery, now: Instant, clamped: bool) -> String {
