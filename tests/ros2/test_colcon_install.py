@@ -58,8 +58,11 @@ def test_share_has_package_xml_launch_params_urdf():
         ["bluerov2.yaml", "bluerov2_heavy.yaml", "bluerov2_heavy_urdf.yaml", "ukwial.yaml"]
     assert (share / "urdf").is_dir()
     # bluerov2_heavy_urdf.yaml names ../urdf/bluerov2_heavy.urdf, relative to itself.
+    # The BlueROV2 files name ../data/t200/*.csv (the T200's measured tables), relative too.
     for f in ("params/bluerov2_heavy.yaml", "params/bluerov2_heavy_urdf.yaml",
-              "urdf/bluerov2_heavy.urdf", "launch/thrust_allocator.launch.py"):
+              "urdf/bluerov2_heavy.urdf", "launch/thrust_allocator.launch.py",
+              "data/t200/t200_10V.csv", "data/t200/t200_16V.csv", "data/t200/t200_20V.csv",
+              "data/t200/README.md"):
         assert (share / f).read_bytes() == (rh.REPO / f).read_bytes(), f"installed {f} differs from the source"
 
 
