@@ -145,30 +145,72 @@ impl Models {
 
     /// Keeps the total current within the budget: if `f` (engine columns, within their
     /// limits, dead band applied) draws more than `max_current`, it becomes the produced
-    /// thrust of `s f` for the largest `s` in [0, 1] found whose current fits (a bracketing
-    /// search that only ever returns a fitting `s`). Whether it scaled.
+    /// thrust of `s f` for the largest `s` in [0, 1] found whose current fits. The search
+    /// brackets s, `I(lo)` fitting and `I(hi)` not, and only ever returns a fitting `lo`: each
+    /// step is the false-position point of the bracket (Illinois: the end kept twice has its
+    /// excess halved), a bisection when that does not shrink the bracket by a quarter, and it
+    /// stops once `I(lo)` is within 1e-6 of the budget (60 µA of 60 A) or the bracket is below
+    /// 1e-12.
     pub fn limit_current(&mut self, f: &mut [f64]) -> bool {
         let budget = self.max_current;
         if budget <= 0.0 {
             return false;
         }
         let fits = |total: f64| total <= budget * (1.0 + CURRENT_TOLERANCE);
-        if fits(self.total_current(f)) {
+        let at_one = self.total_current(f);
+        if fits(at_one) {
             return false;
         }
         self.base.copy_from_slice(f);
-        // I(lo) fits, I(hi) does not; I(0) is the idle current.
+        // g(s) = I(s) − B: g(lo) ≤ 0 < g(hi). I(0) is the idle current (0 A for the T200).
         let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        self.scaled(0.0, f);
+        let idle = self.total_current(f);
+        if !fits(idle) {
+            // The budget is below the idle current: zero thrust is the least there is.
+            return true;
+        }
+        let (mut g_lo, mut g_hi) = (idle - budget, at_one - budget);
+        let mut kept = 0i8; // +1: hi kept last time, −1: lo kept.
         for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if !(mid > lo && mid < hi) {
+            if hi - lo < 1e-12 || g_lo >= -1e-6 * budget {
                 break;
             }
-            self.scaled(mid, f);
-            if fits(self.total_current(f)) {
-                lo = mid;
+            let width = hi - lo;
+            let mut s = lo - g_lo * width / (g_hi - g_lo);
+            if !(s > lo && s < hi) || (s - lo).min(hi - s) < 0.25 * width * 1e-3 {
+                s = 0.5 * (lo + hi);
+            }
+            self.scaled(s, f);
+            let g = self.total_current(f) - budget;
+            if g <= budget * CURRENT_TOLERANCE {
+                lo = s;
+                g_lo = g;
+                if kept == 1 {
+                    g_hi *= 0.5;
+                }
+                kept = 1;
             } else {
-                hi = mid;
+                hi = s;
+                g_hi = g;
+                if kept == -1 {
+                    g_lo *= 0.5;
+                }
+                kept = -1;
+            }
+            // A bracket that shrank by less than a quarter: bisect once.
+            if hi - lo > 0.75 * width {
+                let mid = 0.5 * (lo + hi);
+                self.scaled(mid, f);
+                let g = self.total_current(f) - budget;
+                if g <= budget * CURRENT_TOLERANCE {
+                    lo = mid;
+                    g_lo = g;
+                } else {
+                    hi = mid;
+                    g_hi = g;
+                }
+                kept = 0;
             }
         }
         self.scaled(lo, f);

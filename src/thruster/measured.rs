@@ -268,7 +268,17 @@ pub struct AtVoltage {
     /// N: the thrusts the thruster does not give, `(below, above)`: any thrust strictly
     /// between them other than 0 (both 0 without a zero-force band).
     pub deadband: (f64, f64),
+    /// Where [`AtVoltage::locate`] starts its search: for thrust in bucket b of
+    /// [0, max] (of [min, 0]), `BUCKETS` equal buckets each side, a row at or before the answer.
+    pos_start: Vec<usize>,
+    neg_start: Vec<usize>,
+    /// BUCKETS / max, BUCKETS / −min.
+    pos_scale: f64,
+    neg_scale: f64,
 }
+
+/// Buckets per side of the thrust index: about one row of a 201-row sheet each.
+const BUCKETS: usize = 128;
 
 impl AtVoltage {
     fn new(
@@ -298,6 +308,24 @@ impl AtVoltage {
             let neutral = command[i - 1] + t * (command[i] - command[i - 1]);
             (neutral, (0.0, 0.0), i, i - 1)
         };
+        // The thrust index: bucket b of the forward side holds thrusts in [b, b + 1) × max / B;
+        // its search starts at the first row whose force reaches b × max / B. The reverse side
+        // mirrors it: thrusts in (−(b + 1), −b] × −min / B start at the first row whose force
+        // exceeds −(b + 1) × −min / B.
+        let (max, min) = (force[n - 1], force[0]);
+        let from = zl + 1;
+        let pos_start = (0..BUCKETS)
+            .map(|b| {
+                let edge = max * b as f64 / BUCKETS as f64;
+                from + force[from..].partition_point(|&x| x < edge)
+            })
+            .collect();
+        let neg_start = (0..BUCKETS)
+            .map(|b| {
+                let edge = min * (b + 1) as f64 / BUCKETS as f64;
+                force[..zf].partition_point(|&x| x <= edge)
+            })
+            .collect();
         AtVoltage {
             requested,
             voltage,
@@ -308,6 +336,10 @@ impl AtVoltage {
             zero_last: zl,
             neutral,
             deadband,
+            pos_start,
+            neg_start,
+            pos_scale: BUCKETS as f64 / max,
+            neg_scale: BUCKETS as f64 / -min,
         }
     }
 
@@ -352,15 +384,23 @@ impl AtVoltage {
     /// 0): rows `i - 1` and `i`, and `t` in [0, 1].
     #[inline]
     fn locate(&self, f: f64) -> (usize, f64) {
+        let n = self.force.len();
         let i = if f > 0.0 {
-            // First row past the band whose force reaches f.
-            let from = self.zero_last + 1;
-            (from + self.force[from..].partition_point(|&x| x < f)).min(self.force.len() - 1)
+            // First row past the band whose force reaches f: from the bucket's first row on.
+            let b = ((f * self.pos_scale) as usize).min(BUCKETS - 1);
+            let mut i = self.pos_start[b];
+            while i < n && self.force[i] < f {
+                i += 1;
+            }
+            i.min(n - 1)
         } else {
             // The first row whose force exceeds f, at most the first zero row.
-            self.force[..self.zero_first]
-                .partition_point(|&x| x <= f)
-                .max(1)
+            let b = ((-f * self.neg_scale) as usize).min(BUCKETS - 1);
+            let mut i = self.neg_start[b];
+            while i < self.zero_first && self.force[i] <= f {
+                i += 1;
+            }
+            i.max(1)
         };
         let (f0, f1) = (self.force[i - 1], self.force[i]);
         let t = if f1 > f0 {
