@@ -26,8 +26,9 @@
 # DDS sees them: rt/<topic>, rq/<service>Request, rr/<service>Reply), one grant per enclave,
 # subject CN=<enclave>, default DENY:
 #
-#   /<ns>/<node>  the node: subscribes wrench, robot_description, /clock and its parameter
-#                 requests; publishes thrust_command, allocation_status, achieved_wrench,
+#   /<ns>/<node>  the node: subscribes wrench, robot_description, battery_state, /clock and
+#                 its parameter requests; publishes thrust_command, allocation_status,
+#                 achieved_wrench,
 #                 /diagnostics, thrusters/*/cmd_thrust, its parameter replies,
 #                 /parameter_events and /rosout
 #   /topside      the pilot's station: publishes wrench; subscribes every output; calls all
@@ -193,7 +194,7 @@ EOF
 
 enclave "$FQN" \
   "$OUTPUTS $(replies "$ALL_SERVICES") $COMMON" \
-  "rt$NS/wrench rt$NS/robot_description rt/clock $(requests "$ALL_SERVICES") $COMMON"
+  "rt$NS/wrench rt$NS/robot_description rt$NS/battery_state rt/clock $(requests "$ALL_SERVICES") $COMMON"
 enclave /topside \
   "rt$NS/wrench $(requests "$ALL_SERVICES") $COMMON" \
   "$OUTPUTS $(replies "$ALL_SERVICES") $COMMON"

@@ -643,9 +643,20 @@ pub fn inspect(args: &InspectArgs) -> Result<String, String> {
         } else {
             String::new()
         };
+        let clamped = (0..config.thrusters.len()).any(|i| {
+            matches!(
+                config.curve_of(i).map(|c| c.at(config.supply_voltage)),
+                Some(crate::thruster::CurveAt::Measured(m)) if m.clamped()
+            )
+        });
+        let note = if clamped {
+            "; outside a curve's measured voltages: its nearest table"
+        } else {
+            ""
+        };
         let _ = writeln!(
             s,
-            "thrust limits at {} V (measured curves{budget}):",
+            "thrust limits at {} V (measured curves{budget}{note}):",
             config.supply_voltage
         );
         let w = limits

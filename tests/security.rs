@@ -480,6 +480,8 @@ fn the_keystore_has_sros2s_layout_signatures_and_schema_and_the_nodes_policy() {
     let (obs_pub, obs_sub) = &policy["/observer"];
     let has = |v: &[String], t: &str| v.iter().any(|x| x == t);
     assert!(has(node_sub, "rt/sec/wrench") && !has(node_pub, "rt/sec/wrench"));
+    // The supply voltage (sensor_msgs/BatteryState), from the vehicle's battery monitor.
+    assert!(has(node_sub, "rt/sec/battery_state") && !has(top_pub, "rt/sec/battery_state"));
     for out in [
         "rt/sec/thrust_command",
         "rt/sec/allocation_status",

@@ -209,7 +209,7 @@ impl QpEngine {
 
 impl Engine for QpEngine {
     /// Solves for τ within `[lb, ub]` into `out` (k), then, when a current budget is set and
-    /// the answer's modelled current exceeds it, the budgeted problem ([`super::qp_budget`]).
+    /// the answer's modelled current exceeds it, the budgeted problem (module `qp_budget`).
     /// Returns the total interior-point iterations, or why no stage produced a solution.
     fn solve(
         &mut self,

@@ -15,7 +15,7 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Drawn as dots (measured points) instead of a line.
     pub dots: bool,
-    /// Colour index ([`super::figure::color`]); `None`: the series' place in its panel.
+    /// Colour index (the palette of `plot::figure::color`); `None`: the series' place in its panel.
     pub color: Option<usize>,
 }
 

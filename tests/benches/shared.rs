@@ -256,6 +256,10 @@ pub fn rows(config: &Config, wrenches: &[Vec<f64>], v: &mut impl Visit) {
 }
 
 /// Runs `f` on each wrench in turn, `calls` times, timing each call.
+#[allow(
+    dead_code,
+    reason = "the instructions bench counts instructions, it times nothing"
+)]
 pub fn distribution(calls: usize, mut f: impl FnMut(usize)) -> (Duration, Duration, Duration) {
     for i in 0..1000 {
         f(i % WRENCHES);
