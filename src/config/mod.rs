@@ -374,6 +374,17 @@ impl Config {
             .and_then(|c| self.curves.get(c))
     }
 
+    /// The lowest and highest voltage of the measured curves' tables, if there is one.
+    pub fn measured_voltages(&self) -> Option<(f64, f64)> {
+        self.curves
+            .values()
+            .filter_map(|c| match c {
+                Curve::Measured { curve, .. } => Some(curve.voltage_range()),
+                _ => None,
+            })
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+    }
+
     /// The thruster's limits at `voltage` (V), N: its `min_thrust`/`max_thrust`, narrowed to
     /// its measured curve's limits there when it has one.
     pub fn limits_at(&self, thruster: usize, voltage: f64) -> (f64, f64) {

@@ -267,14 +267,7 @@ pub fn run(
     let mut allocator = Allocator::new(config).map_err(|e| e.to_string())?;
     // The supply voltage, as the node follows battery_state: readings up to each wrench's
     // time are applied before it (bag time, from the first message).
-    let measured = config
-        .curves
-        .values()
-        .filter_map(|c| match c {
-            crate::thruster::Curve::Measured { curve, .. } => Some(curve.voltage_range()),
-            _ => None,
-        })
-        .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let measured = config.measured_voltages();
     let mut battery = crate::battery::Battery::new(
         config.supply_voltage,
         config.node.voltage_filter,

@@ -150,9 +150,12 @@ impl BagOut {
                 m.saturated.copy_from_slice(&a.saturated);
                 m.method_used = a.method_used.as_str();
                 let iterations = a.iterations;
-                m.voltage = allocator.voltage();
-                for i in 0..m.min_thrust.len() {
-                    (m.min_thrust[i], m.max_thrust[i]) = config.limits_at(i, m.voltage);
+                // The limits in force change with the voltage only.
+                if allocator.voltage() != m.voltage {
+                    m.voltage = allocator.voltage();
+                    for i in 0..m.min_thrust.len() {
+                        (m.min_thrust[i], m.max_thrust[i]) = config.limits_at(i, m.voltage);
+                    }
                 }
                 let a = allocator.currents();
                 m.current.copy_from_slice(&a.current);

@@ -149,14 +149,7 @@ impl Vehicle {
 
     /// The lowest and highest voltage of the vehicle's measured curves, if it has any.
     pub fn measured_voltages(&self) -> Option<(f64, f64)> {
-        self.config
-            .curves
-            .values()
-            .filter_map(|c| match c {
-                crate::thruster::Curve::Measured { curve, .. } => Some(curve.voltage_range()),
-                _ => None,
-            })
-            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+        self.config.measured_voltages()
     }
 
     /// V: the supply voltage the curves are evaluated at.
