@@ -394,7 +394,17 @@ proptest! {
         e.set_current_budget(Some(model.clone()), budget).unwrap();
         let tau: Vec<f64> = raw.iter().map(|r| r * size).collect();
         let mut f = vec![0.0; k];
+        let idle = model.total(&vec![0.0; k]);
+        if idle > budget {
+            // Below the model's idle current (its lift over the data, a few tenths of an
+            // ampere a thruster at high voltage) no thrust fits the model: qp fails, and the
+            // allocator falls back (scaled to the data's current).
+            prop_assert!(e.solve(&tau, &lb, &ub, &mut f).is_err(), "{idle} A idle > {budget} A");
+            return Ok(());
+        }
         e.solve(&tau, &lb, &ub, &mut f).unwrap();
+        // The active set answered (not Clarabel, its fallback, which is the reference below).
+        prop_assert_eq!(e.active_set_declines(), 0);
         // Within the model's budget (so within the data's), and the limits.
         prop_assert!(model.total(&f) <= budget * (1.0 + 1e-7) + 1e-7, "{} A > {budget} A", model.total(&f));
         let data: f64 = f.iter().map(|&x| at.current(x)).sum();
@@ -547,4 +557,49 @@ fn nullspace_keeps_the_wrench_where_ignore_loses_it_to_the_dead_band() {
     verticals.sort_by(f64::total_cmp);
     assert!((verticals[0] - 0.0).abs() < 1e-12 && (verticals[1] - 0.0).abs() < 1e-12);
     assert!((verticals[2] - 0.5).abs() < 1e-9 && (verticals[3] - 0.5).abs() < 1e-9);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// `wls` and the closed forms' budget scale: the factor s it finds is the largest that
+    /// fits, not just one that fits (s = 0 would pass the other tests): the data's current
+    /// at s fits the budget, and at s (1 + 1e-4) it does not (the search stops within 1e-6 of
+    /// the budget; 1e-4 more thrust draws about 0.01 A more at 60 A).
+    #[test]
+    fn the_budget_scale_is_the_largest_that_fits(
+        raw in prop::array::uniform8(-1.0f64..1.0),
+        voltage in 10.0f64..20.0,
+        budget in 5.0f64..120.0,
+    ) {
+        use rov_thrust_allocator::alloc::thrusters::Models;
+        let mut config = common::load("params/bluerov2_heavy.yaml");
+        config.max_current = budget;
+        let mut models = Models::new(&config, voltage);
+        let at: Vec<std::sync::Arc<CurveAt>> = models.at.iter().map(|c| c.clone().unwrap()).collect();
+        let base: Vec<f64> = raw
+            .iter()
+            .zip(&at)
+            .map(|(&r, c)| {
+                let (lo, hi) = c.limits().unwrap();
+                c.produced(if r > 0.0 { r * hi } else { -r * lo })
+            })
+            .collect();
+        let mut f = base.clone();
+        let limited = models.limit_current(&mut f);
+        let total = models.total_current(&f);
+        prop_assert!(total <= budget * (1.0 + 1e-12), "{total} A > {budget} A");
+        if !limited {
+            prop_assert_eq!(&f, &base);
+            return Ok(());
+        }
+        // s from the thruster of largest base thrust, outside its dead band.
+        let j = (0..8).max_by(|&a, &b| base[a].abs().total_cmp(&base[b].abs())).unwrap();
+        prop_assume!(f[j] != 0.0);
+        let s = f[j] / base[j];
+        prop_assume!(s < 0.999);
+        let bigger: Vec<f64> = base.iter().zip(&at).map(|(&b, c)| c.produced(s * (1.0 + 1e-4) * b)).collect();
+        let more = models.total_current(&bigger);
+        prop_assert!(more > budget, "s = {s}: {total} A fits, and so does {more} A at s (1 + 1e-4): not the largest");
+    }
 }

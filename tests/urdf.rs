@@ -561,6 +561,23 @@ fn a_control_frame_that_is_not_in_the_urdf_is_named() {
 }
 
 #[test]
+fn body_frame_defaults_to_the_control_frame() {
+    // Only urdf.control_frame is set: body_frame follows it (a wrench in that frame is the
+    // node's), and it stays so through the parameters the node declares.
+    let text = six("").replace("base_link", "rexrov/base_link");
+    let mut m = topic_map();
+    m.remove("body_frame");
+    set(&mut m, "urdf.control_frame", s("rexrov/base_link"));
+    let config = with_description(&m, &text).expect("accepted without body_frame");
+    assert_eq!(config.node.body_frame, "rexrov/base_link");
+    let again = with_description(&config.to_params(), &text).expect("its parameters load");
+    assert_eq!(again.node.body_frame, "rexrov/base_link");
+    // Without a URDF the default stays base_link.
+    let plain = common::load("params/bluerov2_heavy.yaml");
+    assert_eq!(plain.node.body_frame, "base_link");
+}
+
+#[test]
 fn a_body_frame_other_than_the_control_frame_is_refused() {
     let mut m = topic_map();
     set(&mut m, "body_frame", s("base_footprint"));

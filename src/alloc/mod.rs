@@ -13,6 +13,7 @@
 //! output pass shared by all of them and [`status`] the types of what one call reports.
 
 pub mod attainable;
+mod budget_set;
 pub mod deadband;
 pub mod dense;
 pub mod engine;
@@ -289,7 +290,7 @@ impl Allocator {
     }
 
     /// Each thruster's curve at the supply voltage (file order), where it has one.
-    pub fn curves_at(&self) -> &[Option<crate::thruster::CurveAt>] {
+    pub fn curves_at(&self) -> &[Option<std::sync::Arc<crate::thruster::CurveAt>>] {
         &self.models.at
     }
 

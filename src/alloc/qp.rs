@@ -50,9 +50,16 @@
 //!
 //! The exact stage's constraint rows and cones are those of [`super::sparse`]; the slack
 //! stage has only its bound rows.
+//!
+//! **Current budget** (`max_current`). When the answer's modelled current is over the
+//! budget, the budgeted slack stage is solved exactly by the active set of module
+//! `budget_set`, with Clarabel (module `qp_budget`) where that declines. The probe
+//! goes first: when its answer (J's optimum, which is also the slack stage's) is clearly over
+//! the budget, the stages without the budget are not solved at all.
 
 use clarabel::solver::{DefaultSolution, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
+use super::budget_set::BudgetActiveSet;
 use super::engine::Engine;
 use super::qp_budget::BudgetQp;
 use super::sparse::{
@@ -108,6 +115,12 @@ pub struct QpEngine {
     /// The current budget as a constraint (`max_current`), and whether it bounded the last
     /// answer.
     budget: Option<BudgetQp>,
+    /// The same problem by an active set (module `budget_set`): Clarabel's `budget` answers
+    /// only where it declines.
+    budget_set: Option<BudgetActiveSet>,
+    /// The active set's start: the answer without the budget.
+    budget_start: Vec<f64>,
+    active_set_declines: u64,
     budget_limited: bool,
 }
 
@@ -202,6 +215,9 @@ impl QpEngine {
             weights: weights.to_vec(),
             priority: priority.to_vec(),
             budget: None,
+            budget_set: None,
+            budget_start: vec![0.0; k],
+            active_set_declines: 0,
             budget_limited: false,
         })
     }
@@ -209,8 +225,12 @@ impl QpEngine {
 
 impl Engine for QpEngine {
     /// Solves for τ within `[lb, ub]` into `out` (k), then, when a current budget is set and
-    /// the answer's modelled current exceeds it, the budgeted problem (module `qp_budget`).
-    /// Returns the total interior-point iterations, or why no stage produced a solution.
+    /// the answer's modelled current exceeds it, the budgeted problem: by the active set of
+    /// module `budget_set`, or by Clarabel (module `qp_budget`) where that declines. The probe
+    /// decides first: where `wls`'s answer (J's optimum, which the slack stage's answer is too)
+    /// is clearly over the budget, the solve without it is skipped. Returns the total
+    /// iterations (interior-point, or working-set changes), or why no stage produced a
+    /// solution.
     fn solve(
         &mut self,
         tau: &[f64],
@@ -219,16 +239,46 @@ impl Engine for QpEngine {
         out: &mut [f64],
     ) -> Result<u32, SolveFailure> {
         self.budget_limited = false;
-        let iterations = self.solve_without_budget(tau, lb, ub, out)?;
-        let Some(budget) = self.budget.as_mut() else {
-            return Ok(iterations);
-        };
-        if budget.model.total(out) <= budget.budget {
-            return Ok(iterations);
-        }
-        self.budget_limited = true;
         let (m, k) = (self.m, self.k);
-        Ok(iterations + budget.solve(&tau[..m], &lb[..k], &ub[..k], out)?)
+        let Some(model_budget) = self.budget.as_ref().map(|b| b.budget) else {
+            return self.solve_without_budget(tau, lb, ub, out, false);
+        };
+        // The probe never fails.
+        let _ = self
+            .wls
+            .solve(&tau[..m], &lb[..k], &ub[..k], &mut self.probe_f);
+        let over = |model: f64| model > model_budget * (1.0 + 1e-9) + 1e-9;
+        let model_total =
+            |e: &QpEngine, f: &[f64]| e.budget.as_ref().map_or(0.0, |b| b.model.total(f));
+        let mut iterations = 0;
+        if over(model_total(self, &self.probe_f)) {
+            self.budget_start.copy_from_slice(&self.probe_f);
+        } else {
+            iterations = self.solve_without_budget(tau, lb, ub, out, true)?;
+            if model_total(self, out) <= model_budget {
+                return Ok(iterations);
+            }
+            self.budget_start.copy_from_slice(&out[..k]);
+        }
+        let mut answered = None;
+        if let Some(set) = self.budget_set.as_mut() {
+            let start = &self.budget_start;
+            answered = set.solve(&tau[..m], &lb[..k], &ub[..k], start, out);
+            if answered.is_none() {
+                self.active_set_declines += 1;
+            }
+        }
+        let steps = match answered {
+            Some(steps) => steps,
+            None => {
+                let budget = self.budget.as_mut().expect("checked above");
+                budget.solve(&tau[..m], &lb[..k], &ub[..k], out)?
+            }
+        };
+        // Limited where the budget binds at the answer (the probe's margin can let an answer
+        // through that the budget does not in fact bound).
+        self.budget_limited = model_total(self, out) >= model_budget * (1.0 - 1e-6);
+        Ok(iterations + steps)
     }
 
     fn set_current_budget(
@@ -236,6 +286,22 @@ impl Engine for QpEngine {
         model: Option<CurrentModel>,
         budget: f64,
     ) -> Result<(), String> {
+        self.budget_set = match &model {
+            Some(model) if budget > 0.0 => {
+                let gamma0 = SLACK_PENALTY * self.weights.iter().cloned().fold(0.0, f64::max);
+                Some(BudgetActiveSet::new(
+                    &self.t,
+                    self.m,
+                    self.k,
+                    &self.weights,
+                    &self.priority,
+                    gamma0,
+                    model,
+                    budget,
+                ))
+            }
+            _ => None,
+        };
         self.budget = match model {
             Some(model) if budget > 0.0 => Some(BudgetQp::new(
                 &self.t,
@@ -267,13 +333,22 @@ impl Engine for QpEngine {
 }
 
 impl QpEngine {
-    /// The two stages without the current budget (the module doc).
+    /// How many budgeted solves the active set declined, left to Clarabel (module
+    /// `budget_set`: expected only for 0 N outside rate-limited bounds or a budget below the
+    /// model's idle current).
+    pub fn active_set_declines(&self) -> u64 {
+        self.active_set_declines
+    }
+
+    /// The two stages without the current budget (the module doc), after the probe if
+    /// `probed` (its answer in `probe_f`).
     fn solve_without_budget(
         &mut self,
         tau: &[f64],
         lb: &[f64],
         ub: &[f64],
         out: &mut [f64],
+        probed: bool,
     ) -> Result<u32, SolveFailure> {
         let (m, k) = (self.m, self.k);
         let (tau, lb, ub) = (&tau[..m], &lb[..k], &ub[..k]);
@@ -286,8 +361,10 @@ impl QpEngine {
             stage: 0,
             status: SolverStatus::NumericalError,
         };
-        // The probe never fails.
-        let _ = self.wls.solve(tau, lb, ub, &mut self.probe_f);
+        // The probe never fails (and may have run already: `probed`).
+        if !probed {
+            let _ = self.wls.solve(tau, lb, ub, &mut self.probe_f);
+        }
         let mut iterations = 0;
         if self.wls.problem().meets(tau, &self.probe_f) {
             if self.exact.update_b(&self.b_exact).is_err() {

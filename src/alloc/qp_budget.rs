@@ -1,5 +1,8 @@
 //! `qp` with a current budget (`max_current`): the total current as one more convex
-//! constraint, solved by Clarabel when `qp`'s answer without it draws more than the budget.
+//! constraint, solved by Clarabel when `qp`'s answer without it draws more than the budget
+//! and the active set of [`super::budget_set`] (the same problem, exactly, in about 25
+//! microseconds instead of ~150) declines it: 0 N outside a thruster's bounds under rate
+//! limits, a budget below the model's idle current, and the other cases its module doc lists.
 //!
 //! The current of thruster i is bounded above by a convex piecewise-linear function of its
 //! thrust, `g_i(f_i) = max_j (a_ij f_i + b_ij)` ([`crate::thruster::AtVoltage::current_bound`]:

@@ -5,6 +5,9 @@
 //! Built per voltage ([`Models::new`]): each thruster's curve evaluated there
 //! ([`crate::thruster::CurveAt`]). Per call, only the enabled thrusters' columns are touched.
 
+use std::collections::HashMap;
+use std::sync::Arc;
+
 use crate::config::Config;
 use crate::thruster::CurveAt;
 
@@ -39,8 +42,9 @@ impl CurrentModel {
 pub struct Models {
     /// V, as asked.
     pub voltage: f64,
-    /// Per thruster, file order.
-    pub at: Vec<Option<CurveAt>>,
+    /// Per thruster, file order; thrusters of the same curve share one evaluation (one table
+    /// in the cache for the budget search, not eight).
+    pub at: Vec<Option<Arc<CurveAt>>>,
     /// Per enabled thruster (engine column): the thrusts strictly between which (0 apart) it
     /// gives nothing.
     band: Vec<(f64, f64)>,
@@ -51,20 +55,67 @@ pub struct Models {
     pub max_current: f64,
     /// Per enabled thruster: the thrust before scaling (budget search).
     base: Vec<f64>,
+    /// A: the enabled thrusters' current at 0 N.
+    idle: f64,
+    /// p of the power law I − I(0) ∝ |thrust|^p that the budget search starts from.
+    exponent: f64,
+}
+
+/// p of I(f) − I(0) ≈ c |f|^p for the enabled thrusters' data at this voltage, from their
+/// current at half and at all of each side's limit (the mean over thrusters and sides: 1.6
+/// for the T200 at 16 V), within [1, 3]; 1.5 without current data.
+fn current_exponent(at: &[Option<Arc<CurveAt>>], enabled: &[usize]) -> f64 {
+    let (mut sum, mut count) = (0.0, 0);
+    for c in enabled.iter().filter_map(|&i| at[i].as_deref()) {
+        let (Some(idle), Some((lo, hi))) = (c.current(0.0), c.limits()) else {
+            continue;
+        };
+        for limit in [lo, hi] {
+            let (Some(full), Some(half)) = (c.current(limit), c.current(0.5 * limit)) else {
+                continue;
+            };
+            let p = ((full - idle) / (half - idle)).ln() / std::f64::consts::LN_2;
+            if p.is_finite() {
+                sum += p.clamp(1.0, 3.0);
+                count += 1;
+            }
+        }
+    }
+    if count == 0 {
+        1.5
+    } else {
+        sum / count as f64
+    }
 }
 
 impl Models {
     pub fn new(config: &Config, voltage: f64) -> Models {
         let n = config.thrusters.len();
-        let at: Vec<Option<CurveAt>> = (0..n)
-            .map(|i| config.curve_of(i).map(|c| c.at(voltage)))
+        let mut shared: HashMap<&str, Arc<CurveAt>> = HashMap::new();
+        let at: Vec<Option<Arc<CurveAt>>> = (0..n)
+            .map(|i| {
+                let name = config.thrusters[i].curve.as_deref()?;
+                let curve = config.curve_of(i)?;
+                Some(
+                    shared
+                        .entry(name)
+                        .or_insert_with(|| Arc::new(curve.at(voltage)))
+                        .clone(),
+                )
+            })
             .collect();
         let enabled = config.enabled_indices();
         let band: Vec<(f64, f64)> = enabled
             .iter()
             .map(|&i| at[i].as_ref().map_or((0.0, 0.0), |c| c.deadband()))
             .collect();
+        let idle = enabled
+            .iter()
+            .filter_map(|&i| at[i].as_ref().and_then(|c| c.current(0.0)))
+            .sum();
         Models {
+            exponent: current_exponent(&at, &enabled),
+            idle,
             voltage,
             has_band: band.iter().any(|&(lo, hi)| lo < 0.0 || hi > 0.0),
             base: vec![0.0; enabled.len()],
@@ -81,7 +132,7 @@ impl Models {
         let lines = self
             .enabled
             .iter()
-            .map(|&i| match &self.at[i] {
+            .map(|&i| match self.at[i].as_deref() {
                 Some(CurveAt::Measured(m)) => Some(m.current_bound(CURRENT_SEGMENTS)),
                 _ => None,
             })
@@ -93,7 +144,7 @@ impl Models {
     pub fn clamped(&self) -> bool {
         self.at
             .iter()
-            .any(|c| matches!(c, Some(CurveAt::Measured(m)) if m.clamped()))
+            .any(|c| matches!(c.as_deref(), Some(CurveAt::Measured(m)) if m.clamped()))
     }
 
     /// Each enabled thruster's (engine column) dead band: the thrusts strictly between which
@@ -145,76 +196,93 @@ impl Models {
 
     /// Keeps the total current within the budget: if `f` (engine columns, within their
     /// limits, dead band applied) draws more than `max_current`, it becomes the produced
-    /// thrust of `s f` for the largest `s` in [0, 1] found whose current fits. The search
-    /// brackets s, `I(lo)` fitting and `I(hi)` not, and only ever returns a fitting `lo`: each
-    /// step is the false-position point of the bracket (Illinois: the end kept twice has its
-    /// excess halved), a bisection when that does not shrink the bracket by a quarter, and it
+    /// thrust of `s f` for the largest `s` in [0, 1] found whose current fits.
+    ///
+    /// `I(s)`, the data's current along the direction, is piecewise linear on the rows and
+    /// noisy (neither Newton's method on its segments nor false position took fewer than ten
+    /// evaluations on the T200 sheets), but grows like a power of the thrust: p = 1.6 for the
+    /// T200 ([`Models::new`] reads p off the data at the voltage). So the first step is the
+    /// power law's answer from the idle current I(0) and I(1),
+    /// s = ((B − I(0)) / (I(1) − I(0)))^(1/p), the second Newton's step with the power law's
+    /// slope there, and each next one the secant through the last two points, or a bisection
+    /// of the bracket when a step falls outside it. It aims 5e-7 of the budget inside it, so
+    /// that the points it lands on fit, and keeps the bracket `I(lo)` fitting, `I(hi)` not. It
     /// stops once `I(lo)` is within 1e-6 of the budget (60 µA of 60 A) or the bracket is below
-    /// 1e-12.
+    /// 1e-12, and only ever returns a fitting `lo`: 4.7 evaluations of the currents a call on
+    /// saturating BlueROV2 Heavy wrenches at 60 A (I(1) among them), against 10.6 by false
+    /// position in `s`.
     pub fn limit_current(&mut self, f: &mut [f64]) -> bool {
         let budget = self.max_current;
         if budget <= 0.0 {
             return false;
         }
         let fits = |total: f64| total <= budget * (1.0 + CURRENT_TOLERANCE);
-        let at_one = self.total_current(f);
+        self.base.copy_from_slice(f);
+        let at_one = self.along(1.0);
         if fits(at_one) {
             return false;
         }
-        self.base.copy_from_slice(f);
-        // g(s) = I(s) − B: g(lo) ≤ 0 < g(hi). I(0) is the idle current (0 A for the T200).
-        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
-        self.scaled(0.0, f);
-        let idle = self.total_current(f);
+        let idle = self.idle;
         if !fits(idle) {
             // The budget is below the idle current: zero thrust is the least there is.
+            self.scaled(0.0, f);
             return true;
         }
-        let (mut g_lo, mut g_hi) = (idle - budget, at_one - budget);
-        let mut kept = 0i8; // +1: hi kept last time, −1: lo kept.
-        for _ in 0..60 {
+        // h(s) = I(s) − B + aim: h(lo) ≤ aim < h(hi). A step that falls outside the bracket,
+        // or next to one of its ends, is a bisection instead.
+        let aim = 5e-7 * budget;
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        let mut g_lo = idle - budget;
+        // The first step: the power law's answer, s = ((B − aim − I(0)) / (I(1) − I(0)))^(1/p);
+        // the second, Newton's step with the power law's slope there, p (I(s) − I(0)) / s;
+        // then secants through the last two points.
+        let p = self.exponent;
+        let (mut s1, mut h1) = (1.0_f64, at_one - budget + aim);
+        let mut s2 = ((budget - aim - idle) / (at_one - idle)).powf(1.0 / p);
+        let mut h2 = f64::NAN;
+        for step in 0..60 {
             if hi - lo < 1e-12 || g_lo >= -1e-6 * budget {
                 break;
             }
             let width = hi - lo;
-            let mut s = lo - g_lo * width / (g_hi - g_lo);
-            if !(s > lo && s < hi) || (s - lo).min(hi - s) < 0.25 * width * 1e-3 {
+            let mut s = if step == 0 {
+                s2
+            } else if step == 1 {
+                let slope = p * (h2 + budget - aim - idle) / s2;
+                s2 - h2 / slope
+            } else if h2 != h1 {
+                s2 - h2 * (s2 - s1) / (h2 - h1)
+            } else {
+                f64::NAN
+            };
+            if !(s > lo && s < hi) || (s - lo).min(hi - s) < 1e-6 * width {
                 s = 0.5 * (lo + hi);
             }
-            self.scaled(s, f);
-            let g = self.total_current(f) - budget;
+            let g = self.along(s) - budget;
             if g <= budget * CURRENT_TOLERANCE {
                 lo = s;
                 g_lo = g;
-                if kept == 1 {
-                    g_hi *= 0.5;
-                }
-                kept = 1;
             } else {
                 hi = s;
-                g_hi = g;
-                if kept == -1 {
-                    g_lo *= 0.5;
-                }
-                kept = -1;
             }
-            // A bracket that shrank by less than a quarter: bisect once.
-            if hi - lo > 0.75 * width {
-                let mid = 0.5 * (lo + hi);
-                self.scaled(mid, f);
-                let g = self.total_current(f) - budget;
-                if g <= budget * CURRENT_TOLERANCE {
-                    lo = mid;
-                    g_lo = g;
-                } else {
-                    hi = mid;
-                    g_hi = g;
-                }
-                kept = 0;
+            if step > 0 {
+                (s1, h1) = (s2, h2);
             }
+            (s2, h2) = (s, g + aim);
         }
         self.scaled(lo, f);
         true
+    }
+
+    /// The data's total current at the produced thrust of `s` × the saved base thrust.
+    fn along(&self, s: f64) -> f64 {
+        let mut total = 0.0;
+        for (&b, &i) in self.base.iter().zip(&self.enabled) {
+            if let Some(c) = self.at[i].as_ref().and_then(|c| c.current(s * b)) {
+                total += c;
+            }
+        }
+        total
     }
 
     /// `f` = the produced thrust of `s` × the saved base thrust.

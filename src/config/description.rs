@@ -60,12 +60,13 @@ pub(super) struct UrdfThruster {
 /// Reads the description, selects the thruster joints and computes their mountings.
 /// `description` is the text when the caller has it (the topic's message; the file's text the
 /// running node read at start-up); without it a file is read and the topic is waited for.
+/// `body_frame`: the parameter, if given (then it must name the control frame).
 pub(super) fn read_urdf_vehicle(
     r: &mut Reader<'_>,
     map: &ParamMap,
     source: DescriptionSource,
     description: Option<&str>,
-    body_frame: &str,
+    body_frame: Option<&str>,
 ) -> Result<(Vec<UrdfThruster>, UrdfGeometry), ConfigError> {
     let text: Arc<str> = match (&source, description) {
         (_, Some(text)) => Arc::from(text),
@@ -88,7 +89,7 @@ pub(super) fn read_urdf_vehicle(
             ),
         ));
     }
-    if body_frame != control_frame {
+    if let Some(body_frame) = body_frame.filter(|&b| b != control_frame) {
         return Err(ConfigError::invalid(
             "body_frame",
             format!("\"{body_frame}\""),

@@ -159,7 +159,7 @@ pub const BODY_FRAME: ParamDoc = doc(
     "string",
     "",
     Str("base_link"),
-    "node: frame_id a wrench must carry (an empty frame_id is accepted as this frame)",
+    "node: frame_id a wrench must carry (an empty frame_id is accepted as this frame); with a URDF the default is urdf.control_frame",
     false,
 );
 pub const WRENCH_TIMEOUT: ParamDoc = doc(
@@ -182,7 +182,7 @@ pub const VOLTAGE_FILTER: ParamDoc = doc("voltage_filter", "double", "s", Double
 
 pub const URDF_FILE: ParamDoc = doc("urdf_file", "string", "", Str(""), "robot description (plain URDF) that gives the thruster geometry; a relative path is resolved against the params file that sets it (the working directory for -p and --urdf); \"\" = the thrusters.<name> mountings", true);
 pub const USE_ROBOT_DESCRIPTION: ParamDoc = doc("use_robot_description", "bool", "", Bool(false), "node: the geometry comes from the robot_description topic (std_msgs/String, transient_local, as robot_state_publisher publishes it); zero thrust until it arrives; not with urdf_file", true);
-pub const URDF_CONTROL_FRAME: ParamDoc = doc("urdf.control_frame", "string", "", Str("base_link"), "URDF: the link the wrench and its moments are about (need not be the root); body_frame must name the same frame", true);
+pub const URDF_CONTROL_FRAME: ParamDoc = doc("urdf.control_frame", "string", "", Str("base_link"), "URDF: the link the wrench and its moments are about (need not be the root); body_frame defaults to it and, if given, must name the same frame", true);
 pub const URDF_USE_GZ_PLUGIN: ParamDoc = doc("urdf.use_gz_plugin", "bool", "", Bool(true), "URDF: the <joint_name>s of every <gazebo><plugin> whose name contains systems::Thruster are thrusters", true);
 pub const URDF_THRUSTER_PREFIX: ParamDoc = doc("urdf.thruster_prefix", "string", "", Str(""), "URDF: every joint whose name starts with this is a thruster (with the plugin rule: the union); \"\" = off", true);
 

@@ -37,7 +37,7 @@ pub(super) fn read_config(
             "must be in [0, 1)",
         ));
     }
-    let node = read_node_settings(&mut r)?;
+    let mut node = read_node_settings(&mut r)?;
     let supply_voltage = r.f64_or("supply_voltage", &docs::SUPPLY_VOLTAGE)?;
     if !(supply_voltage > 0.0 && supply_voltage <= MAX_SUPPLY_VOLTAGE) {
         return Err(ConfigError::invalid(
@@ -77,8 +77,18 @@ pub(super) fn read_config(
                 DescriptionSource::File(_) => "urdf_file",
                 DescriptionSource::Topic => "use_robot_description",
             };
-            let (found, geometry) =
-                read_urdf_vehicle(&mut r, map, source, description, &node.body_frame)?;
+            // With a URDF, body_frame defaults to urdf.control_frame; given, it must name it.
+            let body_given = map.contains_key("body_frame");
+            let (found, geometry) = read_urdf_vehicle(
+                &mut r,
+                map,
+                source,
+                description,
+                body_given.then_some(node.body_frame.as_str()),
+            )?;
+            if !body_given {
+                node.body_frame = geometry.control_frame.clone();
+            }
             for t in found {
                 thrusters.push(read_thruster(
                     &mut r,

@@ -112,12 +112,27 @@ pub struct Waiting {
 }
 
 impl Waiting {
-    /// `body_frame` of the start-up parameters (or its default) is the messages' frame.
+    /// `body_frame` of the start-up parameters is the messages' frame; without it, as the
+    /// configuration will have it: `urdf.control_frame` when the geometry comes from a URDF,
+    /// else the default.
     pub fn new(node_name: &str, startup: &ParamMap) -> Waiting {
-        let frame_id = match startup.get("body_frame") {
-            Some(ParamValue::String(f)) => f.clone(),
-            _ => docs::BODY_FRAME.default.to_string(),
+        let string = |key: &str| match startup.get(key) {
+            Some(ParamValue::String(f)) => Some(f.clone()),
+            _ => None,
         };
+        let from_urdf = matches!(
+            startup.get("use_robot_description"),
+            Some(ParamValue::Bool(true))
+        ) || startup.contains_key("urdf_file");
+        let frame_id = string("body_frame")
+            .or_else(|| from_urdf.then(|| string("urdf.control_frame")).flatten())
+            .unwrap_or_else(|| {
+                if from_urdf {
+                    docs::URDF_CONTROL_FRAME.default.to_string()
+                } else {
+                    docs::BODY_FRAME.default.to_string()
+                }
+            });
         let header = Header {
             stamp: Time::default(),
             frame_id,
@@ -325,6 +340,38 @@ mod tests {
             .values
             .iter()
             .any(|kv| kv.key == "robot_description"));
+    }
+
+    #[test]
+    fn waiting_messages_carry_the_frame_the_configuration_will_have() {
+        let frame = |pairs: &[(&str, ParamValue)]| {
+            let startup: ParamMap = pairs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.clone()))
+                .collect();
+            let mut w = Waiting::new("ta", &startup);
+            let out = w.on_tick(Instant::now(), Time::default());
+            out.status.unwrap().header.frame_id.clone()
+        };
+        let s = |x: &str| ParamValue::String(x.into());
+        // A URDF and only urdf.control_frame: body_frame will default to it.
+        assert_eq!(
+            frame(&[
+                ("use_robot_description", ParamValue::Bool(true)),
+                ("urdf.control_frame", s("rexrov/base_link")),
+            ]),
+            "rexrov/base_link"
+        );
+        // body_frame given wins; without a URDF the default is base_link.
+        assert_eq!(
+            frame(&[
+                ("urdf_file", s("v.urdf")),
+                ("urdf.control_frame", s("hull")),
+                ("body_frame", s("hull")),
+            ]),
+            "hull"
+        );
+        assert_eq!(frame(&[("urdf.control_frame", s("hull"))]), "base_link");
     }
 
     #[test]

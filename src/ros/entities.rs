@@ -52,6 +52,8 @@ pub fn publisher<M: Serialize>(
         .map_err(|e| NodeError::dds(format!("publisher {full_name}"), e))
 }
 
+/// A server in ros2-client's Enhanced mapping; with [`super::services`]'s request and reply
+/// types it answers rmw_cyclonedds_cpp's clients too.
 pub fn server<Req, Resp>(
     node: &mut Node,
     fqn: &str,

@@ -13,6 +13,8 @@
 //!   topic (the waiting state, accepting and refusing a description);
 //! * [`reply_limit`]: when a parameter-service reply will be fragmented, and so lost
 //!   (RustDDS 0.15.1);
+//! * [`reply_hold`]: a reply waits (bounded, the loop never blocks) until the client's reply
+//!   reader is matched, so a fresh client's first reply is neither lost nor late;
 //! * [`security`]: SROS2, which enclave secures the participant (`ROS_SECURITY_*`,
 //!   `--enclave`) and the check of its files (DDS-Security itself needs the `security` feature);
 //! * [`writers`]: the type each writer of the wrench topic announced in discovery; only a
@@ -20,6 +22,9 @@
 //! * [`clock`]: the node's ROS time (wall clock, or `/clock` with `use_sim_time`);
 //! * [`pacer`]: the allocation budget that bounds the node's memory under a wrench flood;
 //! * [`entities`]: the node's publishers and parameter servers (reliable, keep last 10);
+//! * [`services`]: both service mappings on each server: a Fast DDS or Connext client's
+//!   request (identity in inline QoS) and an rmw_cyclonedds_cpp client's (identity in a
+//!   payload header) are each answered in their own form;
 //! * [`participant`]: the DDS participant, on the network and with the security asked for;
 //! * [`node`]: DDS entities and the event loop;
 //! * [`error`]: [`NodeError`], everything above that can fail, as `main` prints it.
@@ -55,8 +60,10 @@ pub mod node;
 pub mod pacer;
 pub mod params;
 pub mod participant;
+pub mod reply_hold;
 pub mod reply_limit;
 pub mod security;
+pub mod services;
 pub mod supervisor;
 pub mod vehicle;
 pub mod writers;

@@ -4,6 +4,7 @@
 use std::time::{Duration, Instant};
 
 use futures::{pin_mut, StreamExt};
+use ros2_client::dds::rustdds::StatusEvented;
 use ros2_client::qos::{History, QosProfile};
 use ros2_client::rcl_interfaces::{
     DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
@@ -24,15 +25,17 @@ use super::entities::{publisher, ros_name, server, thruster_publishers, Shared};
 use super::error::NodeError;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
-    AllocationStatus, BatteryState, DiagnosticArray, Float64, ThrustCommand, WrenchStamped,
-    MSGS_PACKAGE,
+    AllocationStatus, BatteryState, DiagnosticArray, Float64, KeyValue, ThrustCommand,
+    WrenchStamped, MSGS_PACKAGE,
 };
 use super::names::NodeIdentity;
 use super::pacer::Pacer;
 use super::params::{self, ParamStore, SetOutcome};
 use super::participant::create_context;
-use super::reply_limit::Replies;
+use super::reply_hold::{ClientReader, HeldReplies, HOLD_POLL};
+use super::reply_limit::{reply_topic, Replies};
 use super::security::Decision;
+use super::services::{Clients, Form, Incoming, Reply, Request};
 use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::writers::{Sample, WrenchWriters};
@@ -45,6 +48,10 @@ const USE_SIM_TIME: &str = crate::config::docs::USE_SIM_TIME.name;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
 pub const TICK_PERIOD: Duration = Duration::from_millis(20);
+
+/// The `/diagnostics` value counting parameter-service requests that decoded in neither
+/// service mapping (`super::services`).
+pub const UNDECODABLE_REQUESTS_KEY: &str = "undecodable_request_count";
 
 /// Period of `/diagnostics`.
 pub const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
@@ -326,6 +333,8 @@ async fn serve(
     let fqn = id.fully_qualified_name();
     let mut replies = Replies::new(context.domain_participant(), &fqn);
     let mut writers = WrenchWriters::new(context.domain_participant());
+    // Which service mapping each client speaks (`super::services`).
+    let mut clients = Clients::new(context.domain_participant());
     // ros2-client's Spinner is not run: it would subscribe `/clock` as
     // `builtin_interfaces/msg/Time` (see `super::clock`); the node needs none of its
     // discovery bookkeeping, and answers its parameter services itself.
@@ -386,21 +395,21 @@ async fn serve(
         )?,
         thrusters: thruster_publishers(node, &topics.thruster_commands)?,
     };
-    let get_srv: Server<GetParametersRequest, GetParametersResponse> =
+    let get_srv: ParamServer<GetParametersRequest, GetParametersResponse> =
         server(node, &fqn, "get_parameters", "GetParameters")?;
-    let types_srv: Server<GetParameterTypesRequest, GetParameterTypesResponse> =
+    let types_srv: ParamServer<GetParameterTypesRequest, GetParameterTypesResponse> =
         server(node, &fqn, "get_parameter_types", "GetParameterTypes")?;
-    let set_srv: Server<SetParametersRequest, SetParametersResponse> =
+    let set_srv: ParamServer<SetParametersRequest, SetParametersResponse> =
         server(node, &fqn, "set_parameters", "SetParameters")?;
-    let atomic_srv: Server<SetParametersRequest, SetParametersAtomicallyResponse> = server(
+    let atomic_srv: ParamServer<SetParametersRequest, SetParametersAtomicallyResponse> = server(
         node,
         &fqn,
         "set_parameters_atomically",
         "SetParametersAtomically",
     )?;
-    let list_srv: Server<ListParametersRequest, ListParametersResponse> =
+    let list_srv: ParamServer<ListParametersRequest, ListParametersResponse> =
         server(node, &fqn, "list_parameters", "ListParameters")?;
-    let describe_srv: Server<DescribeParametersRequest, DescribeParametersResponse> =
+    let describe_srv: ParamServer<DescribeParametersRequest, DescribeParametersResponse> =
         server(node, &fqn, "describe_parameters", "DescribeParameters")?;
 
     let started = Instant::now();
@@ -456,7 +465,13 @@ async fn serve(
     let list_reqs = list_srv.receive_request_stream();
     let describe_reqs = describe_srv.receive_request_stream();
     let stop_stream = stop.clone();
+    // Replies wait for the client's reply reader to be matched (`super::reply_hold`); the
+    // participant's status events say when a reader is.
+    let status = context.domain_participant().status_listener();
+    let status_events = StreamExt::fuse(status.as_async_status_stream());
+    let mut pending = HeldReplies::new(context.domain_participant());
     pin_mut!(
+        status_events,
         wrenches,
         batteries,
         descriptions,
@@ -474,6 +489,9 @@ async fn serve(
     // Bounds the allocation rate, and with it the memory RustDDS holds (see `super::pacer`).
     let mut pacer = Pacer::for_node(started);
     let mut held = StreamExt::fuse(smol::Timer::never());
+    // Wakes the loop while replies are held (`super::reply_hold`), to send each once it may.
+    let mut hold_timer = StreamExt::fuse(smol::Timer::never());
+    let mut hold_armed = false;
 
     loop {
         futures::select! {
@@ -577,8 +595,10 @@ async fn serve(
                     Err(reason) => pubs.publish(waiting.refuse(&reason), log),
                 }
             }
+            event = status_events.select_next_some() => pending.on_event(&event, Instant::now(), &mut replies, log),
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
+                pending.flush(now, &mut replies, log);
                 let out = waiting.on_tick_of(sup.as_mut(), now, clock.now());
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
@@ -586,40 +606,54 @@ async fn serve(
                     if let Some(s) = sup.as_mut() {
                         s.set_publishers(node.publisher_count(&topics.wrench));
                     }
-                    let diag = waiting.diagnostics_of(sup.as_mut(), now, clock.now());
+                    let mut diag = waiting.diagnostics_of(sup.as_mut(), now, clock.now());
+                    if let Some(s) = diag.status.first_mut() {
+                        s.values.push(KeyValue {
+                            key: UNDECODABLE_REQUESTS_KEY.into(),
+                            value: clients.undecodable().to_string(),
+                        });
+                    }
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);
                 }
             }
-            req = get_reqs.select_next_some() => if let Ok((id, req)) = req {
+            req = get_reqs.select_next_some() => if let Some(Request { id, form, client_id, body: req }) = clients.accept("get_parameters", req, log) {
                 let values = store.get(&req.names);
-                respond(&get_srv, id, GetParametersResponse { values }, "get_parameters", &mut replies, log);
+                respond(&get_srv, (id, form, client_id), GetParametersResponse { values }, "get_parameters", &fqn, &mut pending, &mut replies, log);
             },
-            req = types_reqs.select_next_some() => if let Ok((id, req)) = req {
+            req = types_reqs.select_next_some() => if let Some(Request { id, form, client_id, body: req }) = clients.accept("get_parameter_types", req, log) {
                 let values = store.types(&req.names);
-                respond(&types_srv, id, GetParameterTypesResponse { values }, "get_parameter_types", &mut replies, log);
+                respond(&types_srv, (id, form, client_id), GetParameterTypesResponse { values }, "get_parameter_types", &fqn, &mut pending, &mut replies, log);
             },
-            req = list_reqs.select_next_some() => if let Ok((id, req)) = req {
+            req = list_reqs.select_next_some() => if let Some(Request { id, form, client_id, body: req }) = clients.accept("list_parameters", req, log) {
                 let result = store.list(&req.prefixes, req.depth);
-                respond(&list_srv, id, ListParametersResponse { result }, "list_parameters", &mut replies, log);
+                respond(&list_srv, (id, form, client_id), ListParametersResponse { result }, "list_parameters", &fqn, &mut pending, &mut replies, log);
             },
-            req = describe_reqs.select_next_some() => if let Ok((id, req)) = req {
+            req = describe_reqs.select_next_some() => if let Some(Request { id, form, client_id, body: req }) = clients.accept("describe_parameters", req, log) {
                 let values = store.describe(&req.names);
-                respond(&describe_srv, id, DescribeParametersResponse { values }, "describe_parameters", &mut replies, log);
+                respond(&describe_srv, (id, form, client_id), DescribeParametersResponse { values }, "describe_parameters", &fqn, &mut pending, &mut replies, log);
             },
-            req = set_reqs.select_next_some() => if let Ok((id, req)) = req {
+            req = set_reqs.select_next_some() => if let Some(Request { id, form, client_id, body: req }) = clients.accept("set_parameters", req, log) {
                 let outcome = store.set_each(requested(req), |m| description::rebuild(m, sup.as_ref()));
                 let results = apply(outcome, sup.as_mut(), node, &mut clock, &pubs, log);
-                respond(&set_srv, id, SetParametersResponse { results }, "set_parameters", &mut replies, log);
+                respond(&set_srv, (id, form, client_id), SetParametersResponse { results }, "set_parameters", &fqn, &mut pending, &mut replies, log);
             },
-            req = atomic_reqs.select_next_some() => if let Ok((id, req)) = req {
+            req = atomic_reqs.select_next_some() => if let Some(Request { id, form, client_id, body: req }) = clients.accept("set_parameters_atomically", req, log) {
                 let outcome = store.set_atomically(requested(req), |m| description::rebuild(m, sup.as_ref()));
                 let mut results = apply(outcome, sup.as_mut(), node, &mut clock, &pubs, log);
                 let result = results.pop().unwrap_or(ros2_client::parameters::raw::SetParametersResult {
                     successful: false,
                     reason: "empty request".into(),
                 });
-                respond(&atomic_srv, id, SetParametersAtomicallyResponse { result }, "set_parameters_atomically", &mut replies, log);
+                respond(&atomic_srv, (id, form, client_id), SetParametersAtomicallyResponse { result }, "set_parameters_atomically", &fqn, &mut pending, &mut replies, log);
             },
+            _ = hold_timer.select_next_some() => {
+                hold_armed = false;
+                pending.flush(Instant::now(), &mut replies, log);
+            },
+        }
+        if !pending.is_empty() && !hold_armed {
+            hold_timer.get_mut().set_after(HOLD_POLL);
+            hold_armed = true;
         }
     }
 
@@ -632,21 +666,40 @@ async fn serve(
     Ok(())
 }
 
-/// Sends a parameter-service reply, first warning (once per process) when it is larger than
+/// A parameter server: both service mappings on one reader and one writer (`super::services`).
+type ParamServer<Req, Resp> = Server<Incoming<Req>, Reply<Resp>>;
+
+/// Sends a parameter-service reply in its client's form once the client's reply reader is
+/// matched ([`super::reply_hold`]), first warning (once per process) when it is larger than
 /// RustDDS sends unfragmented to the client, which then never receives it
 /// ([`super::reply_limit`]).
-fn respond<Req: Message + 'static, Resp: Message + 'static>(
-    srv: &Server<Req, Resp>,
-    id: RmwRequestId,
+#[allow(clippy::too_many_arguments)]
+fn respond<'a, Req: 'static, Resp: Message + 'static>(
+    srv: &'a ParamServer<Req, Resp>,
+    (id, form, client_id): (RmwRequestId, Form, Option<Vec<u8>>),
     reply: Resp,
     service: &'static str,
+    fqn: &str,
+    pending: &mut HeldReplies<'a>,
     replies: &mut Replies,
     log: &mut Logger,
 ) {
-    if let Some(warning) = replies.check(service, &id, &reply) {
-        log.log(LogLevel::Warn, &warning);
-    }
-    report(srv.send_response(id, reply), service, log);
+    let client = ClientReader::of(&id, client_id.as_deref());
+    let reply = Reply::new(form, reply);
+    let send = move |replies: &mut Replies, log: &mut Logger| {
+        if let Some(warning) = replies.check(service, &id, &reply) {
+            log.log(LogLevel::Warn, &warning);
+        }
+        report(srv.send_response(id, reply), service, log);
+    };
+    pending.offer(
+        Instant::now(),
+        client,
+        reply_topic(fqn, service),
+        send,
+        replies,
+        log,
+    );
 }
 
 fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterValue)> {

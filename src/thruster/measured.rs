@@ -265,6 +265,8 @@ pub struct AtVoltage {
     zero_last: usize,
     /// The command for zero thrust.
     pub neutral: f64,
+    /// A drawn at the neutral command.
+    idle: f64,
     /// N: the thrusts the thruster does not give, `(below, above)`: any thrust strictly
     /// between them other than 0 (both 0 without a zero-force band).
     pub deadband: (f64, f64),
@@ -275,6 +277,9 @@ pub struct AtVoltage {
     /// BUCKETS / max, BUCKETS / −min.
     pos_scale: f64,
     neg_scale: f64,
+    /// Per row i ≥ 1, the current on the segment from row i − 1 to row i as `c + (f − f₀) a`:
+    /// (f₀, c, a), precomputed so that a current costs no division.
+    current_segment: Vec<(f64, f64, f64)>,
 }
 
 /// Buckets per side of the thrust index: about one row of a 201-row sheet each.
@@ -326,7 +331,23 @@ impl AtVoltage {
                 force[..zf].partition_point(|&x| x <= edge)
             })
             .collect();
+        let idle = lerp_table(&command, &current, neutral);
+        // Row 0 has no segment below it; its entry is never read (locate returns i ≥ 1).
+        let current_segment = (0..n)
+            .map(|i| {
+                if i == 0 {
+                    (force[0], current[0], 0.0)
+                } else if force[i] > force[i - 1] {
+                    let a = (current[i] - current[i - 1]) / (force[i] - force[i - 1]);
+                    (force[i - 1], current[i - 1], a)
+                } else {
+                    // A zero-width segment: locate's t is 1 there, the row's own current.
+                    (force[i], current[i], 0.0)
+                }
+            })
+            .collect();
         AtVoltage {
+            idle,
             requested,
             voltage,
             command,
@@ -338,6 +359,7 @@ impl AtVoltage {
             deadband,
             pos_start,
             neg_start,
+            current_segment,
             pos_scale: BUCKETS as f64 / max,
             neg_scale: BUCKETS as f64 / -min,
         }
@@ -380,12 +402,11 @@ impl AtVoltage {
         }
     }
 
-    /// The segment and the fraction along it where the force is `f` (already produced, not
-    /// 0): rows `i - 1` and `i`, and `t` in [0, 1].
+    /// The segment where the force is `f` (already produced, not 0): rows `i - 1` and `i`.
     #[inline]
-    fn locate(&self, f: f64) -> (usize, f64) {
+    fn segment(&self, f: f64) -> usize {
         let n = self.force.len();
-        let i = if f > 0.0 {
+        if f > 0.0 {
             // First row past the band whose force reaches f: from the bucket's first row on.
             let b = ((f * self.pos_scale) as usize).min(BUCKETS - 1);
             let mut i = self.pos_start[b];
@@ -401,7 +422,14 @@ impl AtVoltage {
                 i += 1;
             }
             i.max(1)
-        };
+        }
+    }
+
+    /// The segment and the fraction along it where the force is `f` (already produced, not
+    /// 0): rows `i - 1` and `i`, and `t` in [0, 1].
+    #[inline]
+    fn locate(&self, f: f64) -> (usize, f64) {
+        let i = self.segment(f);
         let (f0, f1) = (self.force[i - 1], self.force[i]);
         let t = if f1 > f0 {
             ((f - f0) / (f1 - f0)).clamp(0.0, 1.0)
@@ -428,10 +456,10 @@ impl AtVoltage {
     pub fn current(&self, f: f64) -> f64 {
         let f = self.produced(f);
         if f == 0.0 {
-            return lerp_table(&self.command, &self.current, self.neutral);
+            return self.idle;
         }
-        let (i, t) = self.locate(f);
-        self.current[i - 1] + t * (self.current[i] - self.current[i - 1])
+        let (f0, c, a) = self.current_segment[self.segment(f)];
+        c + (f - f0) * a
     }
 
     /// A convex, piecewise-linear bound on the current as a function of thrust that is never

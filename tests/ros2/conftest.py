@@ -16,8 +16,21 @@ DOMAIN_ID = int(os.environ.get("ROV_TEST_DOMAIN_ID") or random.SystemRandom().ra
 os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
 
 
+def pytest_configure(config):
+    # ROV_ROS_DISTRO picks the venv (tests/ros2/env.sh); the rclpy actually imported must be
+    # that distribution's, or every distribution-aware assertion would be made for the wrong one.
+    want = os.environ.get("ROV_ROS_DISTRO")
+    if want and want != rh.ros_distro():
+        raise pytest.UsageError(f"ROV_ROS_DISTRO={want} but the rclpy imported is {rh.ros_versions()['rclpy']} "
+                                f"({rh.ros_distro()}) from {os.environ.get('VIRTUAL_ENV')}: "
+                                f"unset ROS2_VENV, or run through tests/ros2/run.sh")
+
+
 def pytest_report_header(config):
-    return [f"ROS_DOMAIN_ID={DOMAIN_ID} node binary={rh.allocator_bin()} params={rh.params_file()} "
+    v = rh.ros_versions()
+    return [f"ROS 2 {rh.ros_distro()}: rclpy {v['rclpy']}, rmw_fastrtps_cpp {v['rmw_fastrtps_cpp']}, "
+            f"Fast DDS {v.get('fastdds', '?')}",
+            f"ROS_DOMAIN_ID={DOMAIN_ID} node binary={rh.allocator_bin()} params={rh.params_file()} "
             f"netns={'yes' if os.environ.get('ROV_NETNS') == '1' else 'no (host network)'} tier={rh.tier()}"
             + (f" (node on the vehicle, link MTU {rh.link_mtu()})" if rh.tier() == "twohost" else "")]
 

@@ -1,5 +1,7 @@
-# Source me (bash):  . tests/ros2/env.sh
-# Environment for running rclpy against the venv built by tests/ros2/setup_env.sh.
+# Source me (bash):  . tests/ros2/env.sh            (Kilted: target/ros2-venv)
+#                    ROV_ROS_DISTRO=jazzy . tests/ros2/env.sh   (target/ros2-venv-jazzy)
+# Environment for running rclpy against the venv built by tests/ros2/setup_env.sh (with
+# the same ROV_ROS_DISTRO); ROS2_VENV, when set, names the venv instead.
 #
 # What is actually needed, and why:
 #  * LD_LIBRARY_PATH = $VENV/lib plus site-packages/ros_*.libs: the wheels'
@@ -19,9 +21,16 @@
 #    site-packages.
 #  * PATH gets $VENV/bin first so `python`/`pytest` are the venv's.
 _rov_env_here="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)"
-export ROS2_VENV="${ROS2_VENV:-$(cd "$_rov_env_here/../.." && pwd)/target/ros2-venv}"
+case "${ROV_ROS_DISTRO:-kilted}" in
+  kilted) _rov_suffix="" ;;
+  jazzy) _rov_suffix="-jazzy" ;;
+  *) echo "env.sh: ROV_ROS_DISTRO must be kilted or jazzy, not '$ROV_ROS_DISTRO'" >&2
+     unset _rov_env_here; return 2 2>/dev/null || exit 2 ;;
+esac
+export ROS2_VENV="${ROS2_VENV:-$(cd "$_rov_env_here/../.." && pwd)/target/ros2-venv$_rov_suffix}"
+export ROV_ROS_DISTRO="${ROV_ROS_DISTRO:-kilted}"
 if [ ! -x "$ROS2_VENV/bin/python" ]; then
-  echo "env.sh: no venv at $ROS2_VENV; run tests/ros2/setup_env.sh first" >&2
+  echo "env.sh: no venv at $ROS2_VENV; run ROV_ROS_DISTRO=$ROV_ROS_DISTRO tests/ros2/setup_env.sh first" >&2
   unset _rov_env_here
   return 1 2>/dev/null || exit 1
 fi
@@ -35,4 +44,4 @@ export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export AMENT_PREFIX_PATH="$ROS2_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export VIRTUAL_ENV="$ROS2_VENV"
 export PATH="$ROS2_VENV/bin:$PATH"
-unset _rov_env_here _rov_ld _rov_d
+unset _rov_env_here _rov_ld _rov_d _rov_suffix

@@ -2,7 +2,8 @@
 parameters of a node at once, and the size of each reply.
 
 Used in-process by test_param_services_link.py, and as a program (a client process of
-its own, so that it can have its own Fast DDS settings, e.g. FASTDDS_DEFAULT_PROFILES_FILE):
+its own, so that it can have its own Fast DDS settings, e.g. a profile in
+FASTDDS_DEFAULT_PROFILES_FILE or, on Fast DDS 2.x, FASTRTPS_DEFAULT_PROFILES_FILE):
 
     python tests/ros2/param_calls.py /ns/thrust_allocator PARAMS_YAML TIMEOUT_S
 

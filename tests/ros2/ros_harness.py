@@ -55,6 +55,41 @@ def tier() -> str:
     return "twohost" if os.environ.get("ROV_TIER") == "twohost" else "loopback"
 
 
+# The distribution is read from the rclpy wheel actually imported (each distribution's venv
+# pins its own: tests/ros2/setup_env.sh), not from a variable that could disagree with it.
+RCLPY_MAJOR_TO_DISTRO = {9: "kilted", 7: "jazzy"}
+
+
+def ros_versions() -> dict:
+    """Versions of the ROS 2 wheels in use: rclpy, rmw_fastrtps_cpp and Fast DDS (its wheel is
+    ros-fastdds from 3.0 on, ros-fastrtps before)."""
+    import importlib.metadata as md
+
+    out = {"rclpy": md.version("ros-rclpy"), "rmw_fastrtps_cpp": md.version("ros-rmw-fastrtps-cpp")}
+    for dist in ("ros-fastdds", "ros-fastrtps"):
+        try:
+            out["fastdds"] = md.version(dist)
+            break
+        except md.PackageNotFoundError:
+            pass
+    return out
+
+
+def ros_distro() -> str:
+    """'kilted' or 'jazzy': the distribution of the rclpy in use (rclpy 9.x or 7.x)."""
+    v = ros_versions()["rclpy"]
+    major = int(v.split(".")[0])
+    if major not in RCLPY_MAJOR_TO_DISTRO:
+        raise AssertionError(f"rclpy {v} belongs to no distribution these tests know "
+                             f"({RCLPY_MAJOR_TO_DISTRO}); add it to ros_harness.RCLPY_MAJOR_TO_DISTRO")
+    return RCLPY_MAJOR_TO_DISTRO[major]
+
+
+def fastdds_major() -> int:
+    """Major version of the Fast DDS library under rclpy: 3 on Kilted, 2 on Jazzy."""
+    return int(ros_versions()["fastdds"].split(".")[0])
+
+
 def vehicle_launcher() -> list:
     """Command prefix that runs a program on the vehicle (two-host tier), or []."""
     return os.environ.get("ROV_NODE_LAUNCHER", "").split() if tier() == "twohost" else []

@@ -18,7 +18,9 @@ drop the known-limitation branch here and in tests/node_e2e.rs, and the warning 
 The single-host setting (the node and the client on one host that has a 1500-MTU
 interface besides loopback: topside of the two-host tier) is tested as well: the default
 Fast DDS settings and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST lose the large replies; the
-shipped Fast DDS profile docs/fastdds-localhost.xml gets every reply.
+shipped Fast DDS profile docs/fastdds-localhost.xml, loaded through the variable that the
+Fast DDS version in use reads, gets every reply, with and without LOCALHOST. On Fast DDS 2.x
+(Jazzy) the profile in FASTDDS_DEFAULT_PROFILES_FILE, the Fast DDS 3 name, is not loaded.
 """
 
 import json
@@ -160,32 +162,48 @@ def client_process(fqn: str, params: Path, env_extra: dict) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+# The variable Fast DDS reads the profile from: FASTDDS_DEFAULT_PROFILES_FILE from Fast DDS 3
+# (Kilted) on, FASTRTPS_DEFAULT_PROFILES_FILE in 2.x (Jazzy, Humble), whose library does not
+# know the newer name (`strings libfastrtps.so.2.14.5` has only FASTRTPS_DEFAULT_PROFILES_FILE).
+PROFILE_VARIABLE = {3: "FASTDDS_DEFAULT_PROFILES_FILE", 2: "FASTRTPS_DEFAULT_PROFILES_FILE"}
+CLIENTS = ["default", "localhost_range", "profile", "profile_localhost_range", "profile_in_fastdds3_variable"]
+
+
 @needs_twohost
-@pytest.mark.parametrize("client", ["default", "localhost_range", "profile"])
+@pytest.mark.parametrize("client", CLIENTS)
 def test_single_host(launcher, domain_id, client):
     """The node and the client on one host with a 1500-MTU interface (no vehicle)."""
+    major = rh.fastdds_major()
+    if client == "profile_in_fastdds3_variable" and major >= 3:
+        pytest.skip("Fast DDS 3 reads FASTDDS_DEFAULT_PROFILES_FILE: that is the `profile` case here")
     params = rh.REPO / "params/ukwial.yaml"
     proc = launcher(namespace=f"/onehost_{client}", params=params, on_vehicle=False)
     env = {"ROS_DOMAIN_ID": str(domain_id)}
-    if client == "localhost_range":
+    if client.endswith("localhost_range"):
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if client == "profile":
+    if client.startswith("profile"):
         assert PROFILE.is_file(), f"{PROFILE} missing"
-        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(PROFILE)
+        var = PROFILE_VARIABLE[3] if client == "profile_in_fastdds3_variable" else PROFILE_VARIABLE[major]
+        env[var] = str(PROFILE)
     try:
         results = client_process(proc.fqn, params, env)
     finally:
         launcher.stop(proc)
-    print(f"single host, client {client}: {results}")
+    print(f"single host, Fast DDS {major}, client {client} ({env}): {results}")
     names = results.pop("names")
     assert names > 30
-    if client == "profile":
+    if client in ("profile", "profile_localhost_range"):
         for call, r in results.items():
-            assert r["answered"] and r["matches"], f"with {PROFILE.name}: {call} of all parameters " \
-                                                   f"({r['size']} bytes) was not answered: {results}"
+            assert r["answered"] and r["matches"], f"with {PROFILE.name} in {var} (Fast DDS {major}, " \
+                                                   f"{env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'no discovery range')}): " \
+                                                   f"{call} of all parameters ({r['size']} bytes) was not answered: {results}"
     else:
         # Fast DDS advertises the 1500-MTU interface's address even with LOCALHOST, so the
         # node sends its replies to it in datagrams of that MTU: the large ones are lost.
+        # Fast DDS 2.x does not read FASTDDS_DEFAULT_PROFILES_FILE, so the same happens with
+        # the profile named there: why docs/ros2.md names the variable per version.
         expect(results, rh.largest_unfragmented_reply(rh.link_mtu()), f"single host, {client}")
         assert any(not r["answered"] for r in results.values()), \
-            f"single host with client {client}: every reply arrived: {FIXED}"
+            f"single host with client {client} (Fast DDS {major}): every reply arrived: " + \
+            ("Fast DDS 2 now reads FASTDDS_DEFAULT_PROFILES_FILE: update docs/ros2.md and "
+             "docs/fastdds-localhost.xml" if client == "profile_in_fastdds3_variable" else FIXED)

@@ -191,9 +191,22 @@ def test_todays_parameter_events_qos_and_type_hashes(h, allocator):
     found = h.spin_until(infos, 10.0, "no /parameter_events publisher of the node in the graph")
     assert found[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL, \
         f"/parameter_events is now {found[0].qos_profile.durability}: update docs/ros2.md's Known limitations"
-    pubs = h.node.get_publishers_info_by_topic(allocator.topic("thrust_command"))
-    assert pubs, "no thrust_command publisher in the graph"
-    hashes = [str(getattr(i, "topic_type_hash", None)) for i in pubs]
-    print(f"type hashes announced: {hashes}")
+    # The control: an rclpy publisher of the same type does announce a RIHS01 hash, on Kilted
+    # and Jazzy alike, so the check below can see one.
+    from rov_thrust_allocator_msgs.msg import ThrustCommand
+
+    own = h.node.create_publisher(ThrustCommand, "/rov_test_type_hash_control", 10)
+    try:
+        mine = h.spin_until(lambda: h.node.get_publishers_info_by_topic("/rov_test_type_hash_control"),
+                            10.0, "our own ThrustCommand publisher never appeared in the graph")
+        assert str(mine[0].topic_type_hash).startswith("RIHS01_"), \
+            f"rclpy announces no RIHS01 hash for its own publisher ({mine[0].topic_type_hash}): the check below proves nothing"
+    finally:
+        h.node.destroy_publisher(own)
+    pubs = [i for i in h.node.get_publishers_info_by_topic(allocator.topic("thrust_command"))
+            if i.node_name == allocator.name]
+    assert pubs, "no thrust_command publisher of the node in the graph"
+    hashes = [str(i.topic_type_hash) for i in pubs]
+    print(f"type hashes announced: {hashes} (rclpy's own: {mine[0].topic_type_hash})")
     assert all("RIHS01_" not in x for x in hashes), \
         f"a RIHS01 type hash is announced now ({hashes}): update docs/ros2.md's Known limitations"
