@@ -52,6 +52,7 @@ pub mod clock;
 pub mod description;
 pub mod entities;
 pub mod error;
+pub mod late_writers;
 pub mod log;
 pub mod monitor;
 pub mod msgs;

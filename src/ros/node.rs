@@ -31,6 +31,7 @@ use super::msgs::{
 use super::names::NodeIdentity;
 use super::pacer::Pacer;
 use super::params::{self, ParamStore, SetOutcome};
+use super::late_writers::LateWriters;
 use super::participant::create_context;
 use super::reply_hold::{ClientReader, HeldReplies, HOLD_POLL};
 use super::reply_limit::{reply_topic, Replies};
@@ -328,7 +329,7 @@ async fn serve(
         vehicle,
         startup,
         topics,
-        security: _,
+        security,
     } = plan;
     let fqn = id.fully_qualified_name();
     let mut replies = Replies::new(context.domain_participant(), &fqn);
@@ -470,6 +471,13 @@ async fn serve(
     let status = context.domain_participant().status_listener();
     let status_events = StreamExt::fuse(status.as_async_status_stream());
     let mut pending = HeldReplies::new(context.domain_participant());
+    // A new Fast DDS writer's first sample, repaired at once (`super::late_writers`).
+    let mut late = LateWriters::new(
+        context.domain_participant(),
+        // The wrench reader is best effort; the description's is reliable.
+        description_sub.as_ref().map(|s| s.guid()),
+        matches!(security.security, super::security::Security::Off),
+    );
     pin_mut!(
         status_events,
         wrenches,
@@ -595,7 +603,10 @@ async fn serve(
                     Err(reason) => pubs.publish(waiting.refuse(&reason), log),
                 }
             }
-            event = status_events.select_next_some() => pending.on_event(&event, Instant::now(), &mut replies, log),
+            event = status_events.select_next_some() => {
+                late.on_event(&event, log);
+                pending.on_event(&event, Instant::now(), &mut replies, log);
+            }
             _ = ticks.select_next_some() => {
                 let now = Instant::now();
                 pending.flush(now, &mut replies, log);

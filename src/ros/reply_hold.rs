@@ -11,15 +11,13 @@
 //! rmw_cyclonedds_cpp's own services wait the same way (`rmw_send_response`,
 //! `check_for_response_reader`), as rmw_fastrtps's do (`rmw_response.cpp`, up to 100 ms).
 //!
-//! A Fast DDS client's first replies come seconds late for another reason, which this does not
-//! change: its *request* reaches the node late. rclpy's client sees the service as soon as
-//! its own writer has matched the node's request reader, and sends; when the node's RustDDS
-//! reader has not yet matched that new writer, it drops the DATA, and the request is repaired
-//! only at Fast DDS's next periodic HEARTBEAT, 3 s later (the node takes the request 3.0 s
-//! after rclpy sent it, and answers within a millisecond). See docs/ros2.md, Known limitations.
+//! A Fast DDS client's first *request* could reach the node 3 s late, for another reason:
+//! RustDDS drops a DATA from a writer it has not matched yet, and Fast DDS did not take
+//! RustDDS's preemptive ACKNACK as one. [`super::late_writers`] repairs it at once.
 //!
 //! Here the reply is held, not waited for: [`HeldReplies::offer`] sends it at once when the
-//! client's reply reader has been matched for [`MATCH_SETTLE`], and otherwise keeps it; each
+//! client's reply reader is matched (and, unless it is Fast DDS's, has been for
+//! [`MATCH_SETTLE`]), and otherwise keeps it; each
 //! status event of the participant (a match is
 //! [`DomainParticipantStatusEvent::RemoteReaderMatched`], sent by RustDDS's writer right after
 //! it adds the reader) and a timer every [`HOLD_POLL`] while something is held send what
@@ -43,13 +41,22 @@ use super::services::client_id_pair;
 /// The longest a reply waits for the client's reply reader to be matched; then it is sent.
 pub const REPLY_HOLD: Duration = Duration::from_millis(500);
 
-/// How long after its match a reader is given replies. When RustDDS's writer matches a
-/// reader it announces it ([`DomainParticipantStatusEvent::RemoteReaderMatched`]) and then
-/// sends the reader a first HEARTBEAT of what it holds. A reply written in between can be
-/// counted in that HEARTBEAT, and a volatile Cyclone DDS reader skips everything a writer's
-/// first HEARTBEAT covers: the reply is lost (seen under CPU load: the reply sent 0.4 ms
-/// after the match never arrived). The HEARTBEAT follows the announcement at once, in the same
-/// handler of RustDDS's event loop; 10 ms leave room for a preempted thread.
+/// How long after its match a reader that is not rmw_fastrtps's is given replies. When
+/// RustDDS's writer matches a reader it announces it
+/// ([`DomainParticipantStatusEvent::RemoteReaderMatched`]) and then sends the reader a first
+/// HEARTBEAT of what it holds. A reply written in between can be counted in that HEARTBEAT,
+/// and a volatile Cyclone DDS reader skips everything a writer's first HEARTBEAT covers: the
+/// reply is lost (seen under CPU load: the reply sent 0.4 ms after the match never arrived).
+/// The HEARTBEAT follows the announcement at once, in the same handler of RustDDS's event
+/// loop; 10 ms leave room for a preempted thread.
+///
+/// A Fast DDS reader (a client whose request names its reply reader,
+/// [`ClientReader::Reader`]) skips nothing: its first HEARTBEAT marks as lost only what lies
+/// below the HEARTBEAT's first sequence number, and asks for the rest (Fast DDS,
+/// `WriterProxy::process_heartbeat`: `lost_changes_update(first_seq)`,
+/// `missing_changes_update(last_seq)`). So its replies go as soon as it is matched: waiting
+/// the settle made every fresh rclpy client's first reply 5 to 10 ms later
+/// (`tests/ros2/first_replies.py`, loopback: p50 12-15 ms for get and describe).
 pub const MATCH_SETTLE: Duration = Duration::from_millis(10);
 
 /// While replies are held, the node's loop looks at them this often.
@@ -127,7 +134,13 @@ impl Matched {
             .is_some_and(|&at| now.saturating_duration_since(at) >= MATCH_SETTLE)
     }
 
-    /// Whether the client's reply reader is matched and settled. `discovered` lists the
+    /// Whether the reader is matched.
+    pub fn is_matched(&self, reader: &GUID) -> bool {
+        self.readers.contains_key(reader)
+    }
+
+    /// Whether the client's reply reader is matched and, unless it is rmw_fastrtps's (named
+    /// by the request, [`ClientReader::Reader`]), settled. `discovered` lists the
     /// discovered readers of the reply topic with their user data (called unless the
     /// reader's GUID is known).
     pub fn has<I>(
@@ -140,7 +153,7 @@ impl Matched {
         I: IntoIterator<Item = (GUID, Vec<u8>)>,
     {
         if let ClientReader::Reader(g) = client {
-            return self.settled(g, now);
+            return self.is_matched(g);
         }
         discovered()
             .into_iter()
@@ -307,11 +320,29 @@ mod tests {
         let client = ClientReader::of(&id, None);
         assert_eq!(client, ClientReader::Reader(reader));
         assert!(!Matched::default().has(&client, later(), Vec::new));
+        let t0 = Instant::now();
         assert!(
-            matched(&[reader]).has(&client, later(), || -> Vec<(GUID, Vec<u8>)> {
+            matched_at(&[reader], t0).has(&client, t0, || -> Vec<(GUID, Vec<u8>)> {
                 panic!("no look-up for a known GUID")
-            })
+            }),
+            "a Fast DDS reader is given replies as soon as it is matched"
         );
+    }
+
+    #[test]
+    fn other_clients_wait_for_the_settle() {
+        let writer = guid(7, [0, 0, 0x10, 0x03]);
+        let id = RmwRequestId {
+            writer_gid: Gid::from(writer),
+            sequence_number: 1,
+        };
+        let client = ClientReader::of(&id, Some(b"clientid=1.10.2.9"));
+        let mine = guid(7, [0, 0, 0x11, 0x04]);
+        let discovered = || vec![(mine, b"clientid=1.10.2.9;".to_vec())];
+        let t0 = Instant::now();
+        let m = matched_at(&[mine], t0);
+        assert!(!m.has(&client, t0, discovered));
+        assert!(m.has(&client, t0 + MATCH_SETTLE, discovered));
     }
 
     #[test]

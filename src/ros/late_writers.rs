@@ -1,0 +1,207 @@
+//! A fresh Fast DDS client's first request, repaired at once instead of 3 s later.
+//!
+//! **The cause.** rclpy's client sees a service as soon as *its* request writer has matched
+//! the node's request reader, and sends. RustDDS (0.15.1) matches that new writer only when
+//! its discovery thread has processed the writer's SEDP announcement; a DATA that arrives
+//! before is dropped (`Reader::process_received_data`: "has no writer proxy"). When RustDDS
+//! then matches the writer, it sends a preemptive ACKNACK (`Reader::matched_writer_add` →
+//! `send_preemptive_acknack_to`) with `readerSNState.base = 1`, an empty set, the final flag
+//! clear and count 0. Fast DDS recognises a preemptive ACKNACK by `base == 0` only
+//! (`StatefulWriter::process_acknack`, Fast DDS 2.14 and 3.x: `sn_set.base() >
+//! SequenceNumber_t(0, 0)` takes the other branch, which finds nothing requested and, as
+//! the final flag is clear, *restarts* the periodic heartbeat timer). So the writer sends its
+//! next HEARTBEAT a whole heartbeat period (3 s, rmw_fastrtps's default) later; RustDDS's
+//! reader then asks for sequence number 1, and the request is answered 3.0 s after it was
+//! sent. Measured by `tests/ros2/first_replies.py` (docs/ros2.md): 25 of 25 rounds had a
+//! first reply over 250 ms, each about 3.0 s.
+//!
+//! **The workaround**, ours and outside RustDDS: when RustDDS reports that one of the node's
+//! reliable readers has matched a new Fast DDS writer
+//! ([`DomainParticipantStatusEvent::RemoteWriterMatched`], sent after its own preemptive
+//! ACKNACK), the node sends that writer, from a socket of its own, one more ACKNACK in the
+//! reader's name: a negative acknowledgement of sequence number 1, the first sample of a
+//! fresh writer, with the final flag set and count 1. Fast DDS then resends sample 1 after
+//! its NACK response delay (5 ms) if it has it and the reader has not acknowledged it; if
+//! the writer has written nothing yet, it does nothing (`ReaderProxy::requested_changes_set`
+//! sends a GAP only where the history holds samples), and the sample arrives normally, as
+//! the reader is matched by then. It cannot misinform the writer: it acknowledges nothing
+//! (base 1) and asks only for what a fresh writer's first sample is.
+//!
+//! **What it costs.** Fast DDS takes an ACKNACK only with a count above the last it took
+//! (`ReaderProxy::check_and_set_acknack_count`), so RustDDS's own next ACKNACK to that
+//! writer, which also carries count 1, is ignored: that acknowledgement waits for the one
+//! after, at the writer's next HEARTBEAT. Nothing is lost; a sample lost on the wire in that
+//! window is repaired one heartbeat period later.
+//!
+//! **Where it does not act:** writers of other vendors (Cyclone DDS, RustDDS, Connext
+//! answer RustDDS's preemptive ACKNACK as it is meant), best-effort writers and readers, and
+//! a secured participant (SROS2), whose peers refuse an unprotected submessage.
+
+use std::collections::HashSet;
+use std::net::{SocketAddr, UdpSocket};
+
+use ros2_client::dds::rustdds::{
+    DomainParticipant, DomainParticipantStatusEvent, RTPSEntity, GUID,
+};
+use ros2_client::dds::rustdds::policy::Reliability;
+
+use super::log::{LogLevel, Logger};
+
+/// The vendor id eProsima's Fast DDS puts in the first two octets of its GUID prefixes.
+pub const EPROSIMA_PREFIX: [u8; 2] = [0x01, 0x0f];
+/// RustDDS's vendor id, which the RTPS header of the node's messages carries.
+const RUSTDDS_VENDOR: [u8; 2] = [0x01, 0x12];
+/// The count of the node's ACKNACK: one above RustDDS's preemptive one (count 0).
+pub const ACKNACK_COUNT: u32 = 1;
+/// The length of [`nack_first_sample`]'s message: header 20, INFO_DST 16, ACKNACK 32.
+pub const MESSAGE_LEN: usize = 68;
+
+/// The RTPS message, from the participant `own_prefix`, in which `reader` negatively
+/// acknowledges sequence number 1 of `writer`: the header, an INFO_DST to the writer's
+/// participant, and an ACKNACK (little endian, final, base 1, one bit set, count
+/// [`ACKNACK_COUNT`]). Layout: DDSI-RTPS 2.5, 8.3.3 (header), 9.4.5.3 (INFO_DST), 9.4.5.2
+/// (ACKNACK), 9.4.2.6 (SequenceNumberSet: the bitmap's first bit is the most significant).
+pub fn nack_first_sample(own_prefix: [u8; 12], reader: GUID, writer: GUID) -> [u8; MESSAGE_LEN] {
+    let reader = reader.to_bytes();
+    let writer = writer.to_bytes();
+    let mut m = [0u8; MESSAGE_LEN];
+    m[0..4].copy_from_slice(b"RTPS");
+    m[4..6].copy_from_slice(&[2, 4]);
+    m[6..8].copy_from_slice(&RUSTDDS_VENDOR);
+    m[8..20].copy_from_slice(&own_prefix);
+    // INFO_DST: id 0x0e, flags E (little endian), 12 octets: the writer's prefix.
+    m[20..24].copy_from_slice(&[0x0e, 0x01, 12, 0]);
+    m[24..36].copy_from_slice(&writer[..12]);
+    // ACKNACK: id 0x06, flags E | F (final), 28 octets.
+    m[36..40].copy_from_slice(&[0x06, 0x03, 28, 0]);
+    m[40..44].copy_from_slice(&reader[12..]);
+    m[44..48].copy_from_slice(&writer[12..]);
+    m[48..52].copy_from_slice(&0i32.to_le_bytes()); // bitmapBase.high
+    m[52..56].copy_from_slice(&1u32.to_le_bytes()); // bitmapBase.low
+    m[56..60].copy_from_slice(&1u32.to_le_bytes()); // numBits
+    m[60..64].copy_from_slice(&0x8000_0000u32.to_le_bytes()); // sequence number 1
+    m[64..68].copy_from_slice(&ACKNACK_COUNT.to_le_bytes());
+    m
+}
+
+/// Whether a writer's GUID prefix is Fast DDS's.
+pub fn is_fast_dds(writer: GUID) -> bool {
+    writer.to_bytes()[..2] == EPROSIMA_PREFIX
+}
+
+/// The node's side of the workaround: which of its readers are reliable, and the socket the
+/// extra ACKNACKs leave from.
+pub struct LateWriters {
+    participant: DomainParticipant,
+    socket: Option<UdpSocket>,
+    own_prefix: [u8; 12],
+    /// The node's reliable readers of topics; every reader of a request topic (`rq/…`) is a
+    /// server's, and reliable, too.
+    reliable: HashSet<GUID>,
+    sent: u64,
+}
+
+impl LateWriters {
+    /// Off (`enabled` false) for a secured participant.
+    pub fn new(participant: DomainParticipant, reliable: impl IntoIterator<Item = GUID>, enabled: bool) -> Self {
+        let mut own_prefix = [0u8; 12];
+        own_prefix.copy_from_slice(&participant.guid().to_bytes()[..12]);
+        LateWriters {
+            participant,
+            socket: if enabled { UdpSocket::bind("0.0.0.0:0").ok() } else { None },
+            own_prefix,
+            reliable: reliable.into_iter().collect(),
+            sent: 0,
+        }
+    }
+
+    /// How many ACKNACKs the node has sent in its readers' names.
+    pub fn sent(&self) -> u64 {
+        self.sent
+    }
+
+    /// On a participant status event: a new Fast DDS writer matched by a reliable reader of
+    /// the node gets the ACKNACK, at each of its unicast locators.
+    pub fn on_event(&mut self, event: &DomainParticipantStatusEvent, log: &mut Logger) {
+        let DomainParticipantStatusEvent::RemoteWriterMatched { local_reader, remote_writer } = event else {
+            return;
+        };
+        let Some(socket) = &self.socket else { return };
+        if !is_fast_dds(*remote_writer) {
+            return;
+        }
+        let Some(writer) = self
+            .participant
+            .discovered_writers()
+            .into_iter()
+            .find(|w| w.writer_proxy.remote_writer_guid == *remote_writer)
+        else {
+            return;
+        };
+        let topic = &writer.publication_topic_data.topic_name;
+        let ours_reliable = self.reliable.contains(local_reader) || topic.starts_with("rq/");
+        let writer_reliable = matches!(writer.publication_topic_data.reliability, Some(Reliability::Reliable { .. }));
+        if !ours_reliable || !writer_reliable {
+            return;
+        }
+        let message = nack_first_sample(self.own_prefix, *local_reader, *remote_writer);
+        for locator in writer.writer_proxy.unicast_locator_list.iter().filter(|l| l.is_udp()) {
+            let to = SocketAddr::from(*locator);
+            match socket.send_to(&message, to) {
+                Ok(_) => self.sent += 1,
+                Err(e) => log.throttled("late_writer_send", std::time::Duration::from_secs(10), LogLevel::Debug, &format!(
+                    "the repair request to the new writer of {topic} at {to} was not sent: {e}"
+                )),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros2_client::dds::rustdds::GUID;
+
+    fn guid(bytes: [u8; 16]) -> GUID {
+        GUID::from_bytes(bytes)
+    }
+
+    #[test]
+    fn the_message_is_an_rtps_nack_of_sequence_number_one() {
+        let own = [0xaa; 12];
+        let reader = guid([0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0, 0, 0x12, 0x04]);
+        let writer = guid([0x01, 0x0f, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 0, 0, 0x13, 0x03]);
+        let m = nack_first_sample(own, reader, writer);
+        assert_eq!(&m[..8], b"RTPS\x02\x04\x01\x12");
+        assert_eq!(m[8..20], own);
+        // INFO_DST to the writer's participant.
+        assert_eq!(m[20], 0x0e);
+        assert_eq!(u16::from_le_bytes([m[22], m[23]]), 12);
+        assert_eq!(m[24..36], writer.to_bytes()[..12]);
+        // ACKNACK: final and little endian, its length what follows its header.
+        assert_eq!(m[36], 0x06);
+        assert_eq!(m[37], 0x03);
+        assert_eq!(usize::from(u16::from_le_bytes([m[38], m[39]])), MESSAGE_LEN - 40);
+        assert_eq!(m[40..44], [0, 0, 0x12, 0x04]);
+        assert_eq!(m[44..48], [0, 0, 0x13, 0x03]);
+        let base = (i64::from(i32::from_le_bytes(m[48..52].try_into().unwrap())) << 32)
+            | i64::from(u32::from_le_bytes(m[52..56].try_into().unwrap()));
+        assert_eq!(base, 1);
+        assert_eq!(u32::from_le_bytes(m[56..60].try_into().unwrap()), 1);
+        // Only the first bit (the most significant): sequence number base + 0.
+        assert_eq!(u32::from_le_bytes(m[60..64].try_into().unwrap()), 1 << 31);
+        assert_eq!(u32::from_le_bytes(m[64..68].try_into().unwrap()), ACKNACK_COUNT);
+    }
+
+    #[test]
+    fn only_fast_dds_prefixes_are_fast_dds() {
+        let mut b = [0u8; 16];
+        b[0] = 0x01;
+        b[1] = 0x0f;
+        assert!(is_fast_dds(guid(b)));
+        b[1] = 0x10; // Cyclone DDS's vendor id
+        assert!(!is_fast_dds(guid(b)));
+        b[1] = 0x12; // RustDDS's
+        assert!(!is_fast_dds(guid(b)));
+    }
+}
