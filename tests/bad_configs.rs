@@ -159,6 +159,20 @@ const CATALOGUE: &[Case] = &[
         "is empty (null)",
     ),
     case(
+        "wrench_max_age_zero",
+        "wrench_max_age: 0.0",
+        "wrench_max_age",
+        "0 s",
+        "must be greater than 0 s and at most wrench_timeout (0.5 s)",
+    ),
+    case(
+        "wrench_max_age_over_the_timeout",
+        "wrench_max_age: 0.6",
+        "wrench_max_age",
+        "0.6 s",
+        "must be greater than 0 s and at most wrench_timeout (0.5 s)",
+    ),
+    case(
         "dof_priority_negative",
         "dof_priority.yaw: -1.0",
         "dof_priority.yaw",

@@ -171,6 +171,15 @@ pub const WRENCH_TIMEOUT: ParamDoc = doc(
     false,
 )
 .bounded(range(0.0, f64::MAX));
+pub const WRENCH_MAX_AGE: ParamDoc = doc(
+    "wrench_max_age",
+    "double",
+    "s",
+    Double(0.02),
+    "node: of the wrenches found waiting at once, each is allocated in order except one received longer ago than this, which is skipped and counted in skipped_count; the newest is always allocated; (0, wrench_timeout]",
+    false,
+)
+.bounded(range(0.0, f64::MAX));
 pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
 pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: stamp the node's own messages (diagnostics, idle and watchdog commands) with /clock (rosgraph_msgs/Clock) instead of the system clock, 0 until the first /clock; the watchdog and rate limits keep wall-clock time", false);
 
@@ -201,6 +210,7 @@ pub const PARAMETERS: &[ParamDoc] = &[
     SVD_FLOOR,
     BODY_FRAME,
     WRENCH_TIMEOUT,
+    WRENCH_MAX_AGE,
     PUBLISH_THRUSTER_TOPICS,
     USE_SIM_TIME,
     SUPPLY_VOLTAGE,

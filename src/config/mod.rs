@@ -84,6 +84,8 @@ pub struct NodeSettings {
     pub body_frame: String,
     /// s.
     pub wrench_timeout: f64,
+    /// s: a waiting wrench received longer ago than this is skipped, unless it is the newest.
+    pub wrench_max_age: f64,
     /// s: `battery_state` is stale after this long without a good message.
     pub battery_timeout: f64,
     /// s: time constant of the low-pass filter on the battery voltage; 0 = none.
@@ -259,6 +261,7 @@ impl Config {
         m.insert("voltage_filter".into(), P::Double(self.node.voltage_filter));
         m.insert("body_frame".into(), P::String(self.node.body_frame.clone()));
         m.insert("wrench_timeout".into(), P::Double(self.node.wrench_timeout));
+        m.insert("wrench_max_age".into(), P::Double(self.node.wrench_max_age));
         m.insert(
             "publish_thruster_topics".into(),
             P::Bool(self.node.publish_thruster_topics),
@@ -505,10 +508,10 @@ mod tests {
             }
         }
         // method, dofs, urdf_file, use_robot_description, the 3 urdf.* keys, saturation,
-        // 6 priorities, svd_floor, body_frame, wrench_timeout, publish_thruster_topics,
-        // use_sim_time, supply_voltage, max_current, deadband, battery_timeout, voltage_filter;
-        // weight, enabled, max_rate, curve.
-        assert_eq!(checked, 28);
+        // 6 priorities, svd_floor, body_frame, wrench_timeout, wrench_max_age,
+        // publish_thruster_topics, use_sim_time, supply_voltage, max_current, deadband,
+        // battery_timeout, voltage_filter; weight, enabled, max_rate, curve.
+        assert_eq!(checked, 29);
         assert_eq!(config.method, Method::Wls);
         assert_eq!(config.node.wrench_timeout, 0.5);
     }

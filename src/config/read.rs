@@ -264,6 +264,17 @@ fn read_node_settings(r: &mut Reader<'_>) -> Result<NodeSettings, ConfigError> {
             "must be greater than 0 s",
         ));
     }
+    let wrench_max_age = r.f64_or("wrench_max_age", &docs::WRENCH_MAX_AGE)?;
+    if !(wrench_max_age > 0.0 && wrench_max_age <= wrench_timeout) {
+        return Err(ConfigError::invalid(
+            "wrench_max_age",
+            format!("{} s", fmt_num(wrench_max_age)),
+            format!(
+                "must be greater than 0 s and at most wrench_timeout ({} s)",
+                fmt_num(wrench_timeout)
+            ),
+        ));
+    }
     let battery_timeout = r.f64_or("battery_timeout", &docs::BATTERY_TIMEOUT)?;
     if !(battery_timeout > 0.0) {
         return Err(ConfigError::invalid(
@@ -283,6 +294,7 @@ fn read_node_settings(r: &mut Reader<'_>) -> Result<NodeSettings, ConfigError> {
     Ok(NodeSettings {
         body_frame,
         wrench_timeout,
+        wrench_max_age,
         battery_timeout,
         voltage_filter,
         publish_thruster_topics: r

@@ -48,6 +48,7 @@
 //! node's name, so `ros2 param list/get/set/describe/dump` work.
 
 pub mod args;
+pub mod backlog;
 pub mod clock;
 pub mod description;
 pub mod entities;

@@ -13,11 +13,12 @@ use ros2_client::rcl_interfaces::{
     SetParametersResponse,
 };
 use ros2_client::{
-    Context, Message, MessageTypeName, Node, NodeName, NodeOptions, Parameter, Publisher,
-    RmwRequestId, Server, Subscription,
+    Context, Message, MessageInfo, MessageTypeName, Node, NodeName, NodeOptions, Parameter,
+    Publisher, RmwRequestId, Server, Subscription,
 };
 
 use super::args::{self, RosArgs};
+use super::backlog::stale_prefix;
 use super::clock::RosClock;
 use super::description::{self, StringMsg, Waiting};
 pub use super::entities::QOS_DEPTH;
@@ -60,11 +61,6 @@ pub const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
 /// Time given to DDS to deliver the final zero command before the node exits.
 pub const SHUTDOWN_FLUSH: Duration = Duration::from_millis(300);
 
-/// Wrenches found waiting at once, up to this many, are each allocated in order (a short
-/// scheduling stall must not drop one); beyond it the node acts on the newest only and counts
-/// the rest in `skipped_count`, which keeps latency bounded under a flood.
-pub const IN_ORDER_BACKLOG: usize = 3;
-
 /// Wrenches the reader holds: 0.1 s at 1 kHz, so a stall of the loop (a parameter set's
 /// rebuild on a busy computer) loses none uncounted: the drain counts them in `skipped_count`.
 pub const WRENCH_QUEUE: usize = 100;
@@ -73,6 +69,18 @@ pub const WRENCH_QUEUE: usize = 100;
 /// pub`, rclcpp default) and best-effort (sensor-data) writers.
 /// `battery_state`: sensor data (best effort, keep last 5, volatile), as rclcpp's
 /// `SensorDataQoS`; a reliable publisher matches it too.
+/// When this process received a taken sample, in ns since the epoch (`super::backlog`).
+fn received_ns<E>(taken: &Result<(WrenchStamped, MessageInfo), E>) -> Option<i64> {
+    taken.as_ref().ok()?.1.received_timestamp().map(|t| t.to_nanos())
+}
+
+/// Now, in ns since the Unix epoch: the clock of RustDDS's receive times.
+fn unix_now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
 fn battery_qos() -> QosProfile {
     QosProfile::subscription_default()
         .reliability(ros2_client::qos::Reliability::BestEffort)
@@ -494,6 +502,9 @@ async fn serve(
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
     let mut backlog: Vec<Sample> = Vec::with_capacity(WRENCH_QUEUE + 1);
+    // Each sample's receive time (ns since the epoch), and the wrenches' alone.
+    let mut received: Vec<Option<i64>> = Vec::with_capacity(WRENCH_QUEUE + 1);
+    let mut wrench_received: Vec<Option<i64>> = Vec::with_capacity(WRENCH_QUEUE + 1);
     // Bounds the allocation rate, and with it the memory RustDDS holds (see `super::pacer`).
     let mut pacer = Pacer::for_node(started);
     let mut held = StreamExt::fuse(smol::Timer::never());
@@ -506,28 +517,40 @@ async fn serve(
             _ = stop_stream.next() => break,
             sample = wrenches.select_next_some() => {
                 let now = Instant::now();
-                // Drain what queued behind this sample. A short backlog (a scheduling hiccup)
-                // is processed in order, so every wrench gets its command; a longer one means
-                // the node fell behind, and it acts on the newest only, counting the rest as
-                // skipped. Either way the last command is for the newest wrench.
+                // Drain what queued behind this sample, oldest first. Each wrench is
+                // allocated in order, but one received more than `wrench_max_age` ago (save
+                // the newest) is skipped and counted (`super::backlog`). Either way the last
+                // command is for the newest wrench.
                 backlog.clear();
+                received.clear();
                 // Each sample is sorted by its writer's type first (`super::writers`).
+                received.push(received_ns(&sample));
                 backlog.push(writers.sort(sample));
                 loop {
                     match wrench_sub.take() {
-                        Ok(Some(taken)) => backlog.push(writers.sort(Ok::<_, String>(taken))),
+                        Ok(Some(taken)) => {
+                            received.push(taken.1.received_timestamp().map(|t| t.to_nanos()));
+                            backlog.push(writers.sort(Ok::<_, String>(taken)));
+                        }
                         Ok(None) => break,
-                        Err(e) => backlog.push(writers.sort(Err(e))),
+                        Err(e) => {
+                            received.push(None);
+                            backlog.push(writers.sort(Err(e)));
+                        }
                     }
                 }
-                // The skipping counts wrenches only: every undecodable or refused sample is
-                // counted as rejected, and never hides a wrench queued before it.
-                let queued = backlog.iter().filter(|s| matches!(s, Sample::Wrench(_))).count();
-                let skip = if queued <= IN_ORDER_BACKLOG { 0 } else { queued - 1 };
                 let Some(sup) = sup.as_mut() else {
                     log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, messages::WRENCH_IGNORED_WAITING);
                     continue;
                 };
+                // The skipping counts wrenches only: every undecodable or refused sample is
+                // counted as rejected, and never hides a wrench queued before it.
+                wrench_received.clear();
+                wrench_received.extend(
+                    backlog.iter().zip(&received).filter(|(s, _)| matches!(s, Sample::Wrench(_))).map(|(_, r)| *r),
+                );
+                let max_age = Duration::try_from_secs_f64(sup.vehicle().settings().wrench_max_age).unwrap_or(Duration::MAX);
+                let skip = stale_prefix(&wrench_received, unix_now_ns(), max_age);
                 let mut nth = 0;
                 for sample in backlog.drain(..) {
                     let superseded = match sample {
