@@ -122,7 +122,8 @@ def main():
     else:
         import subprocess
         fqn = "/first_reply_peer"
-        p = subprocess.Popen([sys.executable, str(HERE / "peer_node.py"), "--ros-args", "-r", "__node:=first_reply_peer"],
+        # On the vehicle in the two-host tier, as the node would be.
+        p = subprocess.Popen(rh.vehicle_launcher() + [sys.executable, str(HERE / "peer_node.py"), "--ros-args", "-r", "__node:=first_reply_peer"],
                              env=dict(os.environ), stdout=open(logs / "peer.log", "wb"), stderr=subprocess.STDOUT)
         stop = lambda: (p.terminate(), p.wait(5))
     try:

@@ -37,10 +37,17 @@
 //! tests/ros2/netns.sh cargo bench --bench latency -- --soak
 //! ```
 //!
+//! With `-- --cpp` it compares the node with a C++ rclcpp node instead, in alternated rounds
+//! (`versus`; the peer is built by `tests/benches/rclcpp_peer/build.sh`):
+//!
+//! ```text
+//! tests/ros2/netns.sh cargo bench --bench latency -- --cpp
+//! ```
+//!
 //! Modules: `msgs` (the probe's own message mirrors, an independent check of the node's wire
 //! format), `probe` (the DDS participants and their receiver threads), `procs` (the
 //! processes measured), `soak` (the soak), `measure` (schedules and latency rows), `phases` (one function per
-//! phase above) and `report` (the table and the targets).
+//! phase above), `report` (the table and the targets) and `versus` (the rclcpp comparison).
 
 mod measure;
 mod msgs;
@@ -49,6 +56,7 @@ mod probe;
 mod procs;
 mod report;
 mod soak;
+mod versus;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -95,6 +103,8 @@ fn main() {
     }
     let result = if std::env::args().any(|a| a == "--soak") {
         soak::run()
+    } else if std::env::args().any(|a| a == "--cpp") {
+        versus::run()
     } else if std::env::args().any(|a| a == "--memory") {
         run_memory()
     } else {

@@ -166,7 +166,12 @@ pub fn rate_scenarios(p: &mut Probe, s: Subject, tags: &mut Tags, rows: &mut Vec
                 row.rejected = Some(a.1 - b.1);
             }
         }
+        let scenario = row.scenario.clone();
         rows.push(row);
+        if s == Subject::Node {
+            // The same wrenches, timed at the node's achieved_wrench: the C++ peer's output.
+            rows.push(evaluate(&p.col, Subject::NodeAchieved, tag, &sends, &scenario));
+        }
     }
 }
 

@@ -61,14 +61,14 @@ impl Setup {
     }
 
     /// `ROS_DOMAIN_ID` for a subject, and loopback discovery outside a namespace.
-    fn ros_env(&self, cmd: &mut Command) {
+    pub fn ros_env(&self, cmd: &mut Command) {
         cmd.env("ROS_DOMAIN_ID", self.domain.to_string());
         if std::env::var("ROV_NETNS").as_deref() != Ok("1") {
             cmd.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
         }
     }
 
-    fn log(&self, who: &str) -> PathBuf {
+    pub fn log(&self, who: &str) -> PathBuf {
         self.logs
             .join(format!("latency-{}-{who}.log", std::process::id()))
     }

@@ -27,7 +27,15 @@ pub enum Subject {
     /// The probe's floor: one DDS hop on loopback into a second participant of this process
     /// (the path of one leg of a round trip through a subject, without the subject).
     Hop,
+    /// The C++ rclcpp peer (tests/benches/rclcpp_peer): its only output, `achieved_wrench`.
+    Cpp,
+    /// The node's `achieved_wrench` (its third output) for the node's wrenches: the same
+    /// output as the C++ peer's. Never published to.
+    NodeAchieved,
 }
+
+/// Subjects, by index.
+pub const SUBJECTS: usize = 5;
 
 impl Subject {
     pub fn label(self) -> &'static str {
@@ -35,6 +43,8 @@ impl Subject {
             Subject::Node => "node",
             Subject::Peer => "rclpy peer",
             Subject::Hop => "1 DDS hop",
+            Subject::Cpp => "rclcpp peer",
+            Subject::NodeAchieved => "node (achieved_wrench)",
         }
     }
     pub fn index(self) -> usize {
@@ -46,6 +56,8 @@ impl Subject {
             Subject::Node => "/wrench",
             Subject::Peer => "/bench/wrench",
             Subject::Hop => "/latency_probe/hop",
+            Subject::Cpp => "/cpp/wrench",
+            Subject::NodeAchieved => "/wrench",
         }
     }
 }
@@ -68,8 +80,8 @@ enum Event {
 pub struct Collector {
     rx: Receiver<Event>,
     /// First receipt of a command (for `Hop`: of the wrench) per stamp, per subject.
-    pub replies: [HashMap<Time, Instant>; 3],
-    pub commands: [u64; 3],
+    pub replies: [HashMap<Time, Instant>; SUBJECTS],
+    pub commands: [u64; SUBJECTS],
     /// Latest (skipped_count, rejected_count) of the node, and how many statuses came.
     pub status: Option<(u64, u64)>,
     pub statuses: u64,
@@ -134,7 +146,7 @@ pub struct Probe {
     stop: Vec<smol::channel::Sender<()>>,
     receivers: Vec<JoinHandle<()>>,
     /// Wrenches published per subject, all phases.
-    pub sent: [u64; 3],
+    pub sent: [u64; SUBJECTS],
     pub publish_errors: u64,
 }
 
@@ -207,7 +219,7 @@ impl Probe {
         let mut wrench = Vec::new();
         let mut commands: Vec<Subscription<ThrustCommand>> = Vec::new();
         let wrench_type = || MessageTypeName::new("geometry_msgs", "WrenchStamped");
-        for s in [Subject::Node, Subject::Peer, Subject::Hop] {
+        for s in [Subject::Node, Subject::Peer, Subject::Hop, Subject::Cpp] {
             let t = node
                 .create_topic(&topic_name(s.wrench_topic())?, wrench_type(), &pub_qos)
                 .map_err(|e| dds("topic wrench", &e))?;
@@ -229,6 +241,18 @@ impl Probe {
                     .map_err(|e| dds("subscription thrust_command", &e))?,
             );
         }
+        let mut achieved: Vec<Subscription<WrenchStamped>> = Vec::new();
+        for ns in ["", "/cpp"] {
+            let t = node
+                .create_topic(&topic_name(&format!("{ns}/achieved_wrench"))?, wrench_type(), &sub_qos)
+                .map_err(|e| dds("topic achieved_wrench", &e))?;
+            achieved.push(
+                node.create_subscription(&t, Some(sub_qos.clone()))
+                    .map_err(|e| dds("subscription achieved_wrench", &e))?,
+            );
+        }
+        let cpp_achieved = achieved.pop().unwrap();
+        let node_achieved = achieved.pop().unwrap();
         let t = node
             .create_topic(
                 &topic_name("/allocation_status")?,
@@ -248,7 +272,9 @@ impl Probe {
         let tx_hop = tx.clone();
         let receiver = thread::Builder::new()
             .name("probe-rx".into())
-            .spawn(move || receive(spinner, node_commands, peer_commands, status, tx, stop_rx))
+            .spawn(move || {
+                receive(spinner, [node_commands, peer_commands], [node_achieved, cpp_achieved], status, tx, stop_rx)
+            })
             .map_err(|e| format!("probe: cannot start the receiver thread: {e}"))?;
 
         // The second participant, for the one-hop floor.
@@ -283,14 +309,14 @@ impl Probe {
             wrench,
             col: Collector {
                 rx,
-                replies: [HashMap::new(), HashMap::new(), HashMap::new()],
-                commands: [0, 0, 0],
+                replies: std::array::from_fn(|_| HashMap::new()),
+                commands: [0; SUBJECTS],
                 status: None,
                 statuses: 0,
             },
             stop: vec![stop_tx, hop_stop_tx],
             receivers: vec![receiver, hop_receiver],
-            sent: [0, 0, 0],
+            sent: [0; SUBJECTS],
             publish_errors: 0,
         })
     }
@@ -343,8 +369,8 @@ impl Drop for Probe {
 /// hands it over.
 fn receive(
     spinner: ros2_client::Spinner,
-    node_commands: Subscription<ThrustCommand>,
-    peer_commands: Subscription<ThrustCommand>,
+    [node_commands, peer_commands]: [Subscription<ThrustCommand>; 2],
+    [node_achieved, cpp_achieved]: [Subscription<WrenchStamped>; 2],
     status: Subscription<AllocationStatus>,
     tx: Sender<Event>,
     stop: smol::channel::Receiver<()>,
@@ -354,8 +380,10 @@ fn receive(
         let a = node_commands.async_stream();
         let b = peer_commands.async_stream();
         let c = status.async_stream();
+        let d = node_achieved.async_stream();
+        let e = cpp_achieved.async_stream();
         let stop = stop.recv().fuse();
-        futures::pin_mut!(spin, a, b, c, stop);
+        futures::pin_mut!(spin, a, b, c, d, e, stop);
         loop {
             let e = futures::select! {
                 _ = spin => continue,
@@ -370,6 +398,14 @@ fn receive(
                 },
                 m = c.select_next_some() => match m {
                     Ok((m, _)) => Event::Status { skipped: m.skipped_count, rejected: m.rejected_count },
+                    Err(_) => continue,
+                },
+                m = d.select_next_some() => match m {
+                    Ok((m, _)) => Event::Command { subject: Subject::NodeAchieved, stamp: m.header.stamp, at: Instant::now() },
+                    Err(_) => continue,
+                },
+                m = e.select_next_some() => match m {
+                    Ok((m, _)) => Event::Command { subject: Subject::Cpp, stamp: m.header.stamp, at: Instant::now() },
                     Err(_) => continue,
                 },
             };
