@@ -17,21 +17,32 @@
 //!
 //! **The workaround**, ours and outside RustDDS: when RustDDS reports that one of the node's
 //! reliable readers has matched a new Fast DDS writer
-//! ([`DomainParticipantStatusEvent::RemoteWriterMatched`], sent after its own preemptive
-//! ACKNACK), the node sends that writer, from a socket of its own, one more ACKNACK in the
-//! reader's name: a negative acknowledgement of sequence number 1, the first sample of a
-//! fresh writer, with the final flag set and count 1. Fast DDS then resends sample 1 after
-//! its NACK response delay (5 ms) if it has it and the reader has not acknowledged it; if
-//! the writer has written nothing yet, it does nothing (`ReaderProxy::requested_changes_set`
-//! sends a GAP only where the history holds samples), and the sample arrives normally, as
-//! the reader is matched by then. It cannot misinform the writer: it acknowledges nothing
-//! (base 1) and asks only for what a fresh writer's first sample is.
+//! ([`DomainParticipantStatusEvent::RemoteWriterMatched`], sent just before its own
+//! preemptive ACKNACK), the node sends that writer, from a socket of its own, ACKNACKs in the
+//! reader's name: negative acknowledgements of sequence number 1, the first sample of a
+//! fresh writer, with the final flag set, [`NACK_AFTER`] the match (count 1) and again later
+//! (count 2). Fast DDS then resends sample 1 after its NACK response delay (5 ms) if it has
+//! it and the reader has not acknowledged it; if the writer has written nothing yet, it does
+//! nothing (`ReaderProxy::requested_changes_set` sends a GAP only where the history holds
+//! samples), and the sample arrives normally, as the reader is matched by then. It cannot
+//! misinform the writer: it acknowledges nothing (base 1) and asks only for what a fresh
+//! writer's first sample is.
 //!
-//! **What it costs.** Fast DDS takes an ACKNACK only with a count above the last it took
-//! (`ReaderProxy::check_and_set_acknack_count`), so RustDDS's own next ACKNACK to that
-//! writer, which also carries count 1, is ignored: that acknowledgement waits for the one
-//! after, at the writer's next HEARTBEAT. Nothing is lost; a sample lost on the wire in that
-//! window is repaired one heartbeat period later.
+//! Why not at once: Fast DDS marks a sample it has just sent `UNDERWAY`, and a NACK that
+//! arrives before its event thread has made it `UNACKNOWLEDGED` requests nothing. Sent at once,
+//! 10 of 200 first get and describe requests went unanswered for over 5 s in one run of
+//! `tests/ros2/first_replies.py --rounds 100`; in the capture of one, the node's ACKNACK came
+//! 0.25 ms after the DATA, nothing was resent, and RustDDS's own ACKNACK at the writer's next
+//! HEARTBEAT, count 1 as well, was ignored. The dropped DATA always precedes the match, so a
+//! few milliseconds after the match it is `UNACKNOWLEDGED`. The second ACKNACK covers a first
+//! one that was lost or early.
+//!
+//! **What it costs.** Fast DDS takes an ACKNACK only with a count at or above the one after
+//! the last it took (`ReaderProxy::check_and_set_acknack_count`), so RustDDS's own next
+//! ACKNACKs to that writer, which carry counts 1 and 2 too, are ignored: that
+//! acknowledgement waits for a later one, at the writer's next HEARTBEATs. Nothing is lost
+//! where the node's ACKNACKs did their work; where both failed, the sample is repaired two
+//! heartbeat periods later instead of one.
 //!
 //! **Where it does not act:** writers of other vendors (Cyclone DDS, RustDDS, Connext
 //! answer RustDDS's preemptive ACKNACK as it is meant), best-effort writers and readers, and
@@ -39,6 +50,7 @@
 
 use std::collections::HashSet;
 use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::{
     DomainParticipant, DomainParticipantStatusEvent, RTPSEntity, GUID,
@@ -51,17 +63,17 @@ use super::log::{LogLevel, Logger};
 pub const EPROSIMA_PREFIX: [u8; 2] = [0x01, 0x0f];
 /// RustDDS's vendor id, which the RTPS header of the node's messages carries.
 const RUSTDDS_VENDOR: [u8; 2] = [0x01, 0x12];
-/// The count of the node's ACKNACK: one above RustDDS's preemptive one (count 0).
-pub const ACKNACK_COUNT: u32 = 1;
+/// When the node's ACKNACKs go after the match, and their counts: above RustDDS's
+/// preemptive one (count 0).
+pub const NACK_AFTER: [(Duration, u32); 2] = [(Duration::from_millis(4), 1), (Duration::from_millis(40), 2)];
 /// The length of [`nack_first_sample`]'s message: header 20, INFO_DST 16, ACKNACK 32.
 pub const MESSAGE_LEN: usize = 68;
 
 /// The RTPS message, from the participant `own_prefix`, in which `reader` negatively
 /// acknowledges sequence number 1 of `writer`: the header, an INFO_DST to the writer's
-/// participant, and an ACKNACK (little endian, final, base 1, one bit set, count
-/// [`ACKNACK_COUNT`]). Layout: DDSI-RTPS 2.5, 8.3.3 (header), 9.4.5.3 (INFO_DST), 9.4.5.2
+/// participant, and an ACKNACK (little endian, final, base 1, one bit set, `count`). Layout: DDSI-RTPS 2.5, 8.3.3 (header), 9.4.5.3 (INFO_DST), 9.4.5.2
 /// (ACKNACK), 9.4.2.6 (SequenceNumberSet: the bitmap's first bit is the most significant).
-pub fn nack_first_sample(own_prefix: [u8; 12], reader: GUID, writer: GUID) -> [u8; MESSAGE_LEN] {
+pub fn nack_first_sample(own_prefix: [u8; 12], reader: GUID, writer: GUID, count: u32) -> [u8; MESSAGE_LEN] {
     let reader = reader.to_bytes();
     let writer = writer.to_bytes();
     let mut m = [0u8; MESSAGE_LEN];
@@ -80,7 +92,7 @@ pub fn nack_first_sample(own_prefix: [u8; 12], reader: GUID, writer: GUID) -> [u
     m[52..56].copy_from_slice(&1u32.to_le_bytes()); // bitmapBase.low
     m[56..60].copy_from_slice(&1u32.to_le_bytes()); // numBits
     m[60..64].copy_from_slice(&0x8000_0000u32.to_le_bytes()); // sequence number 1
-    m[64..68].copy_from_slice(&ACKNACK_COUNT.to_le_bytes());
+    m[64..68].copy_from_slice(&count.to_le_bytes());
     m
 }
 
@@ -98,6 +110,8 @@ pub struct LateWriters {
     /// The node's reliable readers of topics; every reader of a request topic (`rq/…`) is a
     /// server's, and reliable, too.
     reliable: HashSet<GUID>,
+    /// ACKNACKs to send: when, the message, where.
+    due: Vec<(Instant, [u8; MESSAGE_LEN], Vec<SocketAddr>)>,
     sent: u64,
 }
 
@@ -111,6 +125,7 @@ impl LateWriters {
             socket: if enabled { UdpSocket::bind("0.0.0.0:0").ok() } else { None },
             own_prefix,
             reliable: reliable.into_iter().collect(),
+            due: Vec::new(),
             sent: 0,
         }
     }
@@ -120,14 +135,39 @@ impl LateWriters {
         self.sent
     }
 
+    /// Whether ACKNACKs wait to be sent (then call [`Self::flush`] within a few ms).
+    pub fn is_empty(&self) -> bool {
+        self.due.is_empty()
+    }
+
+    /// Sends the ACKNACKs that are due.
+    pub fn flush(&mut self, now: Instant, log: &mut Logger) {
+        let Some(socket) = &self.socket else { return };
+        let mut k = 0;
+        while k < self.due.len() {
+            if self.due[k].0 > now {
+                k += 1;
+                continue;
+            }
+            let (_, message, to) = self.due.swap_remove(k);
+            for to in to {
+                match socket.send_to(&message, to) {
+                    Ok(_) => self.sent += 1,
+                    Err(e) => log.throttled("late_writer_send", std::time::Duration::from_secs(10), LogLevel::Debug, &format!(
+                        "a repair request to a new writer at {to} was not sent: {e}"
+                    )),
+                }
+            }
+        }
+    }
+
     /// On a participant status event: a new Fast DDS writer matched by a reliable reader of
-    /// the node gets the ACKNACK, at each of its unicast locators.
-    pub fn on_event(&mut self, event: &DomainParticipantStatusEvent, log: &mut Logger) {
+    /// the node gets the ACKNACKs, at each of its unicast locators, at [`NACK_AFTER`].
+    pub fn on_event(&mut self, event: &DomainParticipantStatusEvent, now: Instant) {
         let DomainParticipantStatusEvent::RemoteWriterMatched { local_reader, remote_writer } = event else {
             return;
         };
-        let Some(socket) = &self.socket else { return };
-        if !is_fast_dds(*remote_writer) {
+        if self.socket.is_none() || !is_fast_dds(*remote_writer) {
             return;
         }
         let Some(writer) = self
@@ -144,15 +184,16 @@ impl LateWriters {
         if !ours_reliable || !writer_reliable {
             return;
         }
-        let message = nack_first_sample(self.own_prefix, *local_reader, *remote_writer);
-        for locator in writer.writer_proxy.unicast_locator_list.iter().filter(|l| l.is_udp()) {
-            let to = SocketAddr::from(*locator);
-            match socket.send_to(&message, to) {
-                Ok(_) => self.sent += 1,
-                Err(e) => log.throttled("late_writer_send", std::time::Duration::from_secs(10), LogLevel::Debug, &format!(
-                    "the repair request to the new writer of {topic} at {to} was not sent: {e}"
-                )),
-            }
+        let to: Vec<SocketAddr> = writer
+            .writer_proxy
+            .unicast_locator_list
+            .iter()
+            .filter(|l| l.is_udp())
+            .map(|l| SocketAddr::from(*l))
+            .collect();
+        for (after, count) in NACK_AFTER {
+            let message = nack_first_sample(self.own_prefix, *local_reader, *remote_writer, count);
+            self.due.push((now + after, message, to.clone()));
         }
     }
 }
@@ -171,7 +212,7 @@ mod tests {
         let own = [0xaa; 12];
         let reader = guid([0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0, 0, 0x12, 0x04]);
         let writer = guid([0x01, 0x0f, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 0, 0, 0x13, 0x03]);
-        let m = nack_first_sample(own, reader, writer);
+        let m = nack_first_sample(own, reader, writer, 2);
         assert_eq!(&m[..8], b"RTPS\x02\x04\x01\x12");
         assert_eq!(m[8..20], own);
         // INFO_DST to the writer's participant.
@@ -190,7 +231,7 @@ mod tests {
         assert_eq!(u32::from_le_bytes(m[56..60].try_into().unwrap()), 1);
         // Only the first bit (the most significant): sequence number base + 0.
         assert_eq!(u32::from_le_bytes(m[60..64].try_into().unwrap()), 1 << 31);
-        assert_eq!(u32::from_le_bytes(m[64..68].try_into().unwrap()), ACKNACK_COUNT);
+        assert_eq!(u32::from_le_bytes(m[64..68].try_into().unwrap()), 2);
     }
 
     #[test]

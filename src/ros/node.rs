@@ -627,7 +627,7 @@ async fn serve(
                 }
             }
             event = status_events.select_next_some() => {
-                late.on_event(&event, log);
+                late.on_event(&event, Instant::now());
                 pending.on_event(&event, Instant::now(), &mut replies, log);
             }
             _ = ticks.select_next_some() => {
@@ -683,9 +683,10 @@ async fn serve(
             _ = hold_timer.select_next_some() => {
                 hold_armed = false;
                 pending.flush(Instant::now(), &mut replies, log);
+                late.flush(Instant::now(), log);
             },
         }
-        if !pending.is_empty() && !hold_armed {
+        if (!pending.is_empty() || !late.is_empty()) && !hold_armed {
             hold_timer.get_mut().set_after(HOLD_POLL);
             hold_armed = true;
         }

@@ -41,7 +41,7 @@ def summary(label, samples):
             f"max {got[-1] * 1000:.1f} ms; {slow} over {SLOW * 1000:.0f} ms, {lost} lost (> {TIMEOUT:g} s)")
 
 
-def rclpy_rounds(fqn, rounds, ctx):
+def rclpy_rounds(fqn, rounds, ctx, list_prefix=None):
     import rclpy
     from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters
 
@@ -51,7 +51,7 @@ def rclpy_rounds(fqn, rounds, ctx):
         ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         try:
-            for name, srv, fill in (("list", ListParameters, lambda r: None),
+            for name, srv, fill in (("list", ListParameters, lambda r: setattr(r, "prefixes", [list_prefix] if list_prefix else [])),
                                     ("get", GetParameters, lambda r: setattr(r, "names", ["method"])),
                                     ("describe", DescribeParameters, lambda r: setattr(r, "names", ["method"]))):
                 cli = node.create_client(srv, f"{fqn}/{name}_parameters")
@@ -75,13 +75,13 @@ def rclpy_rounds(fqn, rounds, ctx):
     return per
 
 
-def cyclone_rounds(fqn, rounds, domain):
+def cyclone_rounds(fqn, rounds, domain, list_prefix=None):
     import cyclone_peer as cp
 
     per = {"list": [], "get": [], "describe": []}
     for i in range(rounds):
         node = cp.CycloneNode(domain)
-        for name, fields in (("list", dict(prefixes=[], depth=0)), ("get", dict(names=["method"])),
+        for name, fields in (("list", dict(prefixes=[list_prefix] if list_prefix else [], depth=0)), ("get", dict(names=["method"])),
                              ("describe", dict(names=["method"]))):
             c = node.client(fqn, f"{name}_parameters")
             c.wait_for_service()
@@ -101,6 +101,9 @@ def main():
     ap.add_argument("--rounds", type=int, default=25)
     ap.add_argument("--peer", choices=["node", "rclpy"], default="node")
     ap.add_argument("--mapping", choices=["fastdds", "cyclone", "both"], default="both")
+    ap.add_argument("--list-prefix", default=None,
+                    help="list only the parameters under this prefix (a reply that fits one datagram: across "
+                         "a real link, the node's reply to a full list is lost, docs/ros2.md Known limitations)")
     ap.add_argument("--verbose", action="store_true", help="print each call's wall-clock send time")
     args = ap.parse_args()
     global VERBOSE
@@ -130,12 +133,12 @@ def main():
         time.sleep(2.0)
         print(f"peer {args.peer} ({fqn}), {args.rounds} rounds, domain {domain}, tier {rh.tier()}")
         if args.mapping in ("fastdds", "both"):
-            per = rclpy_rounds(fqn, args.rounds, ctx)
+            per = rclpy_rounds(fqn, args.rounds, ctx, args.list_prefix)
             for k, v in per.items():
                 print(summary(f"  Fast DDS (rclpy) first {k}", v))
         # An rclpy server is rmw_fastrtps's: a Cyclone client cannot call it (other mapping).
         if args.mapping in ("cyclone", "both") and args.peer == "node":
-            per = cyclone_rounds(fqn, args.rounds, domain)
+            per = cyclone_rounds(fqn, args.rounds, domain, args.list_prefix)
             for k, v in per.items():
                 print(summary(f"  Cyclone DDS first {k}", v))
     finally:

@@ -20,13 +20,19 @@ pub struct Row {
     /// Node only: skipped_count and rejected_count increase over the scenario.
     pub skipped: Option<u64>,
     pub rejected: Option<u64>,
+    /// The slowest replies (over [`SLOW`]): (s after the scenario's first send, latency).
+    pub slow: Vec<(f64, Duration)>,
 }
+
+/// A reply slower than this is listed in [`Row::slow`] (for tracing the tail).
+pub const SLOW: Duration = Duration::from_millis(1);
 
 /// Latency stats of the wrenches `sends` (sequence = index) of phase `tag`.
 pub fn evaluate(col: &Collector, s: Subject, tag: i32, sends: &[Instant], scenario: &str) -> Row {
     let replies = &col.replies[s.index()];
     let mut lat: Vec<Duration> = Vec::with_capacity(sends.len());
     let mut drops = 0;
+    let mut slow = Vec::new();
     for (i, sent) in sends.iter().enumerate() {
         match replies.get(&Time {
             sec: tag,
@@ -36,6 +42,9 @@ pub fn evaluate(col: &Collector, s: Subject, tag: i32, sends: &[Instant], scenar
                 let l = at.saturating_duration_since(*sent);
                 if l > DROP_AFTER {
                     drops += 1;
+                }
+                if l > SLOW {
+                    slow.push((sent.saturating_duration_since(sends[0]).as_secs_f64(), l));
                 }
                 lat.push(l);
             }
@@ -56,6 +65,7 @@ pub fn evaluate(col: &Collector, s: Subject, tag: i32, sends: &[Instant], scenar
         drops,
         skipped: None,
         rejected: None,
+        slow,
     }
 }
 

@@ -193,6 +193,15 @@ fn render(out: &[Measured], notes: &[String], publish_errors: u64, t_all: Instan
             );
         }
     }
+    let _ = writeln!(s, "\nreplies over {} ms (s after the scenario's first wrench: latency in ms):", crate::measure::SLOW.as_millis());
+    for m in out {
+        let r = &m.row;
+        if r.slow.is_empty() {
+            continue;
+        }
+        let list: Vec<String> = r.slow.iter().map(|(t, l)| format!("{t:.3}:{:.1}", l.as_secs_f64() * 1e3)).collect();
+        let _ = writeln!(s, "  round {} {} {}: {}", m.round, r.scenario, r.subject.label(), list.join(" "));
+    }
     for n in notes {
         let _ = writeln!(s, "note: {n}");
     }
