@@ -48,7 +48,10 @@ pub const REPLY_HOLD: Duration = Duration::from_millis(500);
 /// and a volatile Cyclone DDS reader skips everything a writer's first HEARTBEAT covers: the
 /// reply is lost (seen under CPU load: the reply sent 0.4 ms after the match never arrived).
 /// The HEARTBEAT follows the announcement at once, in the same handler of RustDDS's event
-/// loop; 10 ms leave room for a preempted thread.
+/// loop (`Writer::update_reader_proxy`), so the window is microseconds unless that thread is
+/// preempted there; 2 ms cover a preemption on a busy machine. Measured with
+/// `tests/ros2/first_replies.py` and two or three busy loops on the machine's two cores: no
+/// Cyclone first reply lost in 900 at 2 ms (p50 4-6 ms); at 10 ms the p50 was 12 ms.
 ///
 /// A Fast DDS reader (a client whose request names its reply reader,
 /// [`ClientReader::Reader`]) skips nothing: its first HEARTBEAT marks as lost only what lies
@@ -57,7 +60,7 @@ pub const REPLY_HOLD: Duration = Duration::from_millis(500);
 /// `missing_changes_update(last_seq)`). So its replies go as soon as it is matched: waiting
 /// the settle made every fresh rclpy client's first reply 5 to 10 ms later
 /// (`tests/ros2/first_replies.py`, loopback: p50 12-15 ms for get and describe).
-pub const MATCH_SETTLE: Duration = Duration::from_millis(10);
+pub const MATCH_SETTLE: Duration = Duration::from_millis(2);
 
 /// While replies are held, the node's loop looks at them this often.
 pub const HOLD_POLL: Duration = Duration::from_millis(2);

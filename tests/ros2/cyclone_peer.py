@@ -387,13 +387,13 @@ class CycloneClient:
             if s.guid == self.guid:
                 self.mine.setdefault(s.seq, []).append(s)
 
-    def result(self, seq: int, timeout: float = 5.0):
+    def result(self, seq: int, timeout: float = 5.0, poll: float = 0.01):
         def got():
             self.poll()
             return self.mine.get(seq)
         replies = wait(got, timeout, lambda: f"no reply to {self.service} request seq {seq} with this "
                                              f"client's header guid {self.guid:#x} ({len(self.replies)} "
-                                             f"replies taken, headers {[(hex(g), q) for g, q, _ in self.replies[-5:]]})")
+                                             f"replies taken, headers {[(hex(g), q) for g, q, _ in self.replies[-5:]]})", poll)
         return replies[0]
 
     def call(self, timeout: float = 5.0, **fields):

@@ -88,7 +88,7 @@ def cyclone_rounds(fqn, rounds, domain, list_prefix=None):
             t0 = time.monotonic()
             seq = c.send(**fields)
             try:
-                c.result(seq, TIMEOUT)
+                c.result(seq, TIMEOUT, poll=0.0005)  # the rclpy rounds wake on the reply itself
                 per[name].append(time.monotonic() - t0)
             except AssertionError:
                 per[name].append(None)

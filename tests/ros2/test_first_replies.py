@@ -7,11 +7,19 @@ heartbeat period: a reply under it came without the periodic repair, whatever th
 load. The figures themselves are measured by first_replies.py (README, docs/ros2.md)."""
 
 import first_replies as fr
+import ros_harness as rh
 
 ROUNDS = 8
 # Half of rmw_fastrtps's heartbeat period (3 s): a reply that needed the periodic repair
 # cannot come sooner.
 WITHOUT_PERIODIC_REPAIR = 1.5
+
+
+def list_prefix():
+    """Across the two-host link the node's reply to a full list is lost (RustDDS's fragmented
+    replies, docs/ros2.md Known limitations, tested in test_param_services_link.py): list a
+    prefix whose reply fits one datagram there."""
+    return "dof_priority" if rh.tier() == "twohost" else None
 
 
 def check(per):
@@ -23,8 +31,8 @@ def check(per):
 
 
 def test_a_fresh_fast_dds_clients_first_replies_need_no_heartbeat_repair(allocator, ros_context):
-    check(fr.rclpy_rounds(allocator.fqn, ROUNDS, ros_context))
+    check(fr.rclpy_rounds(allocator.fqn, ROUNDS, ros_context, list_prefix()))
 
 
 def test_a_fresh_cyclone_clients_first_replies_come_too(allocator, domain_id):
-    check(fr.cyclone_rounds(allocator.fqn, ROUNDS, domain_id))
+    check(fr.cyclone_rounds(allocator.fqn, ROUNDS, domain_id, list_prefix()))
