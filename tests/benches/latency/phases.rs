@@ -87,9 +87,11 @@ pub fn start_node(setup: &Setup, p: &mut Probe, tags: &mut Tags) -> Result<(Proc
     let mut cmd = Command::new(setup.bin);
     cmd.args(["--ros-args", "--params-file"]).arg(&setup.params);
     setup.ros_env(&mut cmd);
+    let seen = p.col.commands[0];
     let mut node = spawn("node (thrust_allocator)", cmd, setup.log("node"))?;
     let t0 = Instant::now();
-    let up = p.col.until(t0 + NODE_UP_TIMEOUT, |c| c.commands[0] > 0);
+    // A thrust_command of this node: after the commands of any node before it.
+    let up = p.col.until(t0 + NODE_UP_TIMEOUT, |c| c.commands[0] > seen);
     node.check_alive()?;
     up.map_err(|()| {
         format!(

@@ -34,6 +34,9 @@ use crate::{repo, DROP_AFTER, PEER_UP_TIMEOUT};
 /// Alternated rounds of all subjects.
 pub const ROUNDS: usize = 3;
 
+/// The slowest replies listed per row (where the tail is, in time).
+const SLOWEST_LISTED: usize = 12;
+
 /// The rclcpp peer's binary and its environment script, from `LATENCY_CPP_VENV` (default
 /// `/tmp/rclcpp-venv`, where `tests/benches/rclcpp_peer/build.sh` puts it).
 fn cpp_peer() -> Result<(PathBuf, PathBuf), String> {
@@ -193,14 +196,22 @@ fn render(out: &[Measured], notes: &[String], publish_errors: u64, t_all: Instan
             );
         }
     }
-    let _ = writeln!(s, "\nreplies over {} ms (s after the scenario's first wrench: latency in ms):", crate::measure::SLOW.as_millis());
+    let _ = writeln!(
+        s,
+        "\nreplies over {} ms: how many, and the {SLOWEST_LISTED} slowest (s after the scenario's first wrench: latency in ms):",
+        crate::measure::SLOW.as_millis()
+    );
     for m in out {
         let r = &m.row;
-        if r.slow.is_empty() {
+        if r.slow.is_empty() || r.subject == Subject::NodeAchieved {
             continue;
         }
-        let list: Vec<String> = r.slow.iter().map(|(t, l)| format!("{t:.3}:{:.1}", l.as_secs_f64() * 1e3)).collect();
-        let _ = writeln!(s, "  round {} {} {}: {}", m.round, r.scenario, r.subject.label(), list.join(" "));
+        let mut slowest = r.slow.clone();
+        slowest.sort_by(|a, b| b.1.cmp(&a.1));
+        slowest.truncate(SLOWEST_LISTED);
+        slowest.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let list: Vec<String> = slowest.iter().map(|(t, l)| format!("{t:.3}:{:.1}", l.as_secs_f64() * 1e3)).collect();
+        let _ = writeln!(s, "  round {} {} {}: {} over; {}", m.round, r.scenario, r.subject.label(), r.slow.len(), list.join(" "));
     }
     for n in notes {
         let _ = writeln!(s, "note: {n}");
