@@ -65,10 +65,22 @@ pub const SHUTDOWN_FLUSH: Duration = Duration::from_millis(300);
 /// rebuild on a busy computer) loses none uncounted: the drain counts them in `skipped_count`.
 pub const WRENCH_QUEUE: usize = 100;
 
-/// Best effort, volatile, keep last [`WRENCH_QUEUE`]: matches both reliable (`ros2 topic
-/// pub`, rclcpp default) and best-effort (sensor-data) writers.
 /// `battery_state`: sensor data (best effort, keep last 5, volatile), as rclcpp's
 /// `SensorDataQoS`; a reliable publisher matches it too.
+fn battery_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(ros2_client::qos::Reliability::BestEffort)
+        .history(History::KeepLast { depth: 5 })
+}
+
+/// Best effort, volatile, keep last [`WRENCH_QUEUE`]: matches both reliable (`ros2 topic
+/// pub`, rclcpp default) and best-effort (sensor-data) writers.
+fn wrench_qos() -> QosProfile {
+    QosProfile::subscription_default().history(History::KeepLast {
+        depth: WRENCH_QUEUE,
+    })
+}
+
 /// When this process received a taken sample, in ns since the epoch (`super::backlog`).
 fn received_ns<E>(taken: &Result<(WrenchStamped, MessageInfo), E>) -> Option<i64> {
     taken.as_ref().ok()?.1.received_timestamp().map(|t| t.to_nanos())
@@ -79,18 +91,6 @@ fn unix_now_ns() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
-}
-
-fn battery_qos() -> QosProfile {
-    QosProfile::subscription_default()
-        .reliability(ros2_client::qos::Reliability::BestEffort)
-        .history(History::KeepLast { depth: 5 })
-}
-
-fn wrench_qos() -> QosProfile {
-    QosProfile::subscription_default().history(History::KeepLast {
-        depth: WRENCH_QUEUE,
-    })
 }
 
 /// Everything about the node that is known before DDS is touched.
@@ -479,7 +479,8 @@ async fn serve(
     let status = context.domain_participant().status_listener();
     let status_events = StreamExt::fuse(status.as_async_status_stream());
     let mut pending = HeldReplies::new(context.domain_participant());
-    // A new Fast DDS writer's first sample, repaired at once (`super::late_writers`).
+    // A new Fast DDS writer's first sample, asked for again within milliseconds
+    // (`super::late_writers`).
     let mut late = LateWriters::new(
         context.domain_participant(),
         // The wrench reader is best effort; the description's is reliable.
