@@ -71,8 +71,9 @@ pub const MESSAGE_LEN: usize = 68;
 
 /// The RTPS message, from the participant `own_prefix`, in which `reader` negatively
 /// acknowledges sequence number 1 of `writer`: the header, an INFO_DST to the writer's
-/// participant, and an ACKNACK (little endian, final, base 1, one bit set, `count`). Layout: DDSI-RTPS 2.5, 8.3.3 (header), 9.4.5.3 (INFO_DST), 9.4.5.2
-/// (ACKNACK), 9.4.2.6 (SequenceNumberSet: the bitmap's first bit is the most significant).
+/// participant, and an ACKNACK (little endian, final, base 1, one bit set, `count`).
+/// Layout: DDSI-RTPS 2.5, 8.3.3 (header), 9.4.5.3 (INFO_DST), 9.4.5.2 (ACKNACK), 9.4.2.6
+/// (SequenceNumberSet: the bitmap's first bit is the most significant).
 pub fn nack_first_sample(own_prefix: [u8; 12], reader: GUID, writer: GUID, count: u32) -> [u8; MESSAGE_LEN] {
     let reader = reader.to_bytes();
     let writer = writer.to_bytes();
@@ -112,7 +113,6 @@ pub struct LateWriters {
     reliable: HashSet<GUID>,
     /// ACKNACKs to send: when, the message, where.
     due: Vec<(Instant, [u8; MESSAGE_LEN], Vec<SocketAddr>)>,
-    sent: u64,
 }
 
 impl LateWriters {
@@ -126,13 +126,7 @@ impl LateWriters {
             own_prefix,
             reliable: reliable.into_iter().collect(),
             due: Vec::new(),
-            sent: 0,
         }
-    }
-
-    /// How many ACKNACKs the node has sent in its readers' names.
-    pub fn sent(&self) -> u64 {
-        self.sent
     }
 
     /// Whether ACKNACKs wait to be sent (then call [`Self::flush`] within a few ms).
@@ -151,11 +145,10 @@ impl LateWriters {
             }
             let (_, message, to) = self.due.swap_remove(k);
             for to in to {
-                match socket.send_to(&message, to) {
-                    Ok(_) => self.sent += 1,
-                    Err(e) => log.throttled("late_writer_send", std::time::Duration::from_secs(10), LogLevel::Debug, &format!(
+                if let Err(e) = socket.send_to(&message, to) {
+                    log.throttled("late_writer_send", Duration::from_secs(10), LogLevel::Debug, &format!(
                         "a repair request to a new writer at {to} was not sent: {e}"
-                    )),
+                    ));
                 }
             }
         }
