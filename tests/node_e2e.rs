@@ -98,7 +98,7 @@ fn a_burst_of_young_wrenches_is_allocated_in_full_and_old_ones_are_skipped_and_c
     let ns = unique_ns("backlog");
     let node = start(&ns, &[]);
     let mut p = Probe::new(&ns, qos());
-    let mut burst_from = |p: &mut Probe, base: i32| -> (usize, u64) {
+    let burst_from = |p: &mut Probe, base: i32| -> (usize, u64) {
         let first = paper_wrench(base, UKWIAL_FRAME);
         p.command_for(&first, "no thrust_command for the wrench before the burst");
         let before = p.status_for(first.header.stamp, "no allocation_status for the wrench before the burst");
