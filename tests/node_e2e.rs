@@ -101,12 +101,20 @@ fn a_burst_of_young_wrenches_is_allocated_in_full_and_old_ones_are_skipped_and_c
     let burst_from = |p: &mut Probe, base: i32| -> (usize, u64) {
         let first = paper_wrench(base, UKWIAL_FRAME);
         p.command_for(&first, "no thrust_command for the wrench before the burst");
-        let before = p.status_for(first.header.stamp, "no allocation_status for the wrench before the burst");
-        let burst: Vec<WrenchStamped> = (1..=BURST).map(|k| paper_wrench(base + k, UKWIAL_FRAME)).collect();
+        let before = p.status_for(
+            first.header.stamp,
+            "no allocation_status for the wrench before the burst",
+        );
+        let burst: Vec<WrenchStamped> = (1..=BURST)
+            .map(|k| paper_wrench(base + k, UKWIAL_FRAME))
+            .collect();
         for m in &burst {
             p.wrench.publish(m.clone()).expect("publish");
         }
-        let last = p.status_for(burst[burst.len() - 1].header.stamp, "the burst's newest wrench was not allocated");
+        let last = p.status_for(
+            burst[burst.len() - 1].header.stamp,
+            "the burst's newest wrench was not allocated",
+        );
         p.pump();
         let answered = burst
             .iter()
@@ -116,14 +124,24 @@ fn a_burst_of_young_wrenches_is_allocated_in_full_and_old_ones_are_skipped_and_c
     };
     // Young: every wrench of the burst is allocated, none skipped.
     let (answered, skipped) = burst_from(&mut p, 3000);
-    assert_eq!((answered, skipped), (BURST as usize, 0), "(answered, skipped) of {BURST} young wrenches");
+    assert_eq!(
+        (answered, skipped),
+        (BURST as usize, 0),
+        "(answered, skipped) of {BURST} young wrenches"
+    );
     // Every waiting wrench older than 1 ns: only those the node took one by one are allocated;
     // every other one is counted.
     let r = p.set("wrench_max_age", ParameterValue::Double(1e-9));
     assert!(r.successful, "{}", r.reason);
     let (answered, skipped) = burst_from(&mut p, 4000);
-    eprintln!("a burst of {BURST} with wrench_max_age 1 ns: {answered} allocated, {skipped} skipped");
-    assert_eq!(answered as u64 + skipped, BURST as u64, "{answered} answered, {skipped} skipped of {BURST}");
+    eprintln!(
+        "a burst of {BURST} with wrench_max_age 1 ns: {answered} allocated, {skipped} skipped"
+    );
+    assert_eq!(
+        answered as u64 + skipped,
+        BURST as u64,
+        "{answered} answered, {skipped} skipped of {BURST}"
+    );
     // And the bound is validated like the file.
     let r = p.set("wrench_max_age", ParameterValue::Double(0.0));
     assert!(!r.successful);

@@ -38,18 +38,35 @@ mod tests {
     #[test]
     fn young_wrenches_are_all_allocated_however_many() {
         let now = 1_000 * MS;
-        let waiting: Vec<Option<i64>> = (0..50).map(|k| Some(now - 10 * MS + k * MS / 10)).collect();
+        let waiting: Vec<Option<i64>> =
+            (0..50).map(|k| Some(now - 10 * MS + k * MS / 10)).collect();
         assert_eq!(stale_prefix(&waiting, now, Duration::from_millis(20)), 0);
     }
 
     #[test]
     fn old_wrenches_are_skipped_but_never_the_newest() {
         let now = 1_000 * MS;
-        let waiting = [Some(now - 40 * MS), Some(now - 30 * MS), Some(now - 5 * MS), Some(now - MS)];
+        let waiting = [
+            Some(now - 40 * MS),
+            Some(now - 30 * MS),
+            Some(now - 5 * MS),
+            Some(now - MS),
+        ];
         assert_eq!(stale_prefix(&waiting, now, Duration::from_millis(20)), 2);
-        let all_old = [Some(now - 90 * MS), Some(now - 80 * MS), Some(now - 70 * MS)];
-        assert_eq!(stale_prefix(&all_old, now, Duration::from_millis(20)), 2, "the newest is kept");
-        assert_eq!(stale_prefix(&[Some(now - 900 * MS)], now, Duration::from_millis(20)), 0);
+        let all_old = [
+            Some(now - 90 * MS),
+            Some(now - 80 * MS),
+            Some(now - 70 * MS),
+        ];
+        assert_eq!(
+            stale_prefix(&all_old, now, Duration::from_millis(20)),
+            2,
+            "the newest is kept"
+        );
+        assert_eq!(
+            stale_prefix(&[Some(now - 900 * MS)], now, Duration::from_millis(20)),
+            0
+        );
         assert_eq!(stale_prefix(&[], now, Duration::from_millis(20)), 0);
     }
 
@@ -59,8 +76,15 @@ mod tests {
         let at_bound = [Some(now - 20 * MS), Some(now)];
         assert_eq!(stale_prefix(&at_bound, now, Duration::from_millis(20)), 0);
         let unknown = [None, Some(now - 90 * MS), Some(now)];
-        assert_eq!(stale_prefix(&unknown, now, Duration::from_millis(20)), 0, "a prefix only");
+        assert_eq!(
+            stale_prefix(&unknown, now, Duration::from_millis(20)),
+            0,
+            "a prefix only"
+        );
         // A receive time after now (another clock's step) is young.
-        assert_eq!(stale_prefix(&[Some(now + MS), Some(now)], now, Duration::from_millis(20)), 0);
+        assert_eq!(
+            stale_prefix(&[Some(now + MS), Some(now)], now, Duration::from_millis(20)),
+            0
+        );
     }
 }

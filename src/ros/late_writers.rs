@@ -52,10 +52,10 @@ use std::collections::HashSet;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
+use ros2_client::dds::rustdds::policy::Reliability;
 use ros2_client::dds::rustdds::{
     DomainParticipant, DomainParticipantStatusEvent, RTPSEntity, GUID,
 };
-use ros2_client::dds::rustdds::policy::Reliability;
 
 use super::log::{LogLevel, Logger};
 
@@ -65,7 +65,10 @@ pub const EPROSIMA_PREFIX: [u8; 2] = [0x01, 0x0f];
 const RUSTDDS_VENDOR: [u8; 2] = [0x01, 0x12];
 /// When the node's ACKNACKs go after the match, and their counts: above RustDDS's
 /// preemptive one (count 0).
-pub const NACK_AFTER: [(Duration, u32); 2] = [(Duration::from_millis(4), 1), (Duration::from_millis(40), 2)];
+pub const NACK_AFTER: [(Duration, u32); 2] = [
+    (Duration::from_millis(4), 1),
+    (Duration::from_millis(40), 2),
+];
 /// The length of [`nack_first_sample`]'s message: header 20, INFO_DST 16, ACKNACK 32.
 pub const MESSAGE_LEN: usize = 68;
 
@@ -74,7 +77,12 @@ pub const MESSAGE_LEN: usize = 68;
 /// participant, and an ACKNACK (little endian, final, base 1, one bit set, `count`).
 /// Layout: DDSI-RTPS 2.5, 8.3.3 (header), 9.4.5.3 (INFO_DST), 9.4.5.2 (ACKNACK), 9.4.2.6
 /// (SequenceNumberSet: the bitmap's first bit is the most significant).
-pub fn nack_first_sample(own_prefix: [u8; 12], reader: GUID, writer: GUID, count: u32) -> [u8; MESSAGE_LEN] {
+pub fn nack_first_sample(
+    own_prefix: [u8; 12],
+    reader: GUID,
+    writer: GUID,
+    count: u32,
+) -> [u8; MESSAGE_LEN] {
     let reader = reader.to_bytes();
     let writer = writer.to_bytes();
     let mut m = [0u8; MESSAGE_LEN];
@@ -117,12 +125,20 @@ pub struct LateWriters {
 
 impl LateWriters {
     /// Off (`enabled` false) for a secured participant.
-    pub fn new(participant: DomainParticipant, reliable: impl IntoIterator<Item = GUID>, enabled: bool) -> Self {
+    pub fn new(
+        participant: DomainParticipant,
+        reliable: impl IntoIterator<Item = GUID>,
+        enabled: bool,
+    ) -> Self {
         let mut own_prefix = [0u8; 12];
         own_prefix.copy_from_slice(&participant.guid().to_bytes()[..12]);
         LateWriters {
             participant,
-            socket: if enabled { UdpSocket::bind("0.0.0.0:0").ok() } else { None },
+            socket: if enabled {
+                UdpSocket::bind("0.0.0.0:0").ok()
+            } else {
+                None
+            },
             own_prefix,
             reliable: reliable.into_iter().collect(),
             due: Vec::new(),
@@ -146,9 +162,12 @@ impl LateWriters {
             let (_, message, to) = self.due.swap_remove(k);
             for to in to {
                 if let Err(e) = socket.send_to(&message, to) {
-                    log.throttled("late_writer_send", Duration::from_secs(10), LogLevel::Debug, &format!(
-                        "a repair request to a new writer at {to} was not sent: {e}"
-                    ));
+                    log.throttled(
+                        "late_writer_send",
+                        Duration::from_secs(10),
+                        LogLevel::Debug,
+                        &format!("a repair request to a new writer at {to} was not sent: {e}"),
+                    );
                 }
             }
         }
@@ -157,7 +176,11 @@ impl LateWriters {
     /// On a participant status event: a new Fast DDS writer matched by a reliable reader of
     /// the node gets the ACKNACKs, at each of its unicast locators, at [`NACK_AFTER`].
     pub fn on_event(&mut self, event: &DomainParticipantStatusEvent, now: Instant) {
-        let DomainParticipantStatusEvent::RemoteWriterMatched { local_reader, remote_writer } = event else {
+        let DomainParticipantStatusEvent::RemoteWriterMatched {
+            local_reader,
+            remote_writer,
+        } = event
+        else {
             return;
         };
         if self.socket.is_none() || !is_fast_dds(*remote_writer) {
@@ -173,7 +196,10 @@ impl LateWriters {
         };
         let topic = &writer.publication_topic_data.topic_name;
         let ours_reliable = self.reliable.contains(local_reader) || topic.starts_with("rq/");
-        let writer_reliable = matches!(writer.publication_topic_data.reliability, Some(Reliability::Reliable { .. }));
+        let writer_reliable = matches!(
+            writer.publication_topic_data.reliability,
+            Some(Reliability::Reliable { .. })
+        );
         if !ours_reliable || !writer_reliable {
             return;
         }
@@ -203,7 +229,10 @@ mod tests {
     #[test]
     fn the_message_is_an_rtps_nack_of_sequence_number_one() {
         let own = [0xaa; 12];
-        let reader = guid([0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0, 0, 0x12, 0x04]);
+        let reader = guid([
+            0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0xaa, 0, 0, 0x12,
+            0x04,
+        ]);
         let writer = guid([0x01, 0x0f, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 0, 0, 0x13, 0x03]);
         let m = nack_first_sample(own, reader, writer, 2);
         assert_eq!(&m[..8], b"RTPS\x02\x04\x01\x12");
@@ -215,7 +244,10 @@ mod tests {
         // ACKNACK: final and little endian, its length what follows its header.
         assert_eq!(m[36], 0x06);
         assert_eq!(m[37], 0x03);
-        assert_eq!(usize::from(u16::from_le_bytes([m[38], m[39]])), MESSAGE_LEN - 40);
+        assert_eq!(
+            usize::from(u16::from_le_bytes([m[38], m[39]])),
+            MESSAGE_LEN - 40
+        );
         assert_eq!(m[40..44], [0, 0, 0x12, 0x04]);
         assert_eq!(m[44..48], [0, 0, 0x13, 0x03]);
         let base = (i64::from(i32::from_le_bytes(m[48..52].try_into().unwrap())) << 32)

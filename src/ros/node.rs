@@ -24,6 +24,7 @@ use super::description::{self, StringMsg, Waiting};
 pub use super::entities::QOS_DEPTH;
 use super::entities::{publisher, ros_name, server, thruster_publishers, Shared};
 use super::error::NodeError;
+use super::late_writers::LateWriters;
 use super::log::{LogLevel, Logger};
 use super::msgs::{
     AllocationStatus, BatteryState, DiagnosticArray, Float64, KeyValue, ThrustCommand,
@@ -32,7 +33,6 @@ use super::msgs::{
 use super::names::NodeIdentity;
 use super::pacer::Pacer;
 use super::params::{self, ParamStore, SetOutcome};
-use super::late_writers::LateWriters;
 use super::participant::create_context;
 use super::reply_hold::{ClientReader, HeldReplies, HOLD_POLL};
 use super::reply_limit::{reply_topic, Replies};
@@ -83,7 +83,12 @@ fn wrench_qos() -> QosProfile {
 
 /// When this process received a taken sample, in ns since the epoch (`super::backlog`).
 fn received_ns<E>(taken: &Result<(WrenchStamped, MessageInfo), E>) -> Option<i64> {
-    taken.as_ref().ok()?.1.received_timestamp().map(|t| t.to_nanos())
+    taken
+        .as_ref()
+        .ok()?
+        .1
+        .received_timestamp()
+        .map(|t| t.to_nanos())
 }
 
 /// Now, in ns since the Unix epoch: the clock of RustDDS's receive times.

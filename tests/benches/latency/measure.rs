@@ -180,7 +180,13 @@ pub fn rate_scenarios(p: &mut Probe, s: Subject, tags: &mut Tags, rows: &mut Vec
         rows.push(row);
         if s == Subject::Node {
             // The same wrenches, timed at the node's achieved_wrench: the C++ peer's output.
-            rows.push(evaluate(&p.col, Subject::NodeAchieved, tag, &sends, &scenario));
+            rows.push(evaluate(
+                &p.col,
+                Subject::NodeAchieved,
+                tag,
+                &sends,
+                &scenario,
+            ));
         }
     }
 }

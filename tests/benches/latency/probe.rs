@@ -244,7 +244,11 @@ impl Probe {
         let mut achieved: Vec<Subscription<WrenchStamped>> = Vec::new();
         for ns in ["", "/cpp"] {
             let t = node
-                .create_topic(&topic_name(&format!("{ns}/achieved_wrench"))?, wrench_type(), &sub_qos)
+                .create_topic(
+                    &topic_name(&format!("{ns}/achieved_wrench"))?,
+                    wrench_type(),
+                    &sub_qos,
+                )
                 .map_err(|e| dds("topic achieved_wrench", &e))?;
             achieved.push(
                 node.create_subscription(&t, Some(sub_qos.clone()))
@@ -273,7 +277,14 @@ impl Probe {
         let receiver = thread::Builder::new()
             .name("probe-rx".into())
             .spawn(move || {
-                receive(spinner, [node_commands, peer_commands], [node_achieved, cpp_achieved], status, tx, stop_rx)
+                receive(
+                    spinner,
+                    [node_commands, peer_commands],
+                    [node_achieved, cpp_achieved],
+                    status,
+                    tx,
+                    stop_rx,
+                )
             })
             .map_err(|e| format!("probe: cannot start the receiver thread: {e}"))?;
 

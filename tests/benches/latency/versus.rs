@@ -40,7 +40,9 @@ const SLOWEST_LISTED: usize = 12;
 /// The rclcpp peer's binary and its environment script, from `LATENCY_CPP_VENV` (default
 /// `/tmp/rclcpp-venv`, where `tests/benches/rclcpp_peer/build.sh` puts it).
 fn cpp_peer() -> Result<(PathBuf, PathBuf), String> {
-    let venv = PathBuf::from(std::env::var("LATENCY_CPP_VENV").unwrap_or_else(|_| "/tmp/rclcpp-venv".into()));
+    let venv = PathBuf::from(
+        std::env::var("LATENCY_CPP_VENV").unwrap_or_else(|_| "/tmp/rclcpp-venv".into()),
+    );
     let bin = venv.join("bin/peer_alloc");
     if !bin.is_file() {
         return Err(format!(
@@ -102,8 +104,17 @@ pub fn run() -> Result<(), String> {
         }
         setup.ros_env(&mut cmd);
         let mut cpp = spawn("rclcpp peer (peer_alloc)", cmd, setup.log("rclcpp"))?;
-        let h = handshake(&mut probe, Subject::Cpp, tags.next(), PEER_UP_TIMEOUT, Some(&mut cpp))?;
-        println!("rclcpp peer answers wrenches (after {:.2} s)", h.as_secs_f64());
+        let h = handshake(
+            &mut probe,
+            Subject::Cpp,
+            tags.next(),
+            PEER_UP_TIMEOUT,
+            Some(&mut cpp),
+        )?;
+        println!(
+            "rclcpp peer answers wrenches (after {:.2} s)",
+            h.as_secs_f64()
+        );
         let mut rows = Vec::new();
         rate_scenarios(&mut probe, Subject::Cpp, &mut tags, &mut rows);
         cpp.check_alive()?;
@@ -167,17 +178,26 @@ fn render(out: &[Measured], notes: &[String], publish_errors: u64, t_all: Instan
     }
     let _ = writeln!(s, "\nnode / rclcpp peer, per round (median):");
     for scenario in ["400 Hz", "1 kHz"] {
-        for (node, what) in [(Subject::Node, "thrust_command"), (Subject::NodeAchieved, "achieved_wrench")] {
+        for (node, what) in [
+            (Subject::Node, "thrust_command"),
+            (Subject::NodeAchieved, "achieved_wrench"),
+        ] {
             let mut p50 = Vec::new();
             let mut p99 = Vec::new();
             let rounds = out.iter().map(|m| m.round).max().unwrap_or(0);
             for round in 1..=rounds {
                 let find = |s: Subject| {
                     out.iter()
-                        .find(|m| m.round == round && m.row.subject == s && m.row.scenario.starts_with(scenario))
+                        .find(|m| {
+                            m.round == round
+                                && m.row.subject == s
+                                && m.row.scenario.starts_with(scenario)
+                        })
                         .map(|m| &m.row)
                 };
-                let (Some(n), Some(c)) = (find(node), find(Subject::Cpp)) else { continue };
+                let (Some(n), Some(c)) = (find(node), find(Subject::Cpp)) else {
+                    continue;
+                };
                 if let Some(r) = ratio(n.p50, c.p50) {
                     p50.push(r);
                 }
@@ -185,7 +205,12 @@ fn render(out: &[Measured], notes: &[String], publish_errors: u64, t_all: Instan
                     p99.push(r);
                 }
             }
-            let list = |v: &[f64]| v.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ");
+            let list = |v: &[f64]| {
+                v.iter()
+                    .map(|r| format!("{r:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
             let _ = writeln!(
                 s,
                 "  {scenario}, node's {what}: p50 {} ({}), p99 {} ({})",
@@ -210,14 +235,28 @@ fn render(out: &[Measured], notes: &[String], publish_errors: u64, t_all: Instan
         slowest.sort_by(|a, b| b.1.cmp(&a.1));
         slowest.truncate(SLOWEST_LISTED);
         slowest.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let list: Vec<String> = slowest.iter().map(|(t, l)| format!("{t:.3}:{:.1}", l.as_secs_f64() * 1e3)).collect();
-        let _ = writeln!(s, "  round {} {} {}: {} over; {}", m.round, r.scenario, r.subject.label(), r.slow.len(), list.join(" "));
+        let list: Vec<String> = slowest
+            .iter()
+            .map(|(t, l)| format!("{t:.3}:{:.1}", l.as_secs_f64() * 1e3))
+            .collect();
+        let _ = writeln!(
+            s,
+            "  round {} {} {}: {} over; {}",
+            m.round,
+            r.scenario,
+            r.subject.label(),
+            r.slow.len(),
+            list.join(" ")
+        );
     }
     for n in notes {
         let _ = writeln!(s, "note: {n}");
     }
     if publish_errors > 0 {
-        let _ = writeln!(s, "note: {publish_errors} wrenches could not be published by the probe");
+        let _ = writeln!(
+            s,
+            "note: {publish_errors} wrenches could not be published by the probe"
+        );
     }
     let _ = writeln!(s, "total {:.1} s", t_all.elapsed().as_secs_f64());
     s
