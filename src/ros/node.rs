@@ -13,8 +13,7 @@ use ros2_client::rcl_interfaces::{
     SetParametersResponse,
 };
 use ros2_client::{
-    Context, Message, MessageInfo, MessageTypeName, Node, NodeName, NodeOptions, Parameter,
-    Publisher, RmwRequestId, Server, Subscription,
+    Context, MessageInfo, MessageTypeName, Node, NodeName, NodeOptions, Publisher, Subscription,
 };
 
 use super::args::{self, RosArgs};
@@ -32,20 +31,23 @@ use super::msgs::{
 };
 use super::names::NodeIdentity;
 use super::pacer::Pacer;
-use super::params::{self, ParamStore, SetOutcome};
+use super::params::{self, ParamStore};
 use super::participant::create_context;
-use super::reply_hold::{ClientReader, HeldReplies, HOLD_POLL};
-use super::reply_limit::{reply_topic, Replies};
+use super::reply_hold::{HeldReplies, HOLD_POLL};
+use super::reply_limit::Replies;
 use super::security::Decision;
-use super::services::{Clients, Form, Incoming, Reply, Request};
+use super::services::{Clients, Request};
 use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::writers::{Sample, WrenchWriters};
 use super::Network;
 use crate::config::{Config, ConfigError};
 use crate::params::ParamMap;
+use param_calls::{apply, requested, respond, ParamServer};
 
 /// The parameter that switches the node's time to `/clock`.
+mod param_calls;
+
 const USE_SIM_TIME: &str = crate::config::docs::USE_SIM_TIME.name;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
@@ -508,8 +510,7 @@ async fn serve(
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
     let mut backlog: Vec<Sample> = Vec::with_capacity(WRENCH_QUEUE + 1);
-    // Each sample's receive time (ns since the epoch), and the wrenches' alone.
-    let mut received: Vec<Option<i64>> = Vec::with_capacity(WRENCH_QUEUE + 1);
+    // The waiting wrenches' receive times (ns since the epoch), oldest first.
     let mut wrench_received: Vec<Option<i64>> = Vec::with_capacity(WRENCH_QUEUE + 1);
     // Bounds the allocation rate, and with it the memory RustDDS holds (see `super::pacer`).
     let mut pacer = Pacer::for_node(started);
@@ -528,33 +529,28 @@ async fn serve(
                 // the newest) is skipped and counted (`super::backlog`). Either way the last
                 // command is for the newest wrench.
                 backlog.clear();
-                received.clear();
-                // Each sample is sorted by its writer's type first (`super::writers`).
-                received.push(received_ns(&sample));
-                backlog.push(writers.sort(sample));
-                loop {
-                    match wrench_sub.take() {
-                        Ok(Some(taken)) => {
-                            received.push(taken.1.received_timestamp().map(|t| t.to_nanos()));
-                            backlog.push(writers.sort(Ok::<_, String>(taken)));
-                        }
-                        Ok(None) => break,
-                        Err(e) => {
-                            received.push(None);
-                            backlog.push(writers.sort(Err(e)));
-                        }
+                wrench_received.clear();
+                // Each sample is sorted by its writer's type first (`super::writers`); the
+                // skipping counts wrenches only, so their receive times alone are kept: every
+                // undecodable or refused sample is counted as rejected, and never hides a
+                // wrench queued before it.
+                let mut taken = Some(sample);
+                while let Some(t) = taken.take().or_else(|| match wrench_sub.take() {
+                    Ok(Some(t)) => Some(Ok(t)),
+                    Ok(None) => None,
+                    Err(e) => Some(Err(e)),
+                }) {
+                    let at = received_ns(&t);
+                    let sorted = writers.sort(t);
+                    if matches!(sorted, Sample::Wrench(_)) {
+                        wrench_received.push(at);
                     }
+                    backlog.push(sorted);
                 }
                 let Some(sup) = sup.as_mut() else {
                     log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, messages::WRENCH_IGNORED_WAITING);
                     continue;
                 };
-                // The skipping counts wrenches only: every undecodable or refused sample is
-                // counted as rejected, and never hides a wrench queued before it.
-                wrench_received.clear();
-                wrench_received.extend(
-                    backlog.iter().zip(&received).filter(|(s, _)| matches!(s, Sample::Wrench(_))).map(|(_, r)| *r),
-                );
                 let max_age = Duration::try_from_secs_f64(sup.vehicle().settings().wrench_max_age).unwrap_or(Duration::MAX);
                 let skip = stale_prefix(&wrench_received, unix_now_ns(), max_age);
                 let mut nth = 0;
@@ -705,92 +701,4 @@ async fn serve(
     log.log(LogLevel::Info, "shutting down: zero thrust commanded");
     smol::Timer::after(SHUTDOWN_FLUSH).await;
     Ok(())
-}
-
-/// A parameter server: both service mappings on one reader and one writer (`super::services`).
-type ParamServer<Req, Resp> = Server<Incoming<Req>, Reply<Resp>>;
-
-/// Sends a parameter-service reply in its client's form once the client's reply reader is
-/// matched ([`super::reply_hold`]), first warning (once per process) when it is larger than
-/// RustDDS sends unfragmented to the client, which then never receives it
-/// ([`super::reply_limit`]).
-#[allow(clippy::too_many_arguments)]
-fn respond<'a, Req: 'static, Resp: Message + 'static>(
-    srv: &'a ParamServer<Req, Resp>,
-    (id, form, client_id): (RmwRequestId, Form, Option<Vec<u8>>),
-    reply: Resp,
-    service: &'static str,
-    fqn: &str,
-    pending: &mut HeldReplies<'a>,
-    replies: &mut Replies,
-    log: &mut Logger,
-) {
-    let client = ClientReader::of(&id, client_id.as_deref());
-    let reply = Reply::new(form, reply);
-    let send = move |replies: &mut Replies, log: &mut Logger| {
-        if let Some(warning) = replies.check(service, &id, &reply) {
-            log.log(LogLevel::Warn, &warning);
-        }
-        report(srv.send_response(id, reply), service, log);
-    };
-    pending.offer(
-        Instant::now(),
-        client,
-        reply_topic(fqn, service),
-        send,
-        replies,
-        log,
-    );
-}
-
-fn requested(req: SetParametersRequest) -> Vec<(String, ros2_client::ParameterValue)> {
-    req.parameter
-        .into_iter()
-        .map(|p| {
-            let p = Parameter::from(p);
-            (p.name, p.value)
-        })
-        .collect()
-}
-
-/// Swaps in an accepted configuration, mirrors changed values into ros2-client's store
-/// (which publishes /parameter_events), logs, and converts the results for the wire.
-fn apply(
-    outcome: SetOutcome<Vehicle>,
-    sup: Option<&mut Supervisor>,
-    node: &mut Node,
-    clock: &mut RosClock,
-    pubs: &Publishers,
-    log: &mut Logger,
-) -> Vec<ros2_client::parameters::raw::SetParametersResult> {
-    let SetOutcome {
-        results,
-        accepted,
-        changed,
-    } = outcome;
-    for (name, value) in &changed {
-        if let Err(e) = node.set_parameter(name, params::to_ros(value)) {
-            log.log(
-                LogLevel::Debug,
-                &format!("parameter event for {name} not published: {e}"),
-            );
-        }
-        log.log(LogLevel::Info, &format!("parameter {name} set to {value}"));
-        if let (USE_SIM_TIME, crate::params::ParamValue::Bool(on)) = (name.as_str(), value) {
-            if let Err(e) = clock.set_use_sim_time(node, *on) {
-                log.log(LogLevel::Error, &format!("use_sim_time {on}: {e}"));
-            }
-        }
-    }
-    for reason in results.iter().filter_map(|r| r.as_ref().err()) {
-        log.log(
-            LogLevel::Warn,
-            &format!("parameter change refused: {reason}"),
-        );
-    }
-    if let (Some(vehicle), Some(sup)) = (accepted, sup) {
-        let out = sup.reconfigure(vehicle, Instant::now(), clock.now());
-        pubs.publish(out, log);
-    }
-    results.into_iter().map(Into::into).collect()
 }
