@@ -764,3 +764,171 @@ fn the_battery_voltage_moves_the_limits_and_the_current_budget_holds_live() {
     assert!(value("battery_refused_count").parse::<u64>().unwrap() >= 4);
     node.shutdown().expect("clean shutdown");
 }
+
+/// `realtime_priority` and `cpu_affinity`: the node's threads (RustDDS's too) run under
+/// SCHED_FIFO on the CPUs asked for, and `/diagnostics` says so; where the system refuses
+/// (no CAP_SYS_NICE, no rtprio limit: `setpriv` drops the capability), the node says why in
+/// its log and runs ordinarily scheduled, allocating as before.
+#[test]
+fn realtime_scheduling_is_applied_to_every_dds_thread_or_refused_with_the_reason() {
+    let granted = Command::new("chrt")
+        .args(["-f", "20", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    run_scheduled("rt", 3101, granted, None);
+    // Without CAP_SYS_NICE (root keeps it otherwise) and with `ulimit -r` 0: refused.
+    if granted {
+        run_scheduled(
+            "rtrefused",
+            3102,
+            false,
+            Some(&["setpriv", "--bounding-set", "-sys_nice", "--"]),
+        );
+    }
+}
+
+fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&str]>) {
+    let ns = unique_ns(name);
+    let log_path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{ns}.log"));
+    let log_file = std::fs::File::create(&log_path).expect("create the binary's log file");
+    let mut cmd = binary();
+    cmd.args(node_args(
+        &ns,
+        &[
+            "-p",
+            "realtime_priority:=20",
+            "-p",
+            "cpu_affinity:=[0]",
+            "--log-level",
+            "info",
+        ],
+    ));
+    if let Some(prefix) = prefix {
+        let mut wrapped = Command::new(prefix[0]);
+        wrapped
+            .args(&prefix[1..])
+            .arg(cmd.get_program())
+            .args(cmd.get_args());
+        for (k, v) in cmd.get_envs() {
+            match v {
+                Some(v) => wrapped.env(k, v),
+                None => wrapped.env_remove(k),
+            };
+        }
+        cmd = wrapped;
+    }
+    let mut child = cmd
+        .stdout(Stdio::null())
+        .stderr(log_file)
+        .spawn()
+        .expect("start the binary");
+    let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
+    let mut p = Probe::new(&ns, qos());
+    let msg = paper_wrench(stamp_sec, UKWIAL_FRAME);
+    let cmd = p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
+        p.commands.latest(msg.header.stamp)
+    });
+    let Some(cmd) = cmd else {
+        let _ = child.kill();
+        panic!("the binary never answered a wrench; its log:\n{}", log());
+    };
+    assert!(close(&cmd.thrust, &PAPER_THRUST, PAPER_TOL_N));
+    let one_cpu = std::thread::available_parallelism().map_or(true, |n| n.get() == 1);
+    let cpus = if one_cpu { "any CPU" } else { "CPUs [0]" };
+    let expected = if granted {
+        format!("SCHED_FIFO 20, {cpus}")
+    } else {
+        format!("SCHED_OTHER, {cpus}")
+    };
+    let seen = p.until(
+        None,
+        Duration::from_secs(4),
+        "no /diagnostics with a scheduling value",
+        |p| {
+            p.diagnostics
+                .got
+                .iter()
+                .flat_map(|(_, a)| a.status.iter())
+                .flat_map(|s| s.values.iter())
+                .find(|kv| kv.key == ros::node::SCHEDULING_KEY)
+                .map(|kv| kv.value.clone())
+        },
+    );
+    // In the loopback tier the child is the node itself: every DDS thread is checked.
+    let comm = std::fs::read_to_string(format!("/proc/{}/comm", child.id())).unwrap_or_default();
+    let mut threads = Vec::new();
+    if comm.trim() == "thrust_allocato" {
+        for t in std::fs::read_dir(format!("/proc/{}/task", child.id()))
+            .expect("tasks")
+            .flatten()
+        {
+            let name = std::fs::read_to_string(t.path().join("comm")).unwrap_or_default();
+            let stat = std::fs::read_to_string(t.path().join("stat")).unwrap_or_default();
+            // Fields after the ")": state is 3rd; rt_priority is field 40, policy 41.
+            let fields: Vec<&str> = stat
+                .rsplit_once(')')
+                .map_or("", |(_, r)| r)
+                .split_whitespace()
+                .collect();
+            let (prio, policy) = (fields.get(37).copied(), fields.get(38).copied());
+            let status = std::fs::read_to_string(t.path().join("status")).unwrap_or_default();
+            let allowed = status
+                .lines()
+                .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+                .unwrap_or("")
+                .trim()
+                .to_string();
+            threads.push((
+                name.trim().to_string(),
+                prio.map(str::to_string),
+                policy.map(str::to_string),
+                allowed,
+            ));
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(seen, expected, "diagnostics scheduling; log:\n{}", log());
+    if granted {
+        assert!(
+            log().contains(&format!("scheduling: {expected}")),
+            "{}",
+            log()
+        );
+    } else {
+        let l = log();
+        assert!(
+            l.contains("realtime_priority 20 not applied: SCHED_FIFO refused"),
+            "{l}"
+        );
+        assert!(l.contains("CAP_SYS_NICE"), "{l}");
+    }
+    if !threads.is_empty() {
+        let dds: Vec<_> = threads
+            .iter()
+            .filter(|t| t.0.starts_with("RustDDS"))
+            .collect();
+        assert!(dds.len() >= 2, "RustDDS's threads not found: {threads:?}");
+        for t in dds
+            .iter()
+            .copied()
+            .chain(threads.iter().filter(|t| t.0 == "thrust_allocato"))
+        {
+            let (policy, prio) = if granted { ("1", "20") } else { ("0", "0") };
+            assert_eq!(
+                (t.2.as_deref(), t.1.as_deref()),
+                (Some(policy), Some(prio)),
+                "{t:?} of {threads:?}"
+            );
+            if !one_cpu {
+                assert_eq!(t.3, "0", "{t:?}");
+            }
+        }
+        // The signal thread was made before: it keeps the process's scheduling.
+        let signals = threads
+            .iter()
+            .find(|t| t.0 == "signals")
+            .expect("the signal thread");
+        assert_eq!(signals.2.as_deref(), Some("0"), "{signals:?}");
+    }
+}

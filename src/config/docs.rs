@@ -15,9 +15,11 @@ pub enum ParamDefault {
     /// No default value; the text says whether and when the key is needed.
     None(&'static str),
     Bool(bool),
+    Int(i64),
     Double(f64),
     Str(&'static str),
     Strings(&'static [&'static str]),
+    Ints(&'static [i64]),
 }
 
 impl ParamDefault {
@@ -26,6 +28,8 @@ impl ParamDefault {
         match *self {
             ParamDefault::None(_) => None,
             ParamDefault::Bool(b) => Some(ParamValue::Bool(b)),
+            ParamDefault::Int(i) => Some(ParamValue::Integer(i)),
+            ParamDefault::Ints(v) => Some(ParamValue::IntegerArray(v.to_vec())),
             ParamDefault::Double(d) => Some(ParamValue::Double(d)),
             ParamDefault::Str(s) => Some(ParamValue::String(s.to_string())),
             ParamDefault::Strings(v) => Some(ParamValue::StringArray(
@@ -41,6 +45,11 @@ impl fmt::Display for ParamDefault {
         match self {
             ParamDefault::None(text) => f.write_str(text),
             ParamDefault::Bool(b) => write!(f, "{b}"),
+            ParamDefault::Int(i) => write!(f, "{i}"),
+            ParamDefault::Ints(v) => {
+                let items: Vec<String> = v.iter().map(i64::to_string).collect();
+                write!(f, "[{}]", items.join(", "))
+            }
             ParamDefault::Double(d) => write!(f, "{d:?}"),
             ParamDefault::Str("") => f.write_str("\"\""),
             ParamDefault::Str(s) => f.write_str(s),
@@ -118,7 +127,7 @@ impl ParamDoc {
     }
 }
 
-use ParamDefault::{Bool, Double, None as NoDefault, Str, Strings};
+use ParamDefault::{Bool, Double, Int, Ints, None as NoDefault, Str, Strings};
 
 pub const METHOD: ParamDoc = doc(
     "method",
@@ -183,6 +192,13 @@ pub const WRENCH_MAX_AGE: ParamDoc = doc(
 pub const PUBLISH_THRUSTER_TOPICS: ParamDoc = doc("publish_thruster_topics", "bool", "", Bool(false), "node: also publish thrusters/<name>/cmd_thrust (std_msgs/Float64, N), the gz-sim Thruster plugin convention", true);
 pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), "node: stamp the node's own messages (diagnostics, idle and watchdog commands) with /clock (rosgraph_msgs/Clock) instead of the system clock, 0 until the first /clock; the watchdog and rate limits keep wall-clock time", false);
 
+/// Highest SCHED_FIFO priority Linux grants (`sched_get_priority_max(SCHED_FIFO)`).
+pub const MAX_REALTIME_PRIORITY: i64 = 99;
+/// CPUs an affinity mask can name (glibc's `CPU_SETSIZE`).
+pub const MAX_CPUS: i64 = 1024;
+pub const REALTIME_PRIORITY: ParamDoc = doc("realtime_priority", "integer", "", Int(0), "node: run the node's threads (its loop and RustDDS's) under SCHED_FIFO at this priority, so that a wrench is allocated as soon as it arrives instead of waiting behind ordinary processes for a core; needs CAP_SYS_NICE or an rtprio limit (ulimit -r) at least this high, else a warning and ordinary scheduling (/diagnostics scheduling says which); 0 = off; [0, 99]", true).bounded(range(0.0, MAX_REALTIME_PRIORITY as f64));
+pub const CPU_AFFINITY: ParamDoc = doc("cpu_affinity", "integer array", "", Ints(&[]), "node: the CPUs (numbered from 0) the node's threads may run on, e.g. [1] to keep them off a core that other work uses; a CPU that is not online is a warning and no affinity; [] = any CPU; each in [0, 1023]", true);
+
 pub const SUPPLY_VOLTAGE: ParamDoc = doc("supply_voltage", "double", "V", Double(16.0), "the supply voltage measured curves are evaluated at when no battery_state message says otherwise (a tether-powered vehicle; before the first good message); outside a curve's tables, the nearest table (with a warning); (0, 1000]", false).bounded(range(0.0, 1000.0));
 pub const MAX_CURRENT: ParamDoc = doc("max_current", "double", "A", Double(0.0), "budget for the total current of the enabled thrusters (their measured curves' current at the commanded thrust and the voltage); every method keeps within it (qp: exactly, as a constraint; the others: the thrust scaled to it); needs a measured curve on every enabled thruster; 0 = off; >= 0", false).bounded(range(0.0, f64::MAX));
 pub const DEADBAND_POLICY: ParamDoc = doc("deadband", "string", "", Str("ignore"), "a thrust inside a thruster's dead band: ignore (it gives 0 N, and the achieved wrench and status dead_band say so) | nullspace (it goes to 0 N and the other thrusters take its part along the null space of T, the wrench unchanged, with a hysteresis; where they cannot, as ignore)", false);
@@ -213,6 +229,8 @@ pub const PARAMETERS: &[ParamDoc] = &[
     WRENCH_MAX_AGE,
     PUBLISH_THRUSTER_TOPICS,
     USE_SIM_TIME,
+    REALTIME_PRIORITY,
+    CPU_AFFINITY,
     SUPPLY_VOLTAGE,
     MAX_CURRENT,
     DEADBAND_POLICY,

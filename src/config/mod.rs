@@ -92,6 +92,24 @@ pub struct NodeSettings {
     pub voltage_filter: f64,
     pub publish_thruster_topics: bool,
     pub use_sim_time: bool,
+    pub scheduling: Scheduling,
+}
+
+/// How the node's threads are scheduled: `realtime_priority` and `cpu_affinity`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Scheduling {
+    /// SCHED_FIFO priority, 1 to 99; 0 = ordinary scheduling.
+    pub realtime_priority: u8,
+    /// The CPUs the threads may run on, each once; empty = any.
+    pub cpu_affinity: Vec<usize>,
+}
+
+impl Scheduling {
+    /// The two keys alone, validated as [`Config::from_params`] does: for a node that has no
+    /// vehicle yet (`use_robot_description`).
+    pub fn from_params(map: &ParamMap) -> Result<Scheduling, ConfigError> {
+        read::read_scheduling(&mut reader::Reader::new(map))
+    }
 }
 
 /// How strictly [`Config::from_params_with`] checks that the thrusters control every DOF.
@@ -267,6 +285,15 @@ impl Config {
             P::Bool(self.node.publish_thruster_topics),
         );
         m.insert("use_sim_time".into(), P::Bool(self.node.use_sim_time));
+        let sched = &self.node.scheduling;
+        m.insert(
+            "realtime_priority".into(),
+            P::Integer(i64::from(sched.realtime_priority)),
+        );
+        m.insert(
+            "cpu_affinity".into(),
+            P::IntegerArray(sched.cpu_affinity.iter().map(|&c| c as i64).collect()),
+        );
         m.insert(
             "thruster_names".into(),
             P::StringArray(self.thrusters.iter().map(|t| t.name.clone()).collect()),
@@ -509,9 +536,10 @@ mod tests {
         }
         // method, dofs, urdf_file, use_robot_description, the 3 urdf.* keys, saturation,
         // 6 priorities, svd_floor, body_frame, wrench_timeout, wrench_max_age,
-        // publish_thruster_topics, use_sim_time, supply_voltage, max_current, deadband,
-        // battery_timeout, voltage_filter; weight, enabled, max_rate, curve.
-        assert_eq!(checked, 29);
+        // publish_thruster_topics, use_sim_time, realtime_priority, cpu_affinity,
+        // supply_voltage, max_current, deadband, battery_timeout, voltage_filter; weight,
+        // enabled, max_rate, curve.
+        assert_eq!(checked, 31);
         assert_eq!(config.method, Method::Wls);
         assert_eq!(config.node.wrench_timeout, 0.5);
     }

@@ -12,7 +12,7 @@ use super::reader::Reader;
 use super::thrusters::{read_curve, read_thruster};
 use super::{
     Config, ConfigError, DeadbandPolicy, DescriptionSource, Method, NodeSettings, SaturationPolicy,
-    MAX_DOF_PRIORITY, MAX_THRUSTERS,
+    Scheduling, MAX_DOF_PRIORITY, MAX_THRUSTERS,
 };
 use crate::dof::Dof;
 use crate::params::{fmt_num, ParamMap, ParamValue};
@@ -300,6 +300,49 @@ fn read_node_settings(r: &mut Reader<'_>) -> Result<NodeSettings, ConfigError> {
         publish_thruster_topics: r
             .bool_or("publish_thruster_topics", &docs::PUBLISH_THRUSTER_TOPICS)?,
         use_sim_time: r.bool_or("use_sim_time", &docs::USE_SIM_TIME)?,
+        scheduling: read_scheduling(r)?,
+    })
+}
+
+/// `realtime_priority` and `cpu_affinity`.
+pub(super) fn read_scheduling(r: &mut Reader<'_>) -> Result<Scheduling, ConfigError> {
+    let priority = r.i64_or("realtime_priority", &docs::REALTIME_PRIORITY)?;
+    let realtime_priority = u8::try_from(priority)
+        .ok()
+        .filter(|&p| i64::from(p) <= docs::MAX_REALTIME_PRIORITY)
+        .ok_or_else(|| {
+            ConfigError::invalid(
+                "realtime_priority",
+                priority,
+                format!(
+                    "must be 0 (off) or a SCHED_FIFO priority from 1 to {}",
+                    docs::MAX_REALTIME_PRIORITY
+                ),
+            )
+        })?;
+    let cpus = r.i64s_or("cpu_affinity", &docs::CPU_AFFINITY)?;
+    let mut cpu_affinity = Vec::with_capacity(cpus.len());
+    for cpu in cpus {
+        let Some(c) = usize::try_from(cpu)
+            .ok()
+            .filter(|&c| (c as i64) < docs::MAX_CPUS)
+        else {
+            return Err(ConfigError::invalid(
+                "cpu_affinity",
+                cpu,
+                format!(
+                    "must be a CPU number from 0 to {} ([] = any CPU)",
+                    docs::MAX_CPUS - 1
+                ),
+            ));
+        };
+        if !cpu_affinity.contains(&c) {
+            cpu_affinity.push(c);
+        }
+    }
+    Ok(Scheduling {
+        realtime_priority,
+        cpu_affinity,
     })
 }
 

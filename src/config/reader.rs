@@ -47,6 +47,24 @@ fn to_bool(key: &str, v: &ParamValue) -> Result<bool, ConfigError> {
     }
 }
 
+fn to_i64(key: &str, v: &ParamValue) -> Result<i64, ConfigError> {
+    match v {
+        ParamValue::Integer(i) => Ok(*i),
+        v => Err(wrong(key, v, "a whole number (integer)")),
+    }
+}
+
+/// A list of integers; an empty list of any type (YAML `[]` cannot say which) is one too.
+fn to_i64s(key: &str, v: &ParamValue) -> Result<Vec<i64>, ConfigError> {
+    match v {
+        ParamValue::IntegerArray(i) => Ok(i.clone()),
+        ParamValue::StringArray(a) if a.is_empty() => Ok(Vec::new()),
+        ParamValue::DoubleArray(a) if a.is_empty() => Ok(Vec::new()),
+        ParamValue::BoolArray(a) if a.is_empty() => Ok(Vec::new()),
+        v => Err(wrong(key, v, "a list of whole numbers (integer array)")),
+    }
+}
+
 fn to_str<'v>(key: &str, v: &'v ParamValue) -> Result<&'v str, ConfigError> {
     match v {
         ParamValue::String(s) => Ok(s),
@@ -127,6 +145,14 @@ impl<'a> Reader<'a> {
             key: key.into(),
             hint: hint.into(),
         })
+    }
+
+    pub(super) fn i64_or(&mut self, key: &str, doc: &ParamDoc) -> Result<i64, ConfigError> {
+        to_i64(key, &self.value_or_default(key, doc)?)
+    }
+
+    pub(super) fn i64s_or(&mut self, key: &str, doc: &ParamDoc) -> Result<Vec<i64>, ConfigError> {
+        to_i64s(key, &self.value_or_default(key, doc)?)
     }
 
     pub(super) fn bool_or(&mut self, key: &str, doc: &ParamDoc) -> Result<bool, ConfigError> {

@@ -64,6 +64,7 @@ pub mod params;
 pub mod participant;
 pub mod reply_hold;
 pub mod reply_limit;
+pub mod sched;
 pub mod security;
 pub mod services;
 pub mod supervisor;

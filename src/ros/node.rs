@@ -35,13 +35,14 @@ use super::params::{self, ParamStore};
 use super::participant::create_context;
 use super::reply_hold::{HeldReplies, HOLD_POLL};
 use super::reply_limit::Replies;
+use super::sched::{self, Applied};
 use super::security::Decision;
 use super::services::{Clients, Request};
 use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::writers::{Sample, WrenchWriters};
 use super::Network;
-use crate::config::{Config, ConfigError};
+use crate::config::{Config, ConfigError, Scheduling};
 use crate::params::ParamMap;
 use param_calls::{apply, requested, respond, ParamServer};
 
@@ -56,6 +57,9 @@ pub const TICK_PERIOD: Duration = Duration::from_millis(20);
 /// The `/diagnostics` value counting parameter-service requests that decoded in neither
 /// service mapping (`super::services`).
 pub const UNDECODABLE_REQUESTS_KEY: &str = "undecodable_request_count";
+
+/// The `/diagnostics` value saying how the node's threads are scheduled (`super::sched`).
+pub const SCHEDULING_KEY: &str = "scheduling";
 
 /// Period of `/diagnostics`.
 pub const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
@@ -112,6 +116,8 @@ pub struct Plan {
     /// SROS2: how the participant is secured (`Off` unless [`super::run`] reads the
     /// environment), and a permissive fall-back to warn about.
     pub security: Decision,
+    /// `realtime_priority` and `cpu_affinity` (`super::sched`).
+    pub scheduling: Scheduling,
 }
 
 /// Fully qualified names of the node's topics, after remapping.
@@ -156,6 +162,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
     let args = args::parse(argv)?;
     let id = NodeIdentity::from_args(&args).map_err(NodeError::Name)?;
     let map = vehicle::startup_params(&args, &id)?;
+    let scheduling = Scheduling::from_params(&map).map_err(|e| NodeError::config(e, &args))?;
     let vehicle = match Config::from_params(&map) {
         Err(ConfigError::NoDescription) => None,
         Err(e) => return Err(NodeError::config(e, &args)),
@@ -191,6 +198,7 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
         startup: map,
         topics,
         security: Decision::default(),
+        scheduling,
     })
 }
 
@@ -221,17 +229,19 @@ impl Publishers {
             }
             report(self.command.publish(Shared(cmd)), "thrust_command", log);
         }
-        if let Some(status) = out.status {
-            report(
-                self.status.publish(Shared(status)),
-                "allocation_status",
-                log,
-            );
-        }
+        // Then what a controller watches (achieved_wrench), then the diagnostics (status):
+        // RustDDS sends in this order, so each waits only behind the more urgent ones.
         if let Some(achieved) = out.achieved {
             report(
                 self.achieved.publish(Shared(achieved)),
                 "achieved_wrench",
+                log,
+            );
+        }
+        if let Some(status) = out.status {
+            report(
+                self.status.publish(Shared(status)),
+                "allocation_status",
                 log,
             );
         }
@@ -305,6 +315,8 @@ pub fn run(
     stop: smol::channel::Receiver<()>,
     ready: impl FnOnce(Result<(), NodeError>),
 ) -> Result<(), NodeError> {
+    // Before the participant exists: its threads inherit the scheduling.
+    let scheduled = sched::apply(&plan.scheduling);
     let setup = start(plan, network);
     let (plan, context, mut node, mut log, declared) = match setup {
         Ok(s) => s,
@@ -314,11 +326,21 @@ pub fn run(
         }
     };
     let mut ready = Some(ready);
+    let asked = plan.scheduling != Scheduling::default();
+    match &scheduled.warning {
+        Some(w) => log.log(LogLevel::Warn, w),
+        None if asked => log.log(
+            LogLevel::Info,
+            &format!("scheduling: {}", scheduled.summary),
+        ),
+        None => {}
+    }
     let result = smol::block_on(serve(
         plan,
         &context,
         &mut node,
         &mut log,
+        &scheduled,
         ParamStore::new(declared),
         &stop,
         &mut ready,
@@ -334,6 +356,7 @@ async fn serve(
     context: &Context,
     node: &mut Node,
     log: &mut Logger,
+    scheduled: &Applied,
     mut store: ParamStore,
     stop: &smol::channel::Receiver<()>,
     ready: &mut Option<impl FnOnce(Result<(), NodeError>)>,
@@ -345,6 +368,7 @@ async fn serve(
         startup,
         topics,
         security,
+        scheduling: _,
     } = plan;
     let fqn = id.fully_qualified_name();
     let mut replies = Replies::new(context.domain_participant(), &fqn);
@@ -647,6 +671,10 @@ async fn serve(
                         s.values.push(KeyValue {
                             key: UNDECODABLE_REQUESTS_KEY.into(),
                             value: clients.undecodable().to_string(),
+                        });
+                        s.values.push(KeyValue {
+                            key: SCHEDULING_KEY.into(),
+                            value: scheduled.summary.clone(),
                         });
                     }
                     report(pubs.diagnostics.publish(diag), "/diagnostics", log);

@@ -199,8 +199,8 @@ impl ParamStore {
                         } else {
                             ""
                         };
-                        // A range is published for a double only (every ranged parameter is one).
-                        let range = doc.range.filter(|_| matches!(value, ParamValue::Double(_)));
+                        // A range is published for a number only.
+                        let range = doc.range.filter(|_| matches!(value, ParamValue::Double(_) | ParamValue::Integer(_)));
                         (
                             ros_type_code(value),
                             format!("{}{unit}. Default: {}.{ro}", doc.description, doc.default),
@@ -224,6 +224,7 @@ impl ParamStore {
                     read_only,
                     dynamic_typing: false,
                     floating_point_range: range
+                        .filter(|_| r#type != raw::ParameterType::INTEGER)
                         .map(|r| raw::FloatingPointRange {
                             from_value: r.from,
                             to_value: r.to,
@@ -231,7 +232,15 @@ impl ParamStore {
                         })
                         .into_iter()
                         .collect(),
-                    integer_range: Vec::new(),
+                    integer_range: range
+                        .filter(|_| r#type == raw::ParameterType::INTEGER)
+                        .map(|r| raw::IntegerRange {
+                            from_value: r.from as i64,
+                            to_value: r.to as i64,
+                            step: 1,
+                        })
+                        .into_iter()
+                        .collect(),
                 }
             })
             .collect()
@@ -280,7 +289,7 @@ impl ParamStore {
                     return Ok(false);
                 }
                 return Err(format!(
-                    "parameter `{name}` is read-only while the node runs (it defines the allocator layout); \
+                    "parameter `{name}` is read-only while the node runs (it is read when the node starts); \
                      change it in the params file and restart the node"
                 ));
             }

@@ -178,6 +178,12 @@ def test_descriptors_carry_ranges_and_the_default_in_the_description(h, allocato
         assert "Default: " in d[name].description, f"{name}: {d[name].description!r}"
     assert "Default: wls." in d["method"].description
     assert not d["method"].floating_point_range and not d["thrusters.hfl.enabled"].floating_point_range
+    # An integer parameter carries an integer range, step 1, and is read-only.
+    rt = p.describe("realtime_priority")[0]
+    assert rt.type == ParameterType.PARAMETER_INTEGER, rt
+    assert [(r.from_value, r.to_value, r.step) for r in rt.integer_range] == [(0, 99, 1)], rt
+    assert not rt.floating_point_range and rt.read_only, rt
+    assert "Default: 0." in rt.description, rt.description
 
 
 def test_todays_parameter_events_qos_and_type_hashes(h, allocator):

@@ -32,6 +32,12 @@ pub struct Setup {
     pub bin: &'static str,
     pub params: PathBuf,
     pub reader_qos: ReaderQos,
+    /// `LATENCY_RT`: every subject under SCHED_FIFO at this priority (the node by its
+    /// `realtime_priority`, the peers by `chrt -f`); the probe stays ordinary.
+    pub rt: Option<u8>,
+    /// `LATENCY_CPUS`: every subject on these CPUs (the node by its `cpu_affinity`, the
+    /// peers by `taskset -c`), e.g. `1`; the probe anywhere.
+    pub cpus: Option<Vec<usize>>,
 }
 
 impl Setup {
@@ -47,6 +53,35 @@ impl Setup {
             logs.display()
         );
         let reader_qos = ReaderQos::from_env()?;
+        let rt = match std::env::var("LATENCY_RT") {
+            Err(_) => None,
+            Ok(v) => Some(
+                v.parse::<u8>()
+                    .ok()
+                    .filter(|p| (1..=99).contains(p))
+                    .ok_or_else(|| {
+                        format!("LATENCY_RT={v}: expected a SCHED_FIFO priority, 1 to 99")
+                    })?,
+            ),
+        };
+        let cpus = match std::env::var("LATENCY_CPUS") {
+            Err(_) => None,
+            Ok(v) => Some(
+                v.split(',')
+                    .map(|c| c.trim().parse::<usize>())
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|_| {
+                        format!("LATENCY_CPUS={v}: expected CPU numbers, e.g. 1 or 0,1")
+                    })?,
+            ),
+        };
+        if let Some(c) = &cpus {
+            println!("subjects on CPUs {c:?} (LATENCY_CPUS; the node by cpu_affinity, the peers by taskset -c); the probe anywhere");
+        }
+        match rt {
+            Some(p) => println!("subjects under SCHED_FIFO {p} (LATENCY_RT; the node by realtime_priority, the peers by chrt -f); the probe ordinary"),
+            None => println!("subjects ordinarily scheduled (LATENCY_RT=<priority> for SCHED_FIFO)"),
+        }
         println!(
             "probe: wrench writers reliable keep-last 10; readers {} keep-last 1000 (LATENCY_READER_QOS)",
             reader_qos.label()
@@ -57,6 +92,8 @@ impl Setup {
             bin,
             params,
             reader_qos,
+            rt,
+            cpus,
         })
     }
 
@@ -68,6 +105,33 @@ impl Setup {
         }
     }
 
+    /// What a peer's `exec` is prefixed with: `chrt -f <priority>` under `LATENCY_RT`,
+    /// and `taskset -c <cpus>` under `LATENCY_CPUS`.
+    pub fn peer_exec(&self) -> String {
+        let mut prefix = self.rt.map_or(String::new(), |p| format!("chrt -f {p} "));
+        if let Some(c) = &self.cpus {
+            let list: Vec<String> = c.iter().map(usize::to_string).collect();
+            prefix = format!("taskset -c {} {prefix}", list.join(","));
+        }
+        prefix
+    }
+
+    /// The node's `-p` arguments for `LATENCY_RT` and `LATENCY_CPUS`.
+    pub fn node_args(&self) -> Vec<String> {
+        let mut args = Vec::new();
+        if let Some(p) = self.rt {
+            args.extend(["-p".to_string(), format!("realtime_priority:={p}")]);
+        }
+        if let Some(c) = &self.cpus {
+            let list: Vec<String> = c.iter().map(usize::to_string).collect();
+            args.extend([
+                "-p".to_string(),
+                format!("cpu_affinity:=[{}]", list.join(",")),
+            ]);
+        }
+        args
+    }
+
     pub fn log(&self, who: &str) -> PathBuf {
         self.logs
             .join(format!("latency-{}-{who}.log", std::process::id()))
@@ -77,7 +141,7 @@ impl Setup {
 /// The probe's floor: one hop between two participants of this process.
 pub fn hop_floor(p: &mut Probe, tags: &mut Tags, rows: &mut Vec<Row>) -> Result<(), String> {
     handshake(p, Subject::Hop, tags.next(), NODE_UP_TIMEOUT, None)?;
-    rate_scenarios(p, Subject::Hop, tags, rows);
+    rate_scenarios(p, Subject::Hop, None, tags, rows);
     Ok(())
 }
 
@@ -86,6 +150,7 @@ pub fn hop_floor(p: &mut Probe, tags: &mut Tags, rows: &mut Vec<Row>) -> Result<
 pub fn start_node(setup: &Setup, p: &mut Probe, tags: &mut Tags) -> Result<(Proc, u64), String> {
     let mut cmd = Command::new(setup.bin);
     cmd.args(["--ros-args", "--params-file"]).arg(&setup.params);
+    cmd.args(setup.node_args());
     setup.ros_env(&mut cmd);
     let seen = p.col.commands[0];
     let mut node = spawn("node (thrust_allocator)", cmd, setup.log("node"))?;
@@ -123,7 +188,7 @@ pub fn node_rates(
     tags: &mut Tags,
     rows: &mut Vec<Row>,
 ) -> Result<(u64, u64), String> {
-    rate_scenarios(p, Subject::Node, tags, rows);
+    rate_scenarios(p, Subject::Node, Some(node.pid()), tags, rows);
     node.check_alive()?;
     Ok((p.sent[0], rss_kb(node.pid())?.0))
 }
@@ -330,7 +395,7 @@ pub fn peer(
     let mut cmd = Command::new("bash");
     cmd.current_dir(repo(""))
         .arg("-c")
-        .arg(". tests/ros2/env.sh && exec \"$ROS2_VENV/bin/python\" tests/ros2/peer_node.py --params \"$1\" --ros-args -r __ns:=/bench")
+        .arg(format!(". tests/ros2/env.sh && exec {}\"$ROS2_VENV/bin/python\" tests/ros2/peer_node.py --params \"$1\" --ros-args -r __ns:=/bench", setup.peer_exec()))
         .arg("peer")
         .arg(&setup.params)
         .env("PYTHONDONTWRITEBYTECODE", "1");
@@ -351,7 +416,7 @@ pub fn peer(
         "rclpy peer answers wrenches (after {:.2} s)",
         h.as_secs_f64()
     );
-    rate_scenarios(p, Subject::Peer, tags, rows);
+    rate_scenarios(p, Subject::Peer, Some(peer.pid()), tags, rows);
     peer.check_alive()?;
     if let Err(e) = peer.stop() {
         notes.push(e);

@@ -64,11 +64,39 @@ impl Subject {
 
 // ------------------------------------------------------------------------ the probe
 
+/// Wall-clock times (ns since the epoch, one clock for every process here) of a reply: its
+/// writer's DDS source timestamp (when the subject called publish), when the probe's RustDDS
+/// event loop received it, and when the probe's receiver thread took it.
+#[derive(Clone, Copy, Debug)]
+pub struct Legs {
+    pub written: Option<i64>,
+    pub received: Option<i64>,
+    pub taken: i64,
+}
+
+impl Legs {
+    fn of(info: &ros2_client::MessageInfo) -> Legs {
+        Legs {
+            written: info.source_timestamp().map(|t| t.to_nanos()),
+            received: info.received_timestamp().map(|t| t.to_nanos()),
+            taken: wall_ns(),
+        }
+    }
+}
+
+/// Now on the wall clock, in ns since the epoch.
+pub fn wall_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
 enum Event {
     Command {
         subject: Subject,
         stamp: Time,
         at: Instant,
+        legs: Legs,
     },
     Status {
         skipped: u64,
@@ -81,6 +109,8 @@ pub struct Collector {
     rx: Receiver<Event>,
     /// First receipt of a command (for `Hop`: of the wrench) per stamp, per subject.
     pub replies: [HashMap<Time, Instant>; SUBJECTS],
+    /// The wall-clock legs of that first receipt.
+    pub legs: [HashMap<Time, Legs>; SUBJECTS],
     pub commands: [u64; SUBJECTS],
     /// Latest (skipped_count, rejected_count) of the node, and how many statuses came.
     pub status: Option<(u64, u64)>,
@@ -90,9 +120,15 @@ pub struct Collector {
 impl Collector {
     fn absorb(&mut self, e: Event) {
         match e {
-            Event::Command { subject, stamp, at } => {
+            Event::Command {
+                subject,
+                stamp,
+                at,
+                legs,
+            } => {
                 self.commands[subject.index()] += 1;
                 self.replies[subject.index()].entry(stamp).or_insert(at);
+                self.legs[subject.index()].entry(stamp).or_insert(legs);
             }
             Event::Status { skipped, rejected } => {
                 self.status = Some((skipped, rejected));
@@ -147,6 +183,8 @@ pub struct Probe {
     receivers: Vec<JoinHandle<()>>,
     /// Wrenches published per subject, all phases.
     pub sent: [u64; SUBJECTS],
+    /// Wall-clock time (ns) just before each publish, per subject and stamp.
+    pub sent_wall: [HashMap<Time, i64>; SUBJECTS],
     pub publish_errors: u64,
 }
 
@@ -321,6 +359,7 @@ impl Probe {
             col: Collector {
                 rx,
                 replies: std::array::from_fn(|_| HashMap::new()),
+                legs: std::array::from_fn(|_| HashMap::new()),
                 commands: [0; SUBJECTS],
                 status: None,
                 statuses: 0,
@@ -328,6 +367,7 @@ impl Probe {
             stop: vec![stop_tx, hop_stop_tx],
             receivers: vec![receiver, hop_receiver],
             sent: [0; SUBJECTS],
+            sent_wall: std::array::from_fn(|_| HashMap::new()),
             publish_errors: 0,
         })
     }
@@ -356,6 +396,8 @@ impl Probe {
                 },
             },
         };
+        let stamp = msg.header.stamp;
+        self.sent_wall[s.index()].insert(stamp, wall_ns());
         let t = Instant::now();
         if self.wrench[s.index()].publish(msg).is_err() {
             self.publish_errors += 1;
@@ -400,11 +442,11 @@ fn receive(
                 _ = spin => continue,
                 _ = stop => break,
                 m = a.select_next_some() => match m {
-                    Ok((m, _)) => Event::Command { subject: Subject::Node, stamp: m.header.stamp, at: Instant::now() },
+                    Ok((m, info)) => Event::Command { subject: Subject::Node, stamp: m.header.stamp, at: Instant::now(), legs: Legs::of(&info) },
                     Err(_) => continue,
                 },
                 m = b.select_next_some() => match m {
-                    Ok((m, _)) => Event::Command { subject: Subject::Peer, stamp: m.header.stamp, at: Instant::now() },
+                    Ok((m, info)) => Event::Command { subject: Subject::Peer, stamp: m.header.stamp, at: Instant::now(), legs: Legs::of(&info) },
                     Err(_) => continue,
                 },
                 m = c.select_next_some() => match m {
@@ -412,11 +454,11 @@ fn receive(
                     Err(_) => continue,
                 },
                 m = d.select_next_some() => match m {
-                    Ok((m, _)) => Event::Command { subject: Subject::NodeAchieved, stamp: m.header.stamp, at: Instant::now() },
+                    Ok((m, info)) => Event::Command { subject: Subject::NodeAchieved, stamp: m.header.stamp, at: Instant::now(), legs: Legs::of(&info) },
                     Err(_) => continue,
                 },
                 m = e.select_next_some() => match m {
-                    Ok((m, _)) => Event::Command { subject: Subject::Cpp, stamp: m.header.stamp, at: Instant::now() },
+                    Ok((m, info)) => Event::Command { subject: Subject::Cpp, stamp: m.header.stamp, at: Instant::now(), legs: Legs::of(&info) },
                     Err(_) => continue,
                 },
             };
@@ -441,7 +483,7 @@ fn receive_hop(
             let e = futures::select! {
                 _ = stop => break,
                 m = a.select_next_some() => match m {
-                    Ok((m, _)) => Event::Command { subject: Subject::Hop, stamp: m.header.stamp, at: Instant::now() },
+                    Ok((m, info)) => Event::Command { subject: Subject::Hop, stamp: m.header.stamp, at: Instant::now(), legs: Legs::of(&info) },
                     Err(_) => continue,
                 },
             };

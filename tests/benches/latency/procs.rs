@@ -106,3 +106,48 @@ pub fn rss_kb(pid: u32) -> Result<(u64, u64), String> {
     };
     Ok((field("VmRSS:")?, field("VmHWM:")?))
 }
+
+/// One thread's scheduler counters (`/proc/<pid>/task/<tid>/schedstat`): ns on a CPU, ns
+/// waiting on a run queue to get one, and how many times it was put on a CPU.
+#[derive(Clone, Debug)]
+pub struct ThreadSched {
+    pub tid: u32,
+    pub name: String,
+    pub on_cpu_ns: u64,
+    pub waiting_ns: u64,
+    pub runs: u64,
+}
+
+/// The counters of every thread of `pid` now (none if it is gone).
+pub fn thread_sched(pid: u32) -> Vec<ThreadSched> {
+    let Ok(dir) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for entry in dir.flatten() {
+        let path = entry.path();
+        let Some(tid) = entry.file_name().to_str().and_then(|t| t.parse().ok()) else {
+            continue;
+        };
+        let (Ok(stat), Ok(name)) = (
+            std::fs::read_to_string(path.join("schedstat")),
+            std::fs::read_to_string(path.join("comm")),
+        ) else {
+            continue;
+        };
+        let v: Vec<u64> = stat
+            .split_whitespace()
+            .filter_map(|x| x.parse().ok())
+            .collect();
+        if let [on_cpu_ns, waiting_ns, runs] = v[..] {
+            out.push(ThreadSched {
+                tid,
+                name: name.trim().to_string(),
+                on_cpu_ns,
+                waiting_ns,
+                runs,
+            });
+        }
+    }
+    out
+}

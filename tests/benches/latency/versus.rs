@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use crate::measure::{handshake, rate_scenarios, Row, Tags};
+use crate::measure::{handshake, rate_scenarios, LegStats, Row, Tags, ThreadUse};
 use crate::phases::{self, Setup};
 use crate::probe::{Probe, Subject};
 use crate::procs::spawn;
@@ -88,14 +88,23 @@ pub fn run() -> Result<(), String> {
         println!("round {round} of {rounds}");
         let (mut node, _) = phases::start_node(&setup, &mut probe, &mut tags)?;
         let mut rows = Vec::new();
-        rate_scenarios(&mut probe, Subject::Node, &mut tags, &mut rows);
+        rate_scenarios(
+            &mut probe,
+            Subject::Node,
+            Some(node.pid()),
+            &mut tags,
+            &mut rows,
+        );
         node.check_alive()?;
         phases::stop_node(node, &mut notes);
         push(round, rows, &mut out);
 
         let mut cmd = Command::new("bash");
         cmd.arg("-c")
-            .arg(". \"$1\" && exec \"$2\" --ros-args -r __ns:=/cpp")
+            .arg(format!(
+                ". \"$1\" && exec {}\"$2\" --ros-args -r __ns:=/cpp",
+                setup.peer_exec()
+            ))
             .arg("peer")
             .arg(&cpp_env)
             .arg(&cpp_bin);
@@ -116,7 +125,13 @@ pub fn run() -> Result<(), String> {
             h.as_secs_f64()
         );
         let mut rows = Vec::new();
-        rate_scenarios(&mut probe, Subject::Cpp, &mut tags, &mut rows);
+        rate_scenarios(
+            &mut probe,
+            Subject::Cpp,
+            Some(cpp.pid()),
+            &mut tags,
+            &mut rows,
+        );
         cpp.check_alive()?;
         if let Err(e) = cpp.stop() {
             notes.push(e);
@@ -218,6 +233,76 @@ fn render(out: &[Measured], notes: &[String], publish_errors: u64, t_all: Instan
                 fmt_ratio(median(p50.clone())),
                 list(&p99),
                 fmt_ratio(median(p99.clone())),
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nwhere the time goes, p50 / p99 per leg in µs (median over rounds): probe publish -> subject publish (the DDS source timestamp of the reply) | -> probe's RustDDS receives it | -> probe's thread takes it"
+    );
+    for scenario in ["400 Hz", "1 kHz"] {
+        for subject in [
+            Subject::Node,
+            Subject::NodeAchieved,
+            Subject::Cpp,
+            Subject::Peer,
+        ] {
+            let legs: Vec<LegStats> = out
+                .iter()
+                .filter(|m| m.row.subject == subject && m.row.scenario.starts_with(scenario))
+                .filter_map(|m| m.row.legs)
+                .collect();
+            if legs.is_empty() {
+                continue;
+            }
+            let leg = |f: fn(&LegStats) -> (f64, f64)| {
+                let p50 = median(legs.iter().map(|l| f(l).0).collect()).unwrap_or(f64::NAN);
+                let p99 = median(legs.iter().map(|l| f(l).1).collect()).unwrap_or(f64::NAN);
+                format!("{p50:.0} / {p99:.0}")
+            };
+            let _ = writeln!(
+                s,
+                "  {scenario} {:<24} {:>14} | {:>14} | {:>14}",
+                subject.label(),
+                leg(|l| l.to_write),
+                leg(|l| l.to_receive),
+                leg(|l| l.to_take),
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nthe subject's threads, per wrench (median over rounds): µs on a CPU, µs woken but waiting for one, wake-ups"
+    );
+    for scenario in ["400 Hz", "1 kHz"] {
+        for subject in [Subject::Node, Subject::Cpp, Subject::Peer] {
+            let rows: Vec<&Row> = out
+                .iter()
+                .filter(|m| m.row.subject == subject && m.row.scenario.starts_with(scenario))
+                .map(|m| &m.row)
+                .collect();
+            let Some(first) = rows.first() else { continue };
+            let mut parts = Vec::new();
+            let (mut cpu_all, mut wait_all) = (0.0, 0.0);
+            for t in &first.threads {
+                let of = |f: fn(&ThreadUse) -> f64| {
+                    median(
+                        rows.iter()
+                            .filter_map(|r| r.threads.iter().find(|u| u.name == t.name).map(f))
+                            .collect(),
+                    )
+                    .unwrap_or(f64::NAN)
+                };
+                let (cpu, wait, runs) = (of(|u| u.on_cpu_us), of(|u| u.waiting_us), of(|u| u.runs));
+                cpu_all += cpu;
+                wait_all += wait;
+                parts.push(format!("{} {cpu:.1} / {wait:.1} / {runs:.2}", t.name));
+            }
+            let _ = writeln!(
+                s,
+                "  {scenario} {}: all threads {cpu_all:.1} µs on a CPU, {wait_all:.1} µs waiting; {}",
+                subject.label(),
+                parts.join("; ")
             );
         }
     }
