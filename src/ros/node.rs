@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use futures::{pin_mut, StreamExt};
+use futures::{pin_mut, FutureExt, StreamExt};
 use ros2_client::dds::rustdds::StatusEvented;
 use ros2_client::qos::{History, QosProfile};
 use ros2_client::rcl_interfaces::{
@@ -13,7 +13,7 @@ use ros2_client::rcl_interfaces::{
     SetParametersResponse,
 };
 use ros2_client::{
-    Context, MessageInfo, MessageTypeName, Node, NodeName, NodeOptions, Publisher, Subscription,
+    Context, MessageInfo, MessageTypeName, Node, NodeName, NodeOptions, Subscription,
 };
 
 use super::args::{self, RosArgs};
@@ -21,14 +21,11 @@ use super::backlog::stale_prefix;
 use super::clock::RosClock;
 use super::description::{self, StringMsg, Waiting};
 pub use super::entities::QOS_DEPTH;
-use super::entities::{publisher, ros_name, server, thruster_publishers, Shared};
+use super::entities::{publisher, ros_name, server, thruster_publishers};
 use super::error::NodeError;
 use super::late_writers::LateWriters;
 use super::log::{LogLevel, Logger};
-use super::msgs::{
-    AllocationStatus, BatteryState, DiagnosticArray, Float64, KeyValue, ThrustCommand,
-    WrenchStamped, MSGS_PACKAGE,
-};
+use super::msgs::{BatteryState, KeyValue, WrenchStamped, MSGS_PACKAGE};
 use super::names::NodeIdentity;
 use super::pacer::Pacer;
 use super::params::{self, ParamStore};
@@ -38,16 +35,18 @@ use super::reply_limit::Replies;
 use super::sched::{self, Applied};
 use super::security::Decision;
 use super::services::{Clients, Request};
-use super::supervisor::{messages, Outputs, Supervisor, LOG_THROTTLE};
+use super::supervisor::{messages, Supervisor, LOG_THROTTLE};
 use super::vehicle::{self, Vehicle};
 use super::writers::{Sample, WrenchWriters};
 use super::Network;
 use crate::config::{Config, ConfigError, Scheduling};
 use crate::params::ParamMap;
 use param_calls::{apply, requested, respond, ParamServer};
+use publishers::{report, Publishers};
 
 /// The parameter that switches the node's time to `/clock`.
 mod param_calls;
+mod publishers;
 
 const USE_SIM_TIME: &str = crate::config::docs::USE_SIM_TIME.name;
 
@@ -70,6 +69,10 @@ pub const SHUTDOWN_FLUSH: Duration = Duration::from_millis(300);
 /// Wrenches the reader holds: 0.1 s at 1 kHz, so a stall of the loop (a parameter set's
 /// rebuild on a busy computer) loses none uncounted: the drain counts them in `skipped_count`.
 pub const WRENCH_QUEUE: usize = 100;
+
+/// How often (in wakes of the wrench branch) the wrench reader's notification socket is
+/// emptied (`serve`).
+const NOTIFICATIONS_DRAIN_EVERY: u32 = 64;
 
 /// `battery_state`: sensor data (best effort, keep last 5, volatile), as rclcpp's
 /// `SensorDataQoS`; a reliable publisher matches it too.
@@ -200,63 +203,6 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
         security: Decision::default(),
         scheduling,
     })
-}
-
-struct Publishers {
-    command: Publisher<Shared<ThrustCommand>>,
-    status: Publisher<Shared<AllocationStatus>>,
-    achieved: Publisher<Shared<WrenchStamped>>,
-    diagnostics: Publisher<DiagnosticArray>,
-    thrusters: Vec<Publisher<Float64>>,
-}
-
-impl Publishers {
-    fn publish(&self, out: Outputs, log: &mut Logger) {
-        for event in out.logs.iter() {
-            let text = out.log_text(event);
-            match event.throttle {
-                Some(period) => log.throttled(event.key, period, event.level, text),
-                None => log.log(event.level, text),
-            }
-        }
-        if let Some(cmd) = out.command {
-            for (p, f) in self.thrusters.iter().zip(&cmd.thrust) {
-                report(
-                    p.publish(Float64 { data: *f }),
-                    "thrusters/<name>/cmd_thrust",
-                    log,
-                );
-            }
-            report(self.command.publish(Shared(cmd)), "thrust_command", log);
-        }
-        // Then what a controller watches (achieved_wrench), then the diagnostics (status):
-        // RustDDS sends in this order, so each waits only behind the more urgent ones.
-        if let Some(achieved) = out.achieved {
-            report(
-                self.achieved.publish(Shared(achieved)),
-                "achieved_wrench",
-                log,
-            );
-        }
-        if let Some(status) = out.status {
-            report(
-                self.status.publish(Shared(status)),
-                "allocation_status",
-                log,
-            );
-        }
-    }
-}
-
-fn report<T, E: std::fmt::Display>(result: Result<T, E>, topic: &'static str, log: &mut Logger) {
-    if let Err(e) = result {
-        log.throttled(
-            topic,
-            LOG_THROTTLE,
-            LogLevel::Warn,
-            &format!("cannot publish {topic}: {e}"),
-        );
-    }
 }
 
 /// Everything [`run`] needs before it serves: the plan, the DDS context and node, the
@@ -533,6 +479,7 @@ async fn serve(
         stop_stream
     );
     let mut next_diagnostics = started + DIAGNOSTICS_PERIOD;
+    let mut wrench_wakes: u32 = 0;
     let mut backlog: Vec<Sample> = Vec::with_capacity(WRENCH_QUEUE + 1);
     // The waiting wrenches' receive times (ns since the epoch), oldest first.
     let mut wrench_received: Vec<Option<i64>> = Vec::with_capacity(WRENCH_QUEUE + 1);
@@ -543,60 +490,100 @@ async fn serve(
     let mut hold_timer = StreamExt::fuse(smol::Timer::never());
     let mut hold_armed = false;
 
-    loop {
-        futures::select! {
-            _ = stop_stream.next() => break,
-            sample = wrenches.select_next_some() => {
-                let now = Instant::now();
-                // Drain what queued behind this sample, oldest first. Each wrench is
-                // allocated in order, but one received more than `wrench_max_age` ago (save
-                // the newest) is skipped and counted (`super::backlog`). Either way the last
-                // command is for the newest wrench.
-                backlog.clear();
-                wrench_received.clear();
-                // Each sample is sorted by its writer's type first (`super::writers`); the
-                // skipping counts wrenches only, so their receive times alone are kept: every
-                // undecodable or refused sample is counted as rejected, and never hides a
-                // wrench queued before it.
-                let mut taken = Some(sample);
-                while let Some(t) = taken.take().or_else(|| match wrench_sub.take() {
-                    Ok(Some(t)) => Some(Ok(t)),
-                    Ok(None) => None,
-                    Err(e) => Some(Err(e)),
-                }) {
-                    let at = received_ns(&t);
-                    let sorted = writers.sort(t);
-                    if matches!(sorted, Sample::Wrench(_)) {
-                        wrench_received.push(at);
+    // The wrench branch, in a macro so that the pre-poll below and the select! share it.
+    macro_rules! on_wrench {
+        ($sample:expr) => {{
+            let sample = $sample;
+            let now = Instant::now();
+            // Drain what queued behind this sample, oldest first. Each wrench is
+            // allocated in order, but one received more than `wrench_max_age` ago (save
+            // the newest) is skipped and counted (`super::backlog`). Either way the last
+            // command is for the newest wrench.
+            backlog.clear();
+            wrench_received.clear();
+            // Each sample is sorted by its writer's type first (`super::writers`); the
+            // skipping counts wrenches only, so their receive times alone are kept: every
+            // undecodable or refused sample is counted as rejected, and never hides a
+            // wrench queued before it. The queue is drained from the stream: `Subscription::take` would also empty
+            // RustDDS's notification socket, two syscalls per wake; that is done once every
+            // NOTIFICATIONS_DRAIN_EVERY wakes instead (the socket only signals, and RustDDS
+            // ignores a full one).
+            wrench_wakes = wrench_wakes.wrapping_add(1);
+            let mut drain_socket = wrench_wakes % NOTIFICATIONS_DRAIN_EVERY == 0;
+            let mut taken = Some(sample);
+            while let Some(t) = taken.take().or_else(|| {
+                if std::mem::take(&mut drain_socket) {
+                    match wrench_sub.take() {
+                        Ok(Some(t)) => Some(Ok(t)),
+                        Ok(None) => None,
+                        Err(e) => Some(Err(e)),
                     }
-                    backlog.push(sorted);
+                } else {
+                    wrenches.next().now_or_never().flatten()
                 }
-                let Some(sup) = sup.as_mut() else {
-                    log.throttled("waiting", LOG_THROTTLE, LogLevel::Warn, messages::WRENCH_IGNORED_WAITING);
-                    continue;
-                };
-                let max_age = Duration::try_from_secs_f64(sup.vehicle().settings().wrench_max_age).unwrap_or(Duration::MAX);
-                let skip = stale_prefix(&wrench_received, unix_now_ns(), max_age);
-                let mut nth = 0;
-                for sample in backlog.drain(..) {
-                    let superseded = match sample {
-                        Sample::Wrench(_) => {
-                            nth += 1;
-                            if nth <= skip {
-                                continue;
-                            }
-                            if nth == skip + 1 { skip as u64 } else { 0 }
+            }) {
+                let at = received_ns(&t);
+                let sorted = writers.sort(t);
+                if matches!(sorted, Sample::Wrench(_)) {
+                    wrench_received.push(at);
+                }
+                backlog.push(sorted);
+            }
+            let Some(sup) = sup.as_mut() else {
+                log.throttled(
+                    "waiting",
+                    LOG_THROTTLE,
+                    LogLevel::Warn,
+                    messages::WRENCH_IGNORED_WAITING,
+                );
+                continue;
+            };
+            let max_age = Duration::try_from_secs_f64(sup.vehicle().settings().wrench_max_age)
+                .unwrap_or(Duration::MAX);
+            let skip = stale_prefix(&wrench_received, unix_now_ns(), max_age);
+            let mut nth = 0;
+            for sample in backlog.drain(..) {
+                let superseded = match sample {
+                    Sample::Wrench(_) => {
+                        nth += 1;
+                        if nth <= skip {
+                            continue;
                         }
-                        Sample::Undecodable(_) | Sample::Refused(_) => 0,
-                    };
-                    if let Some((sample, superseded)) = pacer.offer(now, sample, superseded) {
-                        pubs.publish(sup.on_sample(sample, superseded, now, || clock.now()), log);
+                        if nth == skip + 1 {
+                            skip as u64
+                        } else {
+                            0
+                        }
                     }
-                }
-                if let Some(at) = pacer.due(now) {
-                    held.get_mut().set_at(at);
+                    Sample::Undecodable(_) | Sample::Refused(_) => 0,
+                };
+                if let Some((sample, superseded)) = pacer.offer(now, sample, superseded) {
+                    pubs.publish(sup.on_sample(sample, superseded, now, || clock.now()), log);
                 }
             }
+            if let Some(at) = pacer.due(now) {
+                held.get_mut().set_at(at);
+            }
+        }};
+    }
+    // Whether the last wake was served by the pre-poll.
+    let mut prepolled = false;
+
+    loop {
+        // A waiting wrench is served before the other branches are polled (each poll of a
+        // RustDDS stream takes its locks), but never twice in a row this way: the select!
+        // after polls every branch, so a flood of wrenches cannot starve the others.
+        if !prepolled {
+            if let Some(sample) = wrenches.next().now_or_never().flatten() {
+                prepolled = true;
+                on_wrench!(sample);
+                continue;
+            }
+        }
+        prepolled = false;
+        futures::select! {
+            _ = stop_stream.next() => break,
+            sample = wrenches.select_next_some() => on_wrench!(sample),
             sample = batteries.select_next_some() => {
                 let Some(sup) = sup.as_mut() else { continue };
                 match sample {

@@ -14,7 +14,7 @@ use crate::config::Scheduling;
 /// What the node's threads got, for the log and `/diagnostics`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Applied {
-    /// As `/diagnostics` shows it: "SCHED_FIFO 50, CPUs [1]", "SCHED_OTHER, any CPU".
+    /// As `/diagnostics` shows it: `SCHED_FIFO 50, CPUs [1]`, `SCHED_OTHER, any CPU`.
     pub summary: String,
     /// Why a setting was not applied, if one was not.
     pub warning: Option<String>,
