@@ -771,26 +771,80 @@ fn the_battery_voltage_moves_the_limits_and_the_current_budget_holds_live() {
 /// its log and runs ordinarily scheduled, allocating as before.
 #[test]
 fn realtime_scheduling_is_applied_to_every_dds_thread_or_refused_with_the_reason() {
-    let granted = Command::new("chrt")
-        .args(["-f", "20", "true"])
-        .status()
-        .is_ok_and(|s| s.success());
+    // Whether this process may use SCHED_FIFO 20, asked as the node asks (in a thread of its
+    // own, which is then dropped).
+    let granted = std::thread::spawn(|| {
+        ros::sched::apply(&rov_thrust_allocator::config::Scheduling {
+            realtime_priority: 20,
+            cpu_affinity: Vec::new(),
+        })
+        .warning
+        .is_none()
+    })
+    .join()
+    .expect("probe thread");
     run_scheduled("rt", 3101, granted, None);
-    // Without CAP_SYS_NICE (root keeps it otherwise) and with `ulimit -r` 0: refused.
-    if granted {
-        run_scheduled(
-            "rtrefused",
-            3102,
-            false,
-            Some(&["setpriv", "--bounding-set", "-sys_nice", "--"]),
+    // Without CAP_SYS_NICE and with an rtprio limit of 0, where this machine can take them
+    // away (root can): refused. Checked first on `chrt`, so that a set-up where the wrapper
+    // cannot refuse (or cannot run) is said, not failed.
+    let wrapper = [
+        "prlimit",
+        "--rtprio=0:0",
+        "setpriv",
+        "--bounding-set",
+        "-sys_nice",
+        "--",
+    ];
+    let runs = |argv: &[&str]| {
+        Command::new(wrapper[0])
+            .args(&wrapper[1..])
+            .args(argv)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if runs(&["true"]) && !runs(&["chrt", "-f", "20", "true"]) {
+        run_scheduled("rtrefused", 3102, false, Some(&wrapper));
+    } else {
+        eprintln!(
+            "the refused case is not run: `{}` cannot take SCHED_FIFO away here",
+            wrapper.join(" ")
         );
     }
+}
+
+/// The first CPU this process may use, and how it reads in the node's `scheduling` value when
+/// the node asks for that CPU alone (all the machine's CPUs read "any CPU").
+fn first_cpu() -> (usize, String) {
+    let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    let list = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .expect("Cpus_allowed_list")
+        .trim()
+        .to_string();
+    let first: usize = list
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .and_then(|n| n.parse().ok())
+        .expect("a CPU number");
+    // SAFETY: sysconf has no memory effects.
+    let online = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    let shown = if online == 1 {
+        "any CPU".to_string()
+    } else {
+        format!("CPUs [{first}]")
+    };
+    (first, shown)
 }
 
 fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&str]>) {
     let ns = unique_ns(name);
     let log_path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{ns}.log"));
     let log_file = std::fs::File::create(&log_path).expect("create the binary's log file");
+    let (cpu, cpus) = first_cpu();
+    let affinity = format!("cpu_affinity:=[{cpu}]");
     let mut cmd = binary();
     cmd.args(node_args(
         &ns,
@@ -798,7 +852,7 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
             "-p",
             "realtime_priority:=20",
             "-p",
-            "cpu_affinity:=[0]",
+            &affinity,
             "--log-level",
             "info",
         ],
@@ -833,8 +887,6 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
         panic!("the binary never answered a wrench; its log:\n{}", log());
     };
     assert!(close(&cmd.thrust, &PAPER_THRUST, PAPER_TOL_N));
-    let one_cpu = std::thread::available_parallelism().map_or(true, |n| n.get() == 1);
-    let cpus = if one_cpu { "any CPU" } else { "CPUs [0]" };
     let expected = if granted {
         format!("SCHED_FIFO 20, {cpus}")
     } else {
@@ -920,9 +972,7 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
                 (Some(policy), Some(prio)),
                 "{t:?} of {threads:?}"
             );
-            if !one_cpu {
-                assert_eq!(t.3, "0", "{t:?}");
-            }
+            assert_eq!(t.3, cpu.to_string(), "{t:?}");
         }
         // The signal thread was made before: it keeps the process's scheduling.
         let signals = threads

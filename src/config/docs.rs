@@ -68,7 +68,7 @@ pub const THRUST_LIMIT: f64 = 1e7;
 pub const WEIGHT_RANGE: (f64, f64) = (1e-6, 1e6);
 
 /// The closed interval a numeric parameter's descriptor publishes (`floating_point_range`,
-/// step 0), so that rqt_reconfigure shows a slider and `ros2 param describe` the bounds. ROS
+/// step 0; an integer parameter's `integer_range`, step 1), so that rqt_reconfigure shows a slider and `ros2 param describe` the bounds. ROS
 /// ranges are closed: an open end (`> 0`) is published as its closed bound and the validator,
 /// whose rule the description states, refuses the end itself; a side without a bound is
 /// `f64::MAX` (or `-f64::MAX`).
@@ -96,7 +96,8 @@ pub struct ParamDoc {
     pub default: ParamDefault,
     /// What it means and what is valid.
     pub description: &'static str,
-    /// Whether a running node refuses to change it (the geometry: the allocator layout).
+    /// Whether a running node refuses to change it (the geometry, which is the allocator layout,
+    /// and what is applied once at start-up, such as the threads' scheduling).
     pub read_only: bool,
     /// The bounds of a numeric parameter, from the constants the validators use.
     pub range: Option<ParamRange>,
@@ -196,8 +197,8 @@ pub const USE_SIM_TIME: ParamDoc = doc("use_sim_time", "bool", "", Bool(false), 
 pub const MAX_REALTIME_PRIORITY: i64 = 99;
 /// CPUs an affinity mask can name (glibc's `CPU_SETSIZE`).
 pub const MAX_CPUS: i64 = 1024;
-pub const REALTIME_PRIORITY: ParamDoc = doc("realtime_priority", "integer", "", Int(0), "node: run the node's threads (its loop and RustDDS's) under SCHED_FIFO at this priority, so that a wrench is allocated as soon as it arrives instead of waiting behind ordinary processes for a core; needs CAP_SYS_NICE or an rtprio limit (ulimit -r) at least this high, else a warning and ordinary scheduling (/diagnostics scheduling says which); 0 = off; [0, 99]", true).bounded(range(0.0, MAX_REALTIME_PRIORITY as f64));
-pub const CPU_AFFINITY: ParamDoc = doc("cpu_affinity", "integer array", "", Ints(&[]), "node: the CPUs (numbered from 0) the node's threads may run on, e.g. [1] to keep them off a core that other work uses; a CPU that is not online is a warning and no affinity; [] = any CPU; each in [0, 1023]", true);
+pub const REALTIME_PRIORITY: ParamDoc = doc("realtime_priority", "integer", "", Int(0), "node: run the node's threads (its loop and RustDDS's) under SCHED_FIFO at this priority, so that when woken they run ahead of ordinary processes; needs CAP_SYS_NICE or an rtprio limit (ulimit -r) at least this high, else a warning and ordinary scheduling (/diagnostics scheduling says which); 0 = off; [0, 99]", true).bounded(range(0.0, MAX_REALTIME_PRIORITY as f64));
+pub const CPU_AFFINITY: ParamDoc = doc("cpu_affinity", "integer array", "", Ints(&[]), "node: the CPUs (numbered from 0) the node's threads may run on, e.g. [1] to keep them off a core that other work uses; CPUs this process may not use are a warning (none usable: no affinity); [] = any CPU; each in [0, 1023]", true);
 
 pub const SUPPLY_VOLTAGE: ParamDoc = doc("supply_voltage", "double", "V", Double(16.0), "the supply voltage measured curves are evaluated at when no battery_state message says otherwise (a tether-powered vehicle; before the first good message); outside a curve's tables, the nearest table (with a warning); (0, 1000]", false).bounded(range(0.0, 1000.0));
 pub const MAX_CURRENT: ParamDoc = doc("max_current", "double", "A", Double(0.0), "budget for the total current of the enabled thrusters (their measured curves' current at the commanded thrust and the voltage); every method keeps within it (qp: exactly, as a constraint; the others: the thrust scaled to it); needs a measured curve on every enabled thruster; 0 = off; >= 0", false).bounded(range(0.0, f64::MAX));

@@ -572,7 +572,9 @@ async fn serve(
     loop {
         // A waiting wrench is served before the other branches are polled (each poll of a
         // RustDDS stream takes its locks), but never twice in a row this way: the select!
-        // after polls every branch, so a flood of wrenches cannot starve the others.
+        // after it picks among the ready branches at random, so a flood of wrenches cannot
+        // starve the others. The task only sleeps in that select!, after it has polled every
+        // branch, so the no-op waker `now_or_never` leaves on the stream never stands alone.
         if !prepolled {
             if let Some(sample) = wrenches.next().now_or_never().flatten() {
                 prepolled = true;

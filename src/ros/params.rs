@@ -216,6 +216,9 @@ impl ParamStore {
                         true,
                     ),
                 };
+                // Which range a bounded number publishes follows its documented type (a double
+                // given as a whole number in a waiting node's start-up map is still a double).
+                let integer = describe(name).is_some_and(|d| d.ty == "integer");
                 raw::ParameterDescriptor {
                     name: name.clone(),
                     r#type,
@@ -224,7 +227,7 @@ impl ParamStore {
                     read_only,
                     dynamic_typing: false,
                     floating_point_range: range
-                        .filter(|_| r#type != raw::ParameterType::INTEGER)
+                        .filter(|_| !integer)
                         .map(|r| raw::FloatingPointRange {
                             from_value: r.from,
                             to_value: r.to,
@@ -233,7 +236,7 @@ impl ParamStore {
                         .into_iter()
                         .collect(),
                     integer_range: range
-                        .filter(|_| r#type == raw::ParameterType::INTEGER)
+                        .filter(|_| integer)
                         .map(|r| raw::IntegerRange {
                             from_value: r.from as i64,
                             to_value: r.to as i64,
@@ -288,8 +291,13 @@ impl ParamStore {
                 if value == *declared {
                     return Ok(false);
                 }
+                let why = if matches!(name, "realtime_priority" | "cpu_affinity") {
+                    "it is applied to the node's threads when it starts"
+                } else {
+                    "it defines the allocator layout"
+                };
                 return Err(format!(
-                    "parameter `{name}` is read-only while the node runs (it is read when the node starts); \
+                    "parameter `{name}` is read-only while the node runs ({why}); \
                      change it in the params file and restart the node"
                 ));
             }

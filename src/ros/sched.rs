@@ -24,12 +24,31 @@ pub struct Applied {
 pub fn apply(wanted: &Scheduling) -> Applied {
     let mut problems = Vec::new();
     if !wanted.cpu_affinity.is_empty() {
-        if let Err(e) = set_affinity(&wanted.cpu_affinity) {
-            problems.push(format!(
-                "cpu_affinity {:?} not applied ({e}); the node's threads may run on any CPU{}",
-                wanted.cpu_affinity,
-                online_cpus().map_or(String::new(), |n| format!(" (CPUs online: 0 to {})", n - 1))
-            ));
+        // What this process may use (a cpuset or `taskset` can narrow it below what is online).
+        let allowed = get_affinity().unwrap_or_default();
+        match set_affinity(&wanted.cpu_affinity) {
+            Err(e) => problems.push(format!(
+                "cpu_affinity {:?} not applied ({e}): this process may use CPUs {allowed:?}, and the \
+                 node's threads keep them",
+                wanted.cpu_affinity
+            )),
+            Ok(()) => {
+                // The kernel takes any set that overlaps the allowed CPUs and drops the rest.
+                let got = get_affinity().unwrap_or_default();
+                let dropped: Vec<usize> = wanted
+                    .cpu_affinity
+                    .iter()
+                    .copied()
+                    .filter(|c| !got.contains(c))
+                    .collect();
+                if !dropped.is_empty() {
+                    problems.push(format!(
+                        "cpu_affinity {:?}: CPUs {dropped:?} are not available to this process \
+                         (it may use {allowed:?}); the node's threads run on {got:?}",
+                        wanted.cpu_affinity
+                    ));
+                }
+            }
         }
     }
     if wanted.realtime_priority > 0 {
@@ -157,22 +176,24 @@ mod tests {
 
     #[test]
     fn affinity_is_applied_and_inherited() {
+        let first = get_affinity().expect("affinity")[0];
         let (applied, child) = in_thread(Scheduling {
             realtime_priority: 0,
-            cpu_affinity: vec![0],
+            cpu_affinity: vec![first],
         });
         assert_eq!(applied.warning, None);
         let expect = if online_cpus() == Some(1) {
-            "any CPU"
+            "any CPU".to_string()
         } else {
-            "CPUs [0]"
+            format!("CPUs [{first}]")
         };
-        assert!(applied.summary.ends_with(expect), "{}", applied.summary);
+        assert!(applied.summary.ends_with(&expect), "{}", applied.summary);
         assert_eq!(child, applied.summary);
     }
 
     #[test]
     fn an_offline_cpu_is_a_warning_and_no_affinity() {
+        let allowed = get_affinity().expect("affinity");
         let (applied, _) = in_thread(Scheduling {
             realtime_priority: 0,
             cpu_affinity: vec![1023],
@@ -182,7 +203,32 @@ mod tests {
             warning.contains("cpu_affinity [1023] not applied"),
             "{warning}"
         );
-        assert!(applied.summary.ends_with("any CPU"), "{}", applied.summary);
+        assert!(
+            warning.contains(&format!("may use CPUs {allowed:?}")),
+            "{warning}"
+        );
+        assert!(
+            applied.summary.starts_with("SCHED_OTHER"),
+            "{}",
+            applied.summary
+        );
+    }
+
+    /// Of a list that is partly available, the kernel keeps the part: said, not silent.
+    #[test]
+    fn cpus_not_available_are_named_and_the_rest_applied() {
+        let first = get_affinity().expect("affinity")[0];
+        let (applied, child) = in_thread(Scheduling {
+            realtime_priority: 0,
+            cpu_affinity: vec![first, 1023],
+        });
+        let warning = applied.warning.expect("a warning");
+        assert!(
+            warning.contains("CPUs [1023] are not available"),
+            "{warning}"
+        );
+        assert!(warning.contains(&format!("run on [{first}]")), "{warning}");
+        assert_eq!(child, applied.summary);
     }
 
     /// SCHED_FIFO is granted (root, CAP_SYS_NICE, an rtprio limit) or refused with the

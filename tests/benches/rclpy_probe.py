@@ -41,31 +41,37 @@ def parse():
     ap.add_argument("--node", default=str(REPO / "target/release/thrust_allocator"))
     ap.add_argument("--params", default=str(REPO / "params/ukwial.yaml"))
     ap.add_argument("--node-arg", action="append", default=[],
-                    help="an extra argument after the node's --ros-args (repeat)")
+                    help="an extra argument after the node's --ros-args, repeated, with '=' "
+                         "for one that starts with '-': --node-arg=-p --node-arg=realtime_priority:=40")
     ap.add_argument("--cpp-venv", default=os.environ.get("LATENCY_CPP_VENV", "/tmp/rclcpp-venv"))
     ap.add_argument("--domain", type=int, default=20 + os.getpid() % 80)
     return ap.parse_args()
 
 
 def spawn(what, argv_or_script, log_path, env=None):
-    log = open(log_path, "w")
     shell = isinstance(argv_or_script, str)
-    p = subprocess.Popen(["bash", "-c", argv_or_script] if shell else argv_or_script,
-                         stdout=log, stderr=subprocess.STDOUT, env=env,
-                         start_new_session=True)
+    with open(log_path, "w") as log:
+        p = subprocess.Popen(["bash", "-c", argv_or_script] if shell else argv_or_script,
+                             stdout=log, stderr=subprocess.STDOUT, env=env,
+                             start_new_session=True)
     p.what = what
     p.log_path = log_path
     return p
 
 
 def stop(p):
-    if p.poll() is None:
+    """SIGINT to the subject's process group, SIGKILL after 10 s; gone already is fine."""
+    try:
         os.killpg(p.pid, signal.SIGINT)
+        p.wait(10)
+    except ProcessLookupError:
+        pass
+    except subprocess.TimeoutExpired:
         try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
             os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
+        except ProcessLookupError:
+            pass
+    p.wait()
 
 
 def pct(sorted_ns, q):
@@ -208,7 +214,7 @@ def main():
     t_all = time.monotonic()
     for r in range(1, args.rounds + 1):
         node = spawn("node", [args.node, "--ros-args", "--params-file", args.params,
-                              *args.node_arg], logs / f"rclpy-probe-{os.getpid()}-node.log", env)
+                              *args.node_arg], logs / f"rclpy-probe-{os.getpid()}-{r}-node.log", env)
         try:
             print(f"round {r}: node", flush=True)
             results += [(r, *row) for row in scenarios("node", ["node cmd", "node ach"], node)]
@@ -218,7 +224,8 @@ def main():
         cpp_env["VENV"] = args.cpp_venv
         script = (f'. "{REPO}/tests/benches/rclcpp_peer/env.sh" && '
                   f'exec "{cpp_bin}" --ros-args -r __ns:=/cpp')
-        cpp = spawn("rclcpp peer", script, logs / f"rclpy-probe-{os.getpid()}-rclcpp.log", cpp_env)
+        cpp = spawn("rclcpp peer", script, logs / f"rclpy-probe-{os.getpid()}-{r}-rclcpp.log",
+                    cpp_env)
         try:
             print(f"round {r}: rclcpp peer", flush=True)
             results += [(r, *row) for row in scenarios("cpp", ["cpp ach"], cpp)]

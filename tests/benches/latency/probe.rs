@@ -29,7 +29,7 @@ pub enum Subject {
     Hop,
     /// The C++ rclcpp peer (tests/benches/rclcpp_peer): its only output, `achieved_wrench`.
     Cpp,
-    /// The node's `achieved_wrench` (its third output) for the node's wrenches: the same
+    /// The node's `achieved_wrench` (its second output) for the node's wrenches: the same
     /// output as the C++ peer's. Never published to.
     NodeAchieved,
 }

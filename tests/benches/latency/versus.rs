@@ -10,7 +10,7 @@
 //! after a 1 s warm-up, by the same Rust probe (UDP on loopback for every subject):
 //! - the node (the built binary, `params/ukwial.yaml`): latency to its `thrust_command` (what a
 //!   thruster driver acts on, published first) and, from the same wrenches, to its
-//!   `achieved_wrench` (its third output);
+//!   `achieved_wrench` (its second output);
 //! - the rclcpp peer (`tests/benches/rclcpp_peer/peer_alloc.cpp`: the same vehicle, an Eigen
 //!   pseudo-inverse, clamping, `achieved_wrench` with the header copied; rclcpp's
 //!   single-threaded executor, reliable keep-last 10): latency to its `achieved_wrench`, its
