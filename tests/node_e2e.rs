@@ -537,19 +537,26 @@ fn sigint_publishes_zero_thrust_and_exits_zero() {
     signal_stops_the_binary_with_zero_thrust("INT", 7100);
 }
 
-fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
-    let ns = unique_ns(&format!("sig{}", signal.to_lowercase()));
+/// Starts `cmd` (the binary) with its stderr in `<ns>.log` under the test's temporary directory.
+fn spawn_logged(mut cmd: Command, ns: &str) -> (std::process::Child, PathBuf) {
     let log_path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{ns}.log"));
     let log_file = std::fs::File::create(&log_path).expect("create the binary's log file");
-    let mut child = binary()
-        .args(node_args(
-            &ns,
-            &["-p", "wrench_timeout:=30.0", "--log-level", "info"],
-        ))
+    let child = cmd
         .stdout(Stdio::null())
         .stderr(log_file)
         .spawn()
         .expect("start the binary");
+    (child, log_path)
+}
+
+fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
+    let ns = unique_ns(&format!("sig{}", signal.to_lowercase()));
+    let mut cmd = binary();
+    cmd.args(node_args(
+        &ns,
+        &["-p", "wrench_timeout:=30.0", "--log-level", "info"],
+    ));
+    let (mut child, log_path) = spawn_logged(cmd, &ns);
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
     let mut p = Probe::new(&ns, qos());
     let msg = paper_wrench(stamp_sec, UKWIAL_FRAME);
@@ -841,8 +848,6 @@ fn first_cpu() -> (usize, String) {
 
 fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&str]>) {
     let ns = unique_ns(name);
-    let log_path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{ns}.log"));
-    let log_file = std::fs::File::create(&log_path).expect("create the binary's log file");
     let (cpu, cpus) = first_cpu();
     let affinity = format!("cpu_affinity:=[{cpu}]");
     let mut cmd = binary();
@@ -871,11 +876,7 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
         }
         cmd = wrapped;
     }
-    let mut child = cmd
-        .stdout(Stdio::null())
-        .stderr(log_file)
-        .spawn()
-        .expect("start the binary");
+    let (mut child, log_path) = spawn_logged(cmd, &ns);
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
     let mut p = Probe::new(&ns, qos());
     let msg = paper_wrench(stamp_sec, UKWIAL_FRAME);
