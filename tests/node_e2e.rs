@@ -821,16 +821,19 @@ fn realtime_scheduling_is_applied_to_every_dds_thread_or_refused_with_the_reason
     }
 }
 
+/// The `Cpus_allowed_list` of a `/proc/.../status` text, e.g. "0-1".
+fn cpus_allowed_list(status: &str) -> Option<String> {
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .map(|l| l.trim().to_string())
+}
+
 /// The first CPU this process may use, and how it reads in the node's `scheduling` value when
 /// the node asks for that CPU alone (all the machine's CPUs read "any CPU").
 fn first_cpu() -> (usize, String) {
     let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
-    let list = status
-        .lines()
-        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
-        .expect("Cpus_allowed_list")
-        .trim()
-        .to_string();
+    let list = cpus_allowed_list(&status).expect("Cpus_allowed_list");
     let first: usize = list
         .split(|c: char| !c.is_ascii_digit())
         .next()
@@ -925,12 +928,7 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
                 .collect();
             let (prio, policy) = (fields.get(37).copied(), fields.get(38).copied());
             let status = std::fs::read_to_string(t.path().join("status")).unwrap_or_default();
-            let allowed = status
-                .lines()
-                .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
-                .unwrap_or("")
-                .trim()
-                .to_string();
+            let allowed = cpus_allowed_list(&status).unwrap_or_default();
             threads.push((
                 name.trim().to_string(),
                 prio.map(str::to_string),

@@ -44,10 +44,10 @@ use crate::params::ParamMap;
 use param_calls::{apply, requested, respond, ParamServer};
 use publishers::{report, Publishers};
 
-/// The parameter that switches the node's time to `/clock`.
 mod param_calls;
 mod publishers;
 
+/// The parameter that switches the node's time to `/clock`.
 const USE_SIM_TIME: &str = crate::config::docs::USE_SIM_TIME.name;
 
 /// Period of the loop that runs the watchdog; bounds how late the watchdog trips.
@@ -504,10 +504,10 @@ async fn serve(
             // Each sample is sorted by its writer's type first (`super::writers`); the
             // skipping counts wrenches only, so their receive times alone are kept: every
             // undecodable or refused sample is counted as rejected, and never hides a
-            // wrench queued before it. The queue is drained from the stream: `Subscription::take` would also empty
-            // RustDDS's notification socket, two syscalls per wake; that is done once every
-            // NOTIFICATIONS_DRAIN_EVERY wakes instead (the socket only signals, and RustDDS
-            // ignores a full one).
+            // wrench queued before it. The queue is drained from the stream:
+            // `Subscription::take` would also empty RustDDS's notification socket, two
+            // syscalls per wake; that is done once every NOTIFICATIONS_DRAIN_EVERY wakes
+            // instead (the socket only signals, and RustDDS ignores a full one).
             wrench_wakes = wrench_wakes.wrapping_add(1);
             let mut drain_socket = wrench_wakes % NOTIFICATIONS_DRAIN_EVERY == 0;
             let mut taken = Some(sample);
@@ -538,9 +538,11 @@ async fn serve(
                 );
                 continue;
             };
-            let max_age = Duration::try_from_secs_f64(sup.vehicle().settings().wrench_max_age)
-                .unwrap_or(Duration::MAX);
-            let skip = stale_prefix(&wrench_received, unix_now_ns(), max_age);
+            let skip = stale_prefix(
+                &wrench_received,
+                unix_now_ns(),
+                sup.vehicle().wrench_max_age(),
+            );
             let mut nth = 0;
             for sample in backlog.drain(..) {
                 let superseded = match sample {

@@ -291,7 +291,8 @@ impl ParamStore {
                 if value == *declared {
                     return Ok(false);
                 }
-                let why = if matches!(name, "realtime_priority" | "cpu_affinity") {
+                use crate::config::docs::{CPU_AFFINITY, REALTIME_PRIORITY};
+                let why = if name == REALTIME_PRIORITY.name || name == CPU_AFFINITY.name {
                     "it is applied to the node's threads when it starts"
                 } else {
                     "it defines the allocator layout"

@@ -2,7 +2,7 @@
 //! node's defensive check of every allocator output. The node's one way into the numerical
 //! core (the parameter services validate through [`Vehicle::rebuild`]).
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crate::alloc::{Allocator, FallbackReason, Status};
 use crate::config::{Config, ConfigError, NodeSettings, Validation};
@@ -87,6 +87,9 @@ pub struct Vehicle {
     /// The standing output, overwritten in place by [`Vehicle::solve`] and
     /// [`Vehicle::command_zero`] (no allocation per wrench).
     solution: Solution,
+    /// `wrench_timeout` and `wrench_max_age` as durations, converted once.
+    wrench_timeout: Duration,
+    wrench_max_age: Duration,
 }
 
 impl Vehicle {
@@ -127,6 +130,9 @@ impl Vehicle {
             current: vec![0.0; n],
             total_current: 0.0,
         };
+        let seconds = |s: f64| Duration::try_from_secs_f64(s).unwrap_or(Duration::MAX);
+        let wrench_timeout = seconds(config.node.wrench_timeout);
+        let wrench_max_age = seconds(config.node.wrench_max_age);
         Ok(Vehicle {
             config,
             allocator,
@@ -139,6 +145,8 @@ impl Vehicle {
             limits,
             has_current,
             solution,
+            wrench_timeout,
+            wrench_max_age,
         })
     }
 
@@ -234,6 +242,16 @@ impl Vehicle {
 
     pub fn settings(&self) -> &NodeSettings {
         &self.config.node
+    }
+
+    /// `wrench_timeout`: the watchdog.
+    pub fn wrench_timeout(&self) -> Duration {
+        self.wrench_timeout
+    }
+
+    /// `wrench_max_age`: the age past which a waiting wrench is skipped.
+    pub fn wrench_max_age(&self) -> Duration {
+        self.wrench_max_age
     }
 
     pub fn method(&self) -> &'static str {

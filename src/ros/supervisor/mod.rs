@@ -176,7 +176,7 @@ impl Supervisor {
     }
 
     fn timeout(&self) -> Duration {
-        Duration::try_from_secs_f64(self.vehicle.settings().wrench_timeout).unwrap_or(Duration::MAX)
+        self.vehicle.wrench_timeout()
     }
 
     /// Why `msg` must not be allocated, if it must not (the rule is shared with `replay`).
