@@ -78,9 +78,9 @@ type Unknown = RawAdapter<0x12, 0x34>;
 
 /// A participant of our own, on loopback, in the run's domain.
 fn raw_participant() -> DomainParticipant {
-    DomainParticipantBuilder::new(domain_id())
-        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)])
-        .build()
+    let builder = DomainParticipantBuilder::new(domain_id())
+        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
+    rov_thrust_allocator::ros::dds_threads::with_signals_blocked(|| builder.build())
         .expect("raw DDS participant")
 }
 

@@ -537,6 +537,151 @@ fn sigint_publishes_zero_thrust_and_exits_zero() {
     signal_stops_the_binary_with_zero_thrust("INT", 7100);
 }
 
+/// A SIGINT that the kernel hands to one of RustDDS's threads (a process-directed signal goes
+/// to any thread that does not block it: the second SIGINT of a Ctrl-C under `ros2 launch`)
+/// would end RustDDS's wait, and with it the participant. Each of them gets one here, aimed
+/// at it; DDS must go on (a wrench is still answered), and the process's SIGINT must still
+/// command zero thrust that arrives.
+#[test]
+fn a_sigint_aimed_at_each_dds_thread_leaves_dds_running_and_zero_thrust_still_arrives() {
+    let ns = unique_ns("sigdds");
+    let mut cmd = binary();
+    cmd.args(node_args(
+        &ns,
+        &["-p", "wrench_timeout:=30.0", "--log-level", "info"],
+    ));
+    let (mut child, log_path) = spawn_logged(cmd, &ns);
+    let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
+    let mut p = Probe::new(&ns, qos());
+    let answer = |p: &mut Probe, sec: i32| {
+        let msg = paper_wrench(sec, UKWIAL_FRAME);
+        p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
+            p.commands.latest(msg.header.stamp)
+        })
+    };
+    if answer(&mut p, 7200).is_none() {
+        let _ = child.kill();
+        panic!("the binary never answered a wrench; its log:\n{}", log());
+    }
+    let pid = child.id() as libc::pid_t;
+    let dds: Vec<(libc::pid_t, String)> = std::fs::read_dir(format!("/proc/{pid}/task"))
+        .expect("the binary's threads")
+        .flatten()
+        .filter_map(|t| {
+            let name = std::fs::read_to_string(t.path().join("comm")).ok()?;
+            let tid = t.file_name().to_str()?.parse().ok()?;
+            name.starts_with("RustDDS")
+                .then(|| (tid, name.trim().to_string()))
+        })
+        .collect();
+    assert_eq!(
+        dds.len(),
+        2,
+        "RustDDS's event loop and discovery threads: {dds:?}"
+    );
+    for (tid, name) in &dds {
+        // SAFETY: tgkill only sends a signal.
+        let r = unsafe { libc::syscall(libc::SYS_tgkill, pid, *tid, libc::SIGINT) };
+        assert_eq!(r, 0, "tgkill SIGINT to {name} ({tid})");
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    for (tid, name) in &dds {
+        assert!(
+            std::path::Path::new(&format!("/proc/{pid}/task/{tid}")).exists(),
+            "RustDDS's {name} ended after a SIGINT aimed at it; log:\n{}",
+            log()
+        );
+    }
+    if answer(&mut p, 7201).is_none() {
+        let _ = child.kill();
+        panic!(
+            "no answer after a SIGINT aimed at RustDDS's threads; log:\n{}",
+            log()
+        );
+    }
+    let signalled = Instant::now();
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("run kill");
+    assert!(status.success());
+    let zero = p.until(
+        None,
+        Duration::from_secs(5),
+        "no zero thrust_command after the process's SIGINT",
+        |p| {
+            p.commands
+                .since(signalled)
+                .find(|c| c.thrust.iter().all(|f| *f == 0.0))
+                .cloned()
+        },
+    );
+    assert_eq!(zero.thrust.len(), 5);
+    let exit = wait_exit(&mut child, Duration::from_secs(5), &log);
+    assert_eq!(exit.code(), Some(0), "exit status: {exit}; log:\n{}", log());
+}
+
+/// Stopped and continued (Ctrl-Z and `fg`, a debugger attaching), the process's RustDDS
+/// threads end whatever their mask (RustDDS 0.15.1 ends them on EINTR). The node must not run
+/// on deaf and mute: it exits with status 2 and says why.
+#[test]
+fn stopped_and_continued_the_binary_exits_with_status_2_and_says_that_dds_stopped() {
+    let ns = unique_ns("sigstop");
+    let mut cmd = binary();
+    cmd.args(node_args(&ns, &["-p", "wrench_timeout:=30.0"]));
+    let (mut child, log_path) = spawn_logged(cmd, &ns);
+    let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
+    let mut p = Probe::new(&ns, qos());
+    let msg = paper_wrench(7300, UKWIAL_FRAME);
+    if p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
+        p.commands.latest(msg.header.stamp)
+    })
+    .is_none()
+    {
+        let _ = child.kill();
+        panic!("the binary never answered a wrench; its log:\n{}", log());
+    }
+    for sig in ["-STOP", "-CONT"] {
+        let status = Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status()
+            .expect("run kill");
+        assert!(status.success(), "kill {sig}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    // The node looks at its DDS threads once a second.
+    let exit = wait_exit(&mut child, Duration::from_secs(5), &log);
+    let l = log();
+    assert_eq!(exit.code(), Some(2), "exit status: {exit}; log:\n{l}");
+    assert!(
+        l.contains("error: DDS stopped: RustDDS's event loop and discovery thread ended")
+            && l.contains("stopped and continued"),
+        "{l}"
+    );
+}
+
+/// Waits for `child` to exit, at most `within`; kills it and panics with its log if it does not.
+fn wait_exit(
+    child: &mut std::process::Child,
+    within: Duration,
+    log: &dyn Fn() -> String,
+) -> std::process::ExitStatus {
+    let deadline = Instant::now() + within;
+    loop {
+        if let Some(s) = child.try_wait().expect("wait for the binary") {
+            return s;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!(
+                "the binary did not exit within {within:?}; its log:\n{}",
+                log()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// Starts `cmd` (the binary) with its stderr in `<ns>.log` under the test's temporary directory.
 fn spawn_logged(mut cmd: Command, ns: &str) -> (std::process::Child, PathBuf) {
     let log_path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{ns}.log"));
@@ -599,20 +744,7 @@ fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
         },
     );
     assert_eq!(zero.thrust.len(), 5);
-    let deadline = Instant::now() + Duration::from_secs(5);
-    let exit = loop {
-        if let Some(s) = child.try_wait().expect("wait for the binary") {
-            break s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!(
-                "the binary did not exit within 5 s of SIG{signal}; its log:\n{}",
-                log()
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let exit = wait_exit(&mut child, Duration::from_secs(5), &log);
     assert_eq!(
         exit.code(),
         Some(0),

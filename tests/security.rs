@@ -610,7 +610,8 @@ mod secured {
                 DomainParticipantSecurityConfigFiles::with_ros_default_names(dir, String::new()),
             );
         }
-        let p = b.build().map_err(|e| e.to_string())?;
+        let p = rov_thrust_allocator::ros::dds_threads::with_signals_blocked(|| b.build())
+            .map_err(|e| e.to_string())?;
         Context::from_domain_participant(p).map_err(|e| e.to_string())
     }
 

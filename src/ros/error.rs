@@ -43,6 +43,17 @@ pub enum NodeError {
     /// The operating system refused a thread or the signal handlers.
     #[error("cannot {what}: {reason}")]
     System { what: &'static str, reason: String },
+    /// RustDDS's threads ended while the node ran ([`super::dds_threads`]): it can neither
+    /// receive nor publish any more.
+    #[error(
+        "DDS stopped: RustDDS's {} ended, so the node can neither receive wrenches nor publish \
+         commands (RustDDS 0.15.1 ends them when their wait is interrupted: the process was \
+         stopped and continued, by Ctrl-Z and fg, a debugger or strace attaching, or a paused \
+         container); the node exits for its supervisor to restart it (respawn, systemd \
+         Restart=)",
+        .0.join(" and ")
+    )]
+    DdsStopped(Vec<String>),
     /// The node's thread ended abnormally (an embedded node, [`super::spawn`]).
     #[error("{0}")]
     Thread(&'static str),

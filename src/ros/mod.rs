@@ -50,6 +50,7 @@
 pub mod args;
 pub mod backlog;
 pub mod clock;
+pub mod dds_threads;
 pub mod description;
 pub mod entities;
 pub mod error;

@@ -19,6 +19,7 @@ use ros2_client::{
 use super::args::{self, RosArgs};
 use super::backlog::stale_prefix;
 use super::clock::RosClock;
+use super::dds_threads::Watch;
 use super::description::{self, StringMsg, Waiting};
 pub use super::entities::QOS_DEPTH;
 use super::entities::{publisher, ros_name, server, thruster_publishers};
@@ -205,9 +206,9 @@ pub fn plan(argv: &[String]) -> Result<Plan, NodeError> {
     })
 }
 
-/// Everything [`run`] needs before it serves: the plan, the DDS context and node, the
-/// logger and the declared parameters.
-type Started = (Plan, Context, Node, Logger, ParamMap);
+/// Everything [`run`] needs before it serves: the plan, the DDS context, its threads and the
+/// node, the logger and the declared parameters.
+type Started = (Plan, (Context, Watch), Node, Logger, ParamMap);
 
 fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
     let mut log = Logger::new(
@@ -218,7 +219,7 @@ fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
     if let Some(warning) = &plan.security.warning {
         log.log(LogLevel::Warn, warning);
     }
-    let context = create_context(network, &plan.security.security)?;
+    let (context, threads) = create_context(network, &plan.security.security)?;
     if let super::security::Security::Enclave { enclave, dir } = &plan.security.security {
         let dir = dir.display();
         log.log(
@@ -250,7 +251,7 @@ fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
     if plan.args.rosout_logs {
         log.attach_rosout(node.logging_handle());
     }
-    Ok((plan, context, node, log, declared))
+    Ok((plan, (context, threads), node, log, declared))
 }
 
 /// Runs the node of `plan` until `stop` yields or closes. `ready` is called once: with
@@ -264,7 +265,7 @@ pub fn run(
     // Before the participant exists: its threads inherit the scheduling.
     let scheduled = sched::apply(&plan.scheduling);
     let setup = start(plan, network);
-    let (plan, context, mut node, mut log, declared) = match setup {
+    let (plan, (context, mut threads), mut node, mut log, declared) = match setup {
         Ok(s) => s,
         Err(e) => {
             ready(Err(e.clone()));
@@ -283,7 +284,7 @@ pub fn run(
     }
     let result = smol::block_on(serve(
         plan,
-        &context,
+        (&context, &mut threads),
         &mut node,
         &mut log,
         &scheduled,
@@ -299,7 +300,7 @@ pub fn run(
 
 async fn serve(
     plan: Plan,
-    context: &Context,
+    (context, dds_threads): (&Context, &mut Watch),
     node: &mut Node,
     log: &mut Logger,
     scheduled: &Applied,
@@ -570,6 +571,8 @@ async fn serve(
     }
     // Whether the last wake was served by the pre-poll.
     let mut prepolled = false;
+    // Why the loop ended, when it was not asked to stop.
+    let mut failure: Option<NodeError> = None;
 
     loop {
         // A waiting wrench is served before the other branches are polled (each poll of a
@@ -654,6 +657,10 @@ async fn serve(
                 pubs.publish(out, log);
                 if now >= next_diagnostics {
                     next_diagnostics = now + DIAGNOSTICS_PERIOD;
+                    if let Some(ended) = dds_threads.ended() {
+                        failure = Some(NodeError::DdsStopped(ended));
+                        break;
+                    }
                     if let Some(s) = sup.as_mut() {
                         s.set_publishers(node.publisher_count(&topics.wrench));
                     }
@@ -716,6 +723,11 @@ async fn serve(
     if let Some(sup) = sup.as_mut() {
         let out = sup.shutdown(Instant::now(), clock.now());
         pubs.publish(out, log);
+    }
+    if let Some(e) = failure {
+        // Zero thrust was handed to DDS too, in case its sending thread is still there; the
+        // caller prints the error (`main`: `error: ...`, exit status 2).
+        return Err(e);
     }
     log.log(LogLevel::Info, "shutting down: zero thrust commanded");
     smol::Timer::after(SHUTDOWN_FLUSH).await;

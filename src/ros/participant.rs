@@ -5,6 +5,7 @@ use std::net::{IpAddr, Ipv4Addr};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::Context;
 
+use super::dds_threads;
 use super::error::NodeError;
 use super::security::Security;
 use super::Network;
@@ -20,7 +21,13 @@ use super::Network;
 ///
 /// With an SROS2 enclave the participant uses RustDDS's built-in DDS-Security plugins with
 /// the enclave's files (sros2's names); RustDDS's refusal of them is a start-up error.
-pub fn create_context(network: Network, security: &Security) -> Result<Context, NodeError> {
+///
+/// RustDDS's threads are started with every asynchronous signal blocked, and watched
+/// ([`dds_threads`]: RustDDS ends them when a signal interrupts their wait).
+pub fn create_context(
+    network: Network,
+    security: &Security,
+) -> Result<(Context, dds_threads::Watch), NodeError> {
     let Network {
         domain_id,
         localhost_only,
@@ -44,6 +51,9 @@ pub fn create_context(network: Network, security: &Security) -> Result<Context, 
             DomainParticipantSecurityConfigFiles::with_ros_default_names(dir, String::new()),
         );
     }
-    let participant = builder.build().map_err(|e| NodeError::dds(what(), e))?;
-    Context::from_domain_participant(participant).map_err(|e| NodeError::dds(what(), e))
+    let (participant, threads) = dds_threads::create(|| builder.build());
+    let participant = participant.map_err(|e| NodeError::dds(what(), e))?;
+    let context =
+        Context::from_domain_participant(participant).map_err(|e| NodeError::dds(what(), e))?;
+    Ok((context, threads))
 }

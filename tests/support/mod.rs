@@ -101,7 +101,11 @@ fn participant() -> Context {
     };
     let builder =
         DomainParticipantBuilder::new(domain_id()).with_only_networks([IpAddr::from(only)]);
-    Context::from_domain_participant(builder.build().expect("probe DDS participant"))
+    // Its RustDDS threads block signals: a SIGCHLD of a binary the test started must not end
+    // them (rov_thrust_allocator::ros::dds_threads).
+    let participant =
+        rov_thrust_allocator::ros::dds_threads::with_signals_blocked(|| builder.build());
+    Context::from_domain_participant(participant.expect("probe DDS participant"))
         .expect("probe context")
 }
 

@@ -173,7 +173,9 @@ impl Link {
     /// `ROS_SECURITY_*` ask (with SROS2, `ROS_SECURITY_ENCLAVE_OVERRIDE` names its enclave).
     pub fn open(target: &Target, network: Network) -> Result<Link, NodeError> {
         let decision = security::resolve(&SecurityEnv::from_env(), None)?;
-        let context = create_context(network, &decision.security)?;
+        // RustDDS's threads are kept from signals (its own SIGINT/SIGTERM/SIGHUP); the monitor
+        // does not watch them.
+        let (context, _threads) = create_context(network, &decision.security)?;
         let own = format!("{}_monitor_{}", target.name, std::process::id());
         let node_name = NodeName::new(&target.namespace, &own)
             .map_err(|e| NodeError::Name(format!("node name {}/{own}: {e}", target.namespace)))?;

@@ -62,7 +62,6 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use measure::Tags;
-use probe::Probe;
 
 // ----------------------------------------------------------------------------- settings
 
@@ -94,7 +93,40 @@ fn repo(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
 }
 
+/// What the probe's RustDDS logs, on stderr: errors, or the level `LATENCY_DDS_LOG` names
+/// (`warn`, `info`, `debug`). Without it a RustDDS thread that gives up says so nowhere.
+struct DdsLog;
+
+impl log::Log for DdsLog {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::max_level()
+    }
+    fn log(&self, r: &log::Record) {
+        if self.enabled(r.metadata()) {
+            eprintln!(
+                "probe DDS {} [{}] {}: {}",
+                r.level(),
+                std::thread::current().name().unwrap_or("?"),
+                r.target(),
+                r.args()
+            );
+        }
+    }
+    fn flush(&self) {}
+}
+
+fn dds_log() {
+    let level = std::env::var("LATENCY_DDS_LOG")
+        .ok()
+        .and_then(|v| v.parse::<log::LevelFilter>().ok())
+        .unwrap_or(log::LevelFilter::Error);
+    if log::set_logger(&DdsLog).is_ok() {
+        log::set_max_level(level);
+    }
+}
+
 fn main() {
+    dds_log();
     if !std::env::args().any(|a| a == "--bench") {
         println!(
             "latency: a measurement; run it with `tests/ros2/netns.sh cargo bench --bench latency`"
@@ -125,7 +157,8 @@ fn run_memory() -> Result<(), String> {
     phases::check_network()?;
     let t_all = Instant::now();
     let setup = phases::Setup::new()?;
-    let mut probe = Probe::new(setup.domain, setup.reader_qos)?;
+    setup.counting_skips()?;
+    let mut probe = setup.probe()?;
     let mut tags = Tags(1000);
     let mut rows = Vec::new();
     let mut notes =
@@ -156,7 +189,8 @@ fn run() -> Result<(), String> {
     phases::check_network()?;
     let t_all = Instant::now();
     let setup = phases::Setup::new()?;
-    let mut probe = Probe::new(setup.domain, setup.reader_qos)?;
+    setup.counting_skips()?;
+    let mut probe = setup.probe()?;
     let mut tags = Tags(1000);
     let mut rows = Vec::new();
     let mut notes = Vec::new();

@@ -229,10 +229,11 @@ pub fn handshake(
     }
     Err(format!(
         "the {} never answered any of {seq} wrenches on {} with a thrust_command carrying its stamp within {timeout:?} \
-         (messages seen from it: {})\n{}",
+         (messages seen from it: {}; {})\n{}",
         s.label(),
         s.wrench_topic(),
         p.col.commands[s.index()],
+        p.discovery_of(s),
         proc.map_or(String::new(), |p| p.log_tail())
     ))
 }

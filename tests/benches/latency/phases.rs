@@ -5,7 +5,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use crate::measure::{evaluate, handshake, p_settle, rate_scenarios, run_rate, Row, Tags};
-use crate::probe::{Probe, ReaderQos, Subject};
+use crate::probe::{NodeReaders, Probe, ReaderQos, Subject};
 use crate::procs::{rss_kb, spawn, Proc};
 use crate::report::mb;
 use crate::{
@@ -32,6 +32,8 @@ pub struct Setup {
     pub bin: &'static str,
     pub params: PathBuf,
     pub reader_qos: ReaderQos,
+    /// `LATENCY_NODE_READERS`: which of the node's outputs the probe reads.
+    pub node_readers: NodeReaders,
     /// `LATENCY_RT`: every subject under SCHED_FIFO at this priority (the node by its
     /// `realtime_priority`, the peers by `chrt -f`); the probe stays ordinary.
     pub rt: Option<u8>,
@@ -53,6 +55,7 @@ impl Setup {
             logs.display()
         );
         let reader_qos = ReaderQos::from_env()?;
+        let node_readers = NodeReaders::from_env()?;
         let rt = match std::env::var("LATENCY_RT") {
             Err(_) => None,
             Ok(v) => Some(
@@ -86,15 +89,36 @@ impl Setup {
             "probe: wrench writers reliable keep-last 10; readers {} keep-last 1000 (LATENCY_READER_QOS)",
             reader_qos.label()
         );
+        println!(
+            "probe reads the node's {} (LATENCY_NODE_READERS)",
+            node_readers.label()
+        );
         Ok(Setup {
             domain,
             logs,
             bin,
             params,
             reader_qos,
+            node_readers,
             rt,
             cpus,
         })
+    }
+
+    /// The probe for this setup.
+    pub fn probe(&self) -> Result<Probe, String> {
+        Probe::new(self.domain, self.reader_qos, self.node_readers)
+    }
+
+    /// Refuses a probe that leaves the node's skips uncounted, for the phases that count them.
+    pub fn counting_skips(&self) -> Result<(), String> {
+        match self.node_readers {
+            NodeReaders::All => Ok(()),
+            r => Err(format!(
+                "LATENCY_NODE_READERS: the probe would read the node's {} and miss allocation_status, which counts its skips; only `-- --cpp` takes that",
+                r.label()
+            )),
+        }
     }
 
     /// `ROS_DOMAIN_ID` for a subject, and loopback discovery outside a namespace.

@@ -172,11 +172,9 @@ impl Collector {
     }
 }
 
+/// Fields drop in this order: the endpoints before their nodes, the nodes before the contexts
+/// (whose event loops must still be there to remove them).
 pub struct Probe {
-    _context: Context,
-    _node: Node,
-    _hop_context: Context,
-    _hop_node: Node,
     wrench: Vec<Publisher<WrenchStamped>>,
     pub col: Collector,
     stop: Vec<smol::channel::Sender<()>>,
@@ -186,6 +184,10 @@ pub struct Probe {
     /// Wall-clock time (ns) just before each publish, per subject and stamp.
     pub sent_wall: [HashMap<Time, i64>; SUBJECTS],
     pub publish_errors: u64,
+    _hop_node: Node,
+    _node: Node,
+    _hop_context: Context,
+    context: Context,
 }
 
 /// QoS of the probe's readers (`thrust_command`, `allocation_status`, the hop), from
@@ -215,6 +217,36 @@ impl ReaderQos {
     }
 }
 
+/// Which of the node's outputs the probe reads, from `LATENCY_NODE_READERS`: `all` (default:
+/// `thrust_command`, `achieved_wrench` and `allocation_status`, as a driver and a monitor
+/// together would) or `thrust_command` (only what a thruster driver reads: the node's other
+/// writers then have no reader, as the C++ peer's single output has one). `thrust_command`
+/// leaves the node's skips uncounted (`allocation_status` carries them), so only `--cpp`
+/// takes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NodeReaders {
+    All,
+    ThrustCommand,
+}
+
+impl NodeReaders {
+    pub fn from_env() -> Result<NodeReaders, String> {
+        match std::env::var("LATENCY_NODE_READERS").as_deref() {
+            Err(_) | Ok("") | Ok("all") => Ok(NodeReaders::All),
+            Ok("thrust_command") => Ok(NodeReaders::ThrustCommand),
+            Ok(v) => Err(format!(
+                "LATENCY_NODE_READERS={v}: expected all or thrust_command"
+            )),
+        }
+    }
+    pub fn label(self) -> &'static str {
+        match self {
+            NodeReaders::All => "thrust_command, achieved_wrench, allocation_status",
+            NodeReaders::ThrustCommand => "thrust_command only",
+        }
+    }
+}
+
 fn qos_reliable(depth: usize) -> QosProfile {
     QosProfile::publisher_default().history(History::KeepLast { depth })
 }
@@ -224,18 +256,25 @@ fn topic_name(full: &str) -> Result<Name, String> {
 }
 
 fn new_context(domain_id: u16) -> Result<Context, String> {
-    let participant = DomainParticipantBuilder::new(domain_id)
-        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)])
-        .build()
-        .map_err(|e| {
-            format!("probe: cannot create a DDS participant in domain {domain_id}: {e}")
-        })?;
+    let builder = DomainParticipantBuilder::new(domain_id)
+        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
+    // RustDDS ends its threads when a signal interrupts their wait: a SIGCHLD of an exiting
+    // child did (one in ~10 subject restarts, "dp_event_loop poll failed: Interrupted"), and the
+    // probe then never heard from anyone again. So its threads block signals.
+    let participant =
+        rov_thrust_allocator::ros::dds_threads::with_signals_blocked(|| builder.build()).map_err(
+            |e| format!("probe: cannot create a DDS participant in domain {domain_id}: {e}"),
+        )?;
     Context::from_domain_participant(participant)
         .map_err(|e| format!("probe: cannot create a ros2-client context: {e}"))
 }
 
 impl Probe {
-    pub fn new(domain_id: u16, reader_qos: ReaderQos) -> Result<Probe, String> {
+    pub fn new(
+        domain_id: u16,
+        reader_qos: ReaderQos,
+        node_readers: NodeReaders,
+    ) -> Result<Probe, String> {
         let dds =
             |what: &str, e: &dyn std::fmt::Display| format!("probe: cannot create {what}: {e}");
         let context = new_context(domain_id)?;
@@ -279,8 +318,13 @@ impl Probe {
                     .map_err(|e| dds("subscription thrust_command", &e))?,
             );
         }
-        let mut achieved: Vec<Subscription<WrenchStamped>> = Vec::new();
-        for ns in ["", "/cpp"] {
+        let all = node_readers == NodeReaders::All;
+        let mut achieved: Vec<Option<Subscription<WrenchStamped>>> = Vec::new();
+        for (ns, wanted) in [("", all), ("/cpp", true)] {
+            if !wanted {
+                achieved.push(None);
+                continue;
+            }
             let t = node
                 .create_topic(
                     &topic_name(&format!("{ns}/achieved_wrench"))?,
@@ -288,23 +332,28 @@ impl Probe {
                     &sub_qos,
                 )
                 .map_err(|e| dds("topic achieved_wrench", &e))?;
-            achieved.push(
+            achieved.push(Some(
                 node.create_subscription(&t, Some(sub_qos.clone()))
                     .map_err(|e| dds("subscription achieved_wrench", &e))?,
-            );
+            ));
         }
-        let cpp_achieved = achieved.pop().unwrap();
-        let node_achieved = achieved.pop().unwrap();
-        let t = node
-            .create_topic(
-                &topic_name("/allocation_status")?,
-                MessageTypeName::new(MSGS, "AllocationStatus"),
-                &sub_qos,
+        let cpp_achieved = achieved.pop().flatten();
+        let node_achieved = achieved.pop().flatten();
+        let status: Option<Subscription<AllocationStatus>> = if all {
+            let t = node
+                .create_topic(
+                    &topic_name("/allocation_status")?,
+                    MessageTypeName::new(MSGS, "AllocationStatus"),
+                    &sub_qos,
+                )
+                .map_err(|e| dds("topic allocation_status", &e))?;
+            Some(
+                node.create_subscription(&t, Some(sub_qos.clone()))
+                    .map_err(|e| dds("subscription allocation_status", &e))?,
             )
-            .map_err(|e| dds("topic allocation_status", &e))?;
-        let status: Subscription<AllocationStatus> = node
-            .create_subscription(&t, Some(sub_qos.clone()))
-            .map_err(|e| dds("subscription allocation_status", &e))?;
+        } else {
+            None
+        };
         let spinner = node.spinner().map_err(|e| dds("the probe's spinner", &e))?;
 
         let (tx, rx) = mpsc::channel();
@@ -351,7 +400,7 @@ impl Probe {
             .spawn(move || receive_hop(hop_sub, tx_hop, hop_stop_rx))
             .map_err(|e| format!("probe: cannot start the hop receiver thread: {e}"))?;
         Ok(Probe {
-            _context: context,
+            context,
             _node: node,
             _hop_context: hop_context,
             _hop_node: hop_node,
@@ -370,6 +419,50 @@ impl Probe {
             sent_wall: std::array::from_fn(|_| HashMap::new()),
             publish_errors: 0,
         })
+    }
+
+    /// What the probe's participant has discovered of `s`: the readers of its wrench topic and
+    /// the writers of its reply topics, with their GUIDs and locators (why a subject that is
+    /// alive may not answer).
+    pub fn discovery_of(&self, s: Subject) -> String {
+        let dp = self.context.domain_participant();
+        let wrench = format!("rt{}", s.wrench_topic());
+        let ns = s.wrench_topic().trim_end_matches("/wrench");
+        let replies = [
+            format!("rt{ns}/thrust_command"),
+            format!("rt{ns}/achieved_wrench"),
+        ];
+        let readers: Vec<String> = dp
+            .discovered_readers()
+            .iter()
+            .filter(|r| *r.subscription_topic_data.topic_name() == wrench)
+            .map(|r| {
+                format!(
+                    "{:?} at {:?}",
+                    r.reader_proxy.remote_reader_guid, r.reader_proxy.unicast_locator_list
+                )
+            })
+            .collect();
+        let writers: Vec<String> = dp
+            .discovered_writers()
+            .iter()
+            .filter(|w| replies.contains(w.publication_topic_data.topic_name()))
+            .map(|w| {
+                format!(
+                    "{} {:?} at {:?}",
+                    w.publication_topic_data.topic_name(),
+                    w.writer_proxy.remote_writer_guid,
+                    w.writer_proxy.unicast_locator_list
+                )
+            })
+            .collect();
+        format!(
+            "the probe has discovered {} reader(s) of {wrench}: [{}]; {} writer(s) of its replies: [{}]",
+            readers.len(),
+            readers.join("; "),
+            writers.len(),
+            writers.join("; ")
+        )
     }
 
     /// Publishes wrench `seq` of phase `tag` to `s`; returns the instant just before.
@@ -423,18 +516,28 @@ impl Drop for Probe {
 fn receive(
     spinner: ros2_client::Spinner,
     [node_commands, peer_commands]: [Subscription<ThrustCommand>; 2],
-    [node_achieved, cpp_achieved]: [Subscription<WrenchStamped>; 2],
-    status: Subscription<AllocationStatus>,
+    [node_achieved, cpp_achieved]: [Option<Subscription<WrenchStamped>>; 2],
+    status: Option<Subscription<AllocationStatus>>,
     tx: Sender<Event>,
     stop: smol::channel::Receiver<()>,
 ) {
+    /// A subscription's stream, or one that never yields when the probe does not read it.
+    type Read<M> = ros2_client::ReadResult<(M, ros2_client::MessageInfo)>;
+    fn stream_of<M: 'static + serde::de::DeserializeOwned>(
+        s: &Option<Subscription<M>>,
+    ) -> futures::stream::Fuse<futures::stream::LocalBoxStream<'_, Read<M>>> {
+        match s {
+            Some(s) => s.async_stream().boxed_local().fuse(),
+            None => futures::stream::pending().boxed_local().fuse(),
+        }
+    }
     smol::block_on(async {
         let spin = spinner.spin().fuse();
         let a = node_commands.async_stream();
         let b = peer_commands.async_stream();
-        let c = status.async_stream();
-        let d = node_achieved.async_stream();
-        let e = cpp_achieved.async_stream();
+        let c = stream_of(&status);
+        let d = stream_of(&node_achieved);
+        let e = stream_of(&cpp_achieved);
         let stop = stop.recv().fuse();
         futures::pin_mut!(spin, a, b, c, d, e, stop);
         loop {

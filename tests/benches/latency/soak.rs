@@ -23,7 +23,7 @@ use ros2_client::{
 
 use crate::measure::{evaluate, run_rate, Tags};
 use crate::phases::{self, Setup};
-use crate::probe::{Probe, Subject};
+use crate::probe::Subject;
 use crate::procs::rss_kb;
 use crate::report::{fmt_us, mb};
 use crate::DROP_AFTER;
@@ -58,7 +58,8 @@ pub fn run() -> Result<(), String> {
         Err(_) => 30,
     };
     let setup = Setup::new()?;
-    let mut probe = Probe::new(setup.domain, setup.reader_qos)?;
+    setup.counting_skips()?;
+    let mut probe = setup.probe()?;
     let mut tags = Tags(1000);
     let (mut node, rss_start) = phases::start_node(&setup, &mut probe, &mut tags)?;
     println!(
@@ -217,10 +218,11 @@ type ParamClient = (
 );
 
 fn param_client(domain: u16) -> Result<ParamClient, String> {
-    let participant = DomainParticipantBuilder::new(domain)
-        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)])
-        .build()
-        .map_err(|e| format!("cannot create a DDS participant: {e}"))?;
+    let builder = DomainParticipantBuilder::new(domain)
+        .with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)]);
+    let participant =
+        rov_thrust_allocator::ros::dds_threads::with_signals_blocked(|| builder.build())
+            .map_err(|e| format!("cannot create a DDS participant: {e}"))?;
     let context = Context::from_domain_participant(participant)
         .map_err(|e| format!("cannot create a ros2-client context: {e}"))?;
     let mut node = context

@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 
 use crate::measure::{handshake, rate_scenarios, LegStats, Row, Tags, ThreadUse};
 use crate::phases::{self, Setup};
-use crate::probe::{Probe, Subject};
+use crate::probe::Subject;
 use crate::procs::spawn;
 use crate::report::fmt_us;
 use crate::{repo, DROP_AFTER, PEER_UP_TIMEOUT};
@@ -77,7 +77,7 @@ pub fn run() -> Result<(), String> {
     let rounds = rounds()?;
     let (cpp_bin, cpp_env) = cpp_peer()?;
     let setup = Setup::new()?;
-    let mut probe = Probe::new(setup.domain, setup.reader_qos)?;
+    let mut probe = setup.probe()?;
     let mut tags = Tags(1000);
     let mut out: Vec<Measured> = Vec::new();
     let mut notes = Vec::new();
