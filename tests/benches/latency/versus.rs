@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 
 use crate::measure::{handshake, rate_scenarios, LegStats, Row, Tags, ThreadUse};
 use crate::phases::{self, Setup};
-use crate::probe::Subject;
+use crate::probe::{NodeReaders, Subject};
 use crate::procs::spawn;
 use crate::report::fmt_us;
 use crate::{repo, DROP_AFTER, PEER_UP_TIMEOUT};
@@ -81,8 +81,14 @@ pub fn run() -> Result<(), String> {
     let mut tags = Tags(1000);
     let mut out: Vec<Measured> = Vec::new();
     let mut notes = Vec::new();
+    // The node's achieved_wrench is timed only when the probe reads it.
+    let timed_achieved = setup.node_readers == NodeReaders::All;
     let push = |round: usize, rows: Vec<Row>, out: &mut Vec<Measured>| {
-        out.extend(rows.into_iter().map(|row| Measured { round, row }));
+        out.extend(
+            rows.into_iter()
+                .filter(|row| timed_achieved || row.subject != Subject::NodeAchieved)
+                .map(|row| Measured { round, row }),
+        );
     };
     for round in 1..=rounds {
         println!("round {round} of {rounds}");
