@@ -623,7 +623,8 @@ fn a_sigint_aimed_at_each_dds_thread_leaves_dds_running_and_zero_thrust_still_ar
 
 /// Stopped and continued (Ctrl-Z and `fg`, a debugger attaching), the process's RustDDS
 /// threads end whatever their mask (RustDDS 0.15.1 ends them on EINTR). The node must not run
-/// on deaf and mute: it exits with status 2 and says why.
+/// on deaf and mute: it exits with status 2 and says why. (In the two-host tier the launcher,
+/// `nsenter ... --`, execs the binary, so the signals reach the node itself.)
 #[test]
 fn stopped_and_continued_the_binary_exits_with_status_2_and_says_that_dds_stopped() {
     let ns = unique_ns("sigstop");
@@ -653,8 +654,10 @@ fn stopped_and_continued_the_binary_exits_with_status_2_and_says_that_dds_stoppe
     let exit = wait_exit(&mut child, Duration::from_secs(5), &log);
     let l = log();
     assert_eq!(exit.code(), Some(2), "exit status: {exit}; log:\n{l}");
+    // Both end at the continue; a check between their two exits names only the first.
     assert!(
-        l.contains("error: DDS stopped: RustDDS's event loop and discovery thread ended")
+        l.contains("error: DDS stopped: RustDDS's ")
+            && (l.contains("event loop") || l.contains("discovery thread"))
             && l.contains("stopped and continued"),
         "{l}"
     );

@@ -5,20 +5,19 @@
 //! "Failed in waiting of poll in discovery"). The participant then neither receives nor sends,
 //! and nothing else says so: the node would go on running, deaf and mute. Two things interrupt
 //! that wait:
-//! - a signal that reaches one of those threads. A process-directed signal goes to any thread
-//!   that does not block it: the node's own SIGINT and SIGTERM (whose handlers make it
-//!   interrupting), for example the second SIGINT of a Ctrl-C under `ros2 launch` while the
-//!   first is still pending on the main thread; or any signal at a moment the thread that
-//!   would take it blocks it (a `posix_spawn` does, briefly).
+//! - a signal handled on one of those threads. A process-directed signal goes to any thread
+//!   that does not block it, so the node's own SIGINT and SIGTERM handlers may run there: for
+//!   example the second SIGINT of a Ctrl-C under `ros2 launch`, when the main thread is busy
+//!   with the first. (The latency bench's probe lost its event loop to a SIGCHLD.)
 //! - the process being stopped and continued: Ctrl-Z and `fg`, a debugger or `strace -p`
 //!   attaching, a paused container. Linux interrupts `epoll_wait` then whatever the mask.
 //!
 //! So [`create`] builds the participant with every asynchronous signal blocked on the calling
-//! thread: RustDDS's threads, created meanwhile, inherit that mask, so no signal is ever
-//! delivered to them. The calling thread's own mask is restored afterwards. And the returned
-//! [`Watch`] tells when those threads have ended anyway (a stop and continue), so that the
-//! node stops with an error that says why, for its supervisor (`respawn`, systemd) to restart
-//! it.
+//! thread: RustDDS's threads, created meanwhile, inherit that mask, so no asynchronous signal
+//! is ever delivered to them. The calling thread's own mask is restored afterwards. And the
+//! returned [`Watch`] tells when those threads have ended anyway (a stop and continue), so
+//! that the node stops with an error that says why, for its supervisor (`respawn`, systemd) to
+//! restart it.
 
 use std::collections::BTreeSet;
 
@@ -35,23 +34,26 @@ const SYNCHRONOUS: [libc::c_int; 6] = [
 /// The threads a participant started in [`create`].
 #[derive(Debug, Default)]
 pub struct Watch {
-    /// (thread id, its name once it has one) of each.
-    threads: Vec<(u32, Option<String>)>,
+    /// (thread id, its name as read when the participant was built) of each.
+    threads: Vec<(u32, String)>,
 }
 
 impl Watch {
     /// What the watched threads that have ended did (`event loop`, `discovery thread`), if
-    /// any has ended.
-    pub fn ended(&mut self) -> Option<Vec<String>> {
-        let mut gone = Vec::new();
-        for (tid, known) in &mut self.threads {
-            match (thread_name(*tid), known.as_ref()) {
-                (Some(now), None) => *known = Some(now),
-                // The same id under another name: a thread created since reuses the id.
-                (Some(now), Some(name)) if now == *name => {}
-                (_, name) => gone.push(name.map_or_else(|| format!("thread {tid}"), |n| role(n))),
-            }
-        }
+    /// any has ended. A thread whose state cannot be read (other than by its absence) counts
+    /// as running.
+    pub fn ended(&self) -> Option<Vec<String>> {
+        let mut gone: Vec<String> = self
+            .threads
+            .iter()
+            .filter(|(tid, name)| match thread_name(*tid) {
+                Ok(now) => now != *name, // another thread since, under the same id
+                Err(e) => e.kind() == std::io::ErrorKind::NotFound,
+            })
+            .map(|(_, name)| role(name))
+            .collect();
+        gone.sort();
+        gone.dedup();
         (!gone.is_empty()).then_some(gone)
     }
 
@@ -76,30 +78,56 @@ fn role(name: &str) -> String {
     }
 }
 
-/// One [`create`] at a time in the process: the threads it watches are those that appeared
-/// meanwhile with the whole blocked mask, which only the calling thread passes on then.
+/// One participant built with signals blocked at a time in the process: the threads [`create`]
+/// watches are those that appeared meanwhile with the whole blocked mask, which only its
+/// calling thread passes on then (other tests' probes in the same process build theirs
+/// through [`with_signals_blocked`], which takes this lock too).
 static CREATING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn creating() -> std::sync::MutexGuard<'static, ()> {
+    CREATING.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 /// Runs `build` (which creates a DDS participant) with every asynchronous signal blocked on
 /// this thread, so that the threads it starts inherit the mask; then restores this thread's
 /// mask and returns what `build` returned with a [`Watch`] of the threads it started.
+///
+/// RustDDS 0.15.1's `build` returns once its threads have started and named themselves (it
+/// waits for each), so their names are known here.
 pub fn create<T>(build: impl FnOnce() -> T) -> (T, Watch) {
-    let _one = CREATING.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = creating();
     let before = task_ids();
-    let (built, mask) = with_signals_blocked(|| (build(), blocked_mask(gettid())));
+    let (built, mask) = blocked(|| (build(), blocked_mask(gettid())));
     let threads = task_ids()
         .difference(&before)
         .filter(|&&tid| mask.is_some() && blocked_mask(tid) == mask)
-        .map(|&tid| (tid, thread_name(tid)))
+        .filter_map(|&tid| Some((tid, thread_name(tid).ok()?)))
         .collect();
     (built, Watch { threads })
 }
 
-/// Runs `f` with every asynchronous signal blocked on this thread, then restores the mask.
+/// Runs `f` with every asynchronous signal blocked on this thread, then restores the mask
+/// (also if `f` panics). For participants whose threads are not watched (tests, the bench).
 pub fn with_signals_blocked<T>(f: impl FnOnce() -> T) -> T {
+    let _one = creating();
+    blocked(f)
+}
+
+fn blocked<T>(f: impl FnOnce() -> T) -> T {
+    /// Puts the saved mask back when dropped.
+    struct Restore(libc::sigset_t);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            // SAFETY: `self.0` is the mask pthread_sigmask returned; this only sets this
+            // thread's mask.
+            unsafe {
+                libc::pthread_sigmask(libc::SIG_SETMASK, &self.0, std::ptr::null_mut());
+            }
+        }
+    }
     // SAFETY: sigset_t is plain data, initialised by sigfillset/sigdelset before use; the
     // calls only read and write the sets passed and this thread's mask.
-    let old = unsafe {
+    let _restore = unsafe {
         let mut all: libc::sigset_t = std::mem::zeroed();
         libc::sigfillset(&mut all);
         for s in SYNCHRONOUS {
@@ -108,14 +136,9 @@ pub fn with_signals_blocked<T>(f: impl FnOnce() -> T) -> T {
         let mut old: libc::sigset_t = std::mem::zeroed();
         // Cannot fail with a valid `how` and valid pointers.
         libc::pthread_sigmask(libc::SIG_BLOCK, &all, &mut old);
-        old
+        Restore(old)
     };
-    let out = f();
-    // SAFETY: as above; `old` is the mask pthread_sigmask returned.
-    unsafe {
-        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
-    }
-    out
+    f()
 }
 
 fn gettid() -> u32 {
@@ -141,11 +164,9 @@ fn task_ids() -> BTreeSet<u32> {
         .unwrap_or_default()
 }
 
-/// The name of thread `tid` of this process, if it exists.
-fn thread_name(tid: u32) -> Option<String> {
-    std::fs::read_to_string(format!("/proc/self/task/{tid}/comm"))
-        .ok()
-        .map(|s| s.trim_end().to_string())
+/// The name of thread `tid` of this process; `NotFound` once it has ended.
+fn thread_name(tid: u32) -> std::io::Result<String> {
+    std::fs::read_to_string(format!("/proc/self/task/{tid}/comm")).map(|s| s.trim_end().to_string())
 }
 
 #[cfg(test)]
@@ -224,7 +245,7 @@ mod tests {
         });
         let (stop_tx, stop_rx) = channel::<()>();
         let (up_tx, up_rx) = channel::<()>();
-        let (dds, mut watch) = create(|| {
+        let (dds, watch) = create(|| {
             let dds = std::thread::Builder::new()
                 .name("RustDDS ending".into())
                 .spawn(move || {

@@ -47,10 +47,10 @@ pub enum NodeError {
     /// receive nor publish any more.
     #[error(
         "DDS stopped: RustDDS's {} ended, so the node can neither receive wrenches nor publish \
-         commands (RustDDS 0.15.1 ends them when their wait is interrupted: the process was \
-         stopped and continued, by Ctrl-Z and fg, a debugger or strace attaching, or a paused \
-         container); the node exits for its supervisor to restart it (respawn, systemd \
-         Restart=)",
+         commands (RustDDS 0.15.1 ends them when their wait is interrupted, for example when \
+         the process is stopped and continued: Ctrl-Z and fg, a debugger or strace attaching, \
+         a paused container); the node exits for its supervisor to restart it (respawn, \
+         systemd Restart=)",
         .0.join(" and ")
     )]
     DdsStopped(Vec<String>),

@@ -220,6 +220,13 @@ fn start(plan: Plan, network: Network) -> Result<Started, NodeError> {
         log.log(LogLevel::Warn, warning);
     }
     let (context, threads) = create_context(network, &plan.security.security)?;
+    if threads.is_empty() {
+        log.log(
+            LogLevel::Warn,
+            "RustDDS's threads cannot be watched here (no /proc/self/task): if they end (the \
+             process stopped and continued), the node will not notice",
+        );
+    }
     if let super::security::Security::Enclave { enclave, dir } = &plan.security.security {
         let dir = dir.display();
         log.log(
@@ -724,12 +731,12 @@ async fn serve(
         let out = sup.shutdown(Instant::now(), clock.now());
         pubs.publish(out, log);
     }
-    if let Some(e) = failure {
-        // Zero thrust was handed to DDS too, in case its sending thread is still there; the
-        // caller prints the error (`main`: `error: ...`, exit status 2).
-        return Err(e);
+    // After a failure the caller prints the error (`main`: `error: ...`, exit status 2).
+    if failure.is_none() {
+        log.log(LogLevel::Info, "shutting down: zero thrust commanded");
     }
-    log.log(LogLevel::Info, "shutting down: zero thrust commanded");
+    // Also after a failure: the zero thrust may still go out if RustDDS's sending thread is
+    // still there.
     smol::Timer::after(SHUTDOWN_FLUSH).await;
-    Ok(())
+    failure.map_or(Ok(()), Err)
 }
