@@ -599,26 +599,7 @@ fn a_sigint_aimed_at_each_dds_thread_leaves_dds_running_and_zero_thrust_still_ar
             log()
         );
     }
-    let signalled = Instant::now();
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("run kill");
-    assert!(status.success());
-    let zero = p.until(
-        None,
-        Duration::from_secs(5),
-        "no zero thrust_command after the process's SIGINT",
-        |p| {
-            p.commands
-                .since(signalled)
-                .find(|c| c.thrust.iter().all(|f| *f == 0.0))
-                .cloned()
-        },
-    );
-    assert_eq!(zero.thrust.len(), 5);
-    let exit = wait_exit(&mut child, Duration::from_secs(5), &log);
-    assert_eq!(exit.code(), Some(0), "exit status: {exit}; log:\n{}", log());
+    kill_for_zero_thrust_and_exit_0("INT", &mut child, &mut p, &log);
 }
 
 /// Stopped and continued (Ctrl-Z and `fg`, a debugger attaching), the process's RustDDS
@@ -729,6 +710,17 @@ fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
         );
     };
     assert!(close(&cmd.thrust, &PAPER_THRUST, PAPER_TOL_N));
+    kill_for_zero_thrust_and_exit_0(signal, &mut child, &mut p, &log);
+}
+
+/// Sends SIG`signal` to `child` (the binary), and asserts that zero thrust arrives within 5 s
+/// and that the binary exits 0 within 5 s more, with its shutdown line logged.
+fn kill_for_zero_thrust_and_exit_0(
+    signal: &str,
+    child: &mut std::process::Child,
+    p: &mut Probe,
+    log: &dyn Fn() -> String,
+) {
     let signalled = Instant::now();
     let status = Command::new("kill")
         .args([&format!("-{signal}"), &child.id().to_string()])
@@ -747,7 +739,7 @@ fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
         },
     );
     assert_eq!(zero.thrust.len(), 5);
-    let exit = wait_exit(&mut child, Duration::from_secs(5), &log);
+    let exit = wait_exit(child, Duration::from_secs(5), log);
     assert_eq!(
         exit.code(),
         Some(0),
