@@ -550,29 +550,13 @@ fn a_sigint_aimed_at_each_dds_thread_leaves_dds_running_and_zero_thrust_still_ar
         &ns,
         &["-p", "wrench_timeout:=30.0", "--log-level", "info"],
     ));
-    let (mut child, log_path) = spawn_logged(cmd, &ns);
+    let (mut child, log_path, mut p, _) = spawn_answering(cmd, &ns, 7200);
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
-    let mut p = Probe::new(&ns, qos());
-    let answer = |p: &mut Probe, sec: i32| {
-        let msg = paper_wrench(sec, UKWIAL_FRAME);
-        p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
-            p.commands.latest(msg.header.stamp)
-        })
-    };
-    if answer(&mut p, 7200).is_none() {
-        let _ = child.kill();
-        panic!("the binary never answered a wrench; its log:\n{}", log());
-    }
     let pid = child.id() as libc::pid_t;
-    let dds: Vec<(libc::pid_t, String)> = std::fs::read_dir(format!("/proc/{pid}/task"))
-        .expect("the binary's threads")
-        .flatten()
-        .filter_map(|t| {
-            let name = std::fs::read_to_string(t.path().join("comm")).ok()?;
-            let tid = t.file_name().to_str()?.parse().ok()?;
-            name.starts_with("RustDDS")
-                .then(|| (tid, name.trim().to_string()))
-        })
+    let dds: Vec<(libc::pid_t, String)> = tasks(child.id())
+        .into_iter()
+        .filter(|(_, name, _)| name.starts_with("RustDDS"))
+        .map(|(tid, name, _)| (tid as libc::pid_t, name))
         .collect();
     assert_eq!(
         dds.len(),
@@ -592,7 +576,11 @@ fn a_sigint_aimed_at_each_dds_thread_leaves_dds_running_and_zero_thrust_still_ar
             log()
         );
     }
-    if answer(&mut p, 7201).is_none() {
+    let msg = paper_wrench(7201, UKWIAL_FRAME);
+    let again = p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
+        p.commands.latest(msg.header.stamp)
+    });
+    if again.is_none() {
         let _ = child.kill();
         panic!(
             "no answer after a SIGINT aimed at RustDDS's threads; log:\n{}",
@@ -611,18 +599,8 @@ fn stopped_and_continued_the_binary_exits_with_status_2_and_says_that_dds_stoppe
     let ns = unique_ns("sigstop");
     let mut cmd = binary();
     cmd.args(node_args(&ns, &["-p", "wrench_timeout:=30.0"]));
-    let (mut child, log_path) = spawn_logged(cmd, &ns);
+    let (mut child, log_path, _p, _) = spawn_answering(cmd, &ns, 7300);
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
-    let mut p = Probe::new(&ns, qos());
-    let msg = paper_wrench(7300, UKWIAL_FRAME);
-    if p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
-        p.commands.latest(msg.header.stamp)
-    })
-    .is_none()
-    {
-        let _ = child.kill();
-        panic!("the binary never answered a wrench; its log:\n{}", log());
-    }
     for sig in ["-STOP", "-CONT"] {
         let status = Command::new("kill")
             .args([sig, &child.id().to_string()])
@@ -678,16 +656,17 @@ fn spawn_logged(mut cmd: Command, ns: &str) -> (std::process::Child, PathBuf) {
     (child, log_path)
 }
 
-fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
-    let ns = unique_ns(&format!("sig{}", signal.to_lowercase()));
-    let mut cmd = binary();
-    cmd.args(node_args(
-        &ns,
-        &["-p", "wrench_timeout:=30.0", "--log-level", "info"],
-    ));
-    let (mut child, log_path) = spawn_logged(cmd, &ns);
+/// Starts `cmd` (the binary) as [`spawn_logged`] does and a probe in `ns`, and returns them
+/// with the log's path once the binary has answered a paper wrench stamped `stamp_sec` (and
+/// that answer); panics with its log if it exits first or does not answer in time.
+fn spawn_answering(
+    cmd: Command,
+    ns: &str,
+    stamp_sec: i32,
+) -> (std::process::Child, PathBuf, Probe, ThrustCommand) {
+    let (mut child, log_path) = spawn_logged(cmd, ns);
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
-    let mut p = Probe::new(&ns, qos());
+    let mut p = Probe::new(ns, qos());
     let msg = paper_wrench(stamp_sec, UKWIAL_FRAME);
     let answered = p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
         let cmd = p.commands.latest(msg.header.stamp);
@@ -709,6 +688,31 @@ fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
             log()
         );
     };
+    (child, log_path, p, cmd)
+}
+
+/// The threads of process `pid`: (thread id, name, its `/proc` directory).
+fn tasks(pid: u32) -> Vec<(u32, String, PathBuf)> {
+    std::fs::read_dir(format!("/proc/{pid}/task"))
+        .expect("the binary's threads")
+        .flatten()
+        .filter_map(|t| {
+            let tid = t.file_name().to_str()?.parse().ok()?;
+            let name = std::fs::read_to_string(t.path().join("comm")).unwrap_or_default();
+            Some((tid, name.trim().to_string(), t.path()))
+        })
+        .collect()
+}
+
+fn signal_stops_the_binary_with_zero_thrust(signal: &str, stamp_sec: i32) {
+    let ns = unique_ns(&format!("sig{}", signal.to_lowercase()));
+    let mut cmd = binary();
+    cmd.args(node_args(
+        &ns,
+        &["-p", "wrench_timeout:=30.0", "--log-level", "info"],
+    ));
+    let (mut child, log_path, mut p, cmd) = spawn_answering(cmd, &ns, stamp_sec);
+    let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
     assert!(close(&cmd.thrust, &PAPER_THRUST, PAPER_TOL_N));
     kill_for_zero_thrust_and_exit_0(signal, &mut child, &mut p, &log);
 }
@@ -1006,17 +1010,8 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
         }
         cmd = wrapped;
     }
-    let (mut child, log_path) = spawn_logged(cmd, &ns);
+    let (mut child, log_path, mut p, cmd) = spawn_answering(cmd, &ns, stamp_sec);
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
-    let mut p = Probe::new(&ns, qos());
-    let msg = paper_wrench(stamp_sec, UKWIAL_FRAME);
-    let cmd = p.poll(Some(&msg), DISCOVERY_TIMEOUT, |p| {
-        p.commands.latest(msg.header.stamp)
-    });
-    let Some(cmd) = cmd else {
-        let _ = child.kill();
-        panic!("the binary never answered a wrench; its log:\n{}", log());
-    };
     assert!(close(&cmd.thrust, &PAPER_THRUST, PAPER_TOL_N));
     let expected = if granted {
         format!("SCHED_FIFO 20, {cpus}")
@@ -1041,12 +1036,8 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
     let comm = std::fs::read_to_string(format!("/proc/{}/comm", child.id())).unwrap_or_default();
     let mut threads = Vec::new();
     if comm.trim() == "thrust_allocato" {
-        for t in std::fs::read_dir(format!("/proc/{}/task", child.id()))
-            .expect("tasks")
-            .flatten()
-        {
-            let name = std::fs::read_to_string(t.path().join("comm")).unwrap_or_default();
-            let stat = std::fs::read_to_string(t.path().join("stat")).unwrap_or_default();
+        for (_, name, dir) in tasks(child.id()) {
+            let stat = std::fs::read_to_string(dir.join("stat")).unwrap_or_default();
             // Fields after the ")": state is 3rd; rt_priority is field 40, policy 41.
             let fields: Vec<&str> = stat
                 .rsplit_once(')')
@@ -1054,10 +1045,10 @@ fn run_scheduled(name: &str, stamp_sec: i32, granted: bool, prefix: Option<&[&st
                 .split_whitespace()
                 .collect();
             let (prio, policy) = (fields.get(37).copied(), fields.get(38).copied());
-            let status = std::fs::read_to_string(t.path().join("status")).unwrap_or_default();
+            let status = std::fs::read_to_string(dir.join("status")).unwrap_or_default();
             let allowed = cpus_allowed_list(&status).unwrap_or_default();
             threads.push((
-                name.trim().to_string(),
+                name,
                 prio.map(str::to_string),
                 policy.map(str::to_string),
                 allowed,

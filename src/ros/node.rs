@@ -272,7 +272,7 @@ pub fn run(
     // Before the participant exists: its threads inherit the scheduling.
     let scheduled = sched::apply(&plan.scheduling);
     let setup = start(plan, network);
-    let (plan, (context, mut threads), mut node, mut log, declared) = match setup {
+    let (plan, (context, threads), mut node, mut log, declared) = match setup {
         Ok(s) => s,
         Err(e) => {
             ready(Err(e.clone()));
@@ -291,7 +291,7 @@ pub fn run(
     }
     let result = smol::block_on(serve(
         plan,
-        (&context, &mut threads),
+        (&context, &threads),
         &mut node,
         &mut log,
         &scheduled,
@@ -307,7 +307,7 @@ pub fn run(
 
 async fn serve(
     plan: Plan,
-    (context, dds_threads): (&Context, &mut Watch),
+    (context, dds_threads): (&Context, &Watch),
     node: &mut Node,
     log: &mut Logger,
     scheduled: &Applied,
