@@ -599,18 +599,49 @@ fn stopped_and_continued_the_binary_exits_with_status_2_and_says_that_dds_stoppe
     let ns = unique_ns("sigstop");
     let mut cmd = binary();
     cmd.args(node_args(&ns, &["-p", "wrench_timeout:=30.0"]));
-    let (mut child, log_path, _p, _) = spawn_answering(cmd, &ns, 7300);
+    let (mut child, log_path, mut p, _) = spawn_answering(cmd, &ns, 7300);
     let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
-    for sig in ["-STOP", "-CONT"] {
-        let status = Command::new("kill")
-            .args([sig, &child.id().to_string()])
-            .status()
-            .expect("run kill");
-        assert!(status.success(), "kill {sig}");
-        std::thread::sleep(Duration::from_millis(200));
+    // A stop does not always end them: under the load of the other tests the node once went
+    // on for 5 s (presumably its threads were not in epoll_wait at the stop). So stop and
+    // continue until the node exits, and between times it must still answer: never deaf.
+    let mut exit = None;
+    for cycle in 1..=10 {
+        for sig in ["-STOP", "-CONT"] {
+            let status = Command::new("kill")
+                .args([sig, &child.id().to_string()])
+                .status()
+                .expect("run kill");
+            assert!(status.success(), "kill {sig}");
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        // The node looks at its DDS threads once a second.
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while exit.is_none() && Instant::now() < deadline {
+            exit = child.try_wait().expect("wait for the binary");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if exit.is_some() {
+            break;
+        }
+        let msg = paper_wrench(7300 + cycle, UKWIAL_FRAME);
+        let answered = p.poll(Some(&msg), Duration::from_secs(5), |p| {
+            p.commands.latest(msg.header.stamp)
+        });
+        if answered.is_none() {
+            let _ = child.kill();
+            panic!(
+                "after stop and continue {cycle} the binary neither exited nor answered; log:\n{}",
+                log()
+            );
+        }
     }
-    // The node looks at its DDS threads once a second.
-    let exit = wait_exit(&mut child, Duration::from_secs(5), &log);
+    let Some(exit) = exit else {
+        let _ = child.kill();
+        panic!(
+            "10 stops and continues and DDS never ended; log:\n{}",
+            log()
+        );
+    };
     let l = log();
     assert_eq!(exit.code(), Some(2), "exit status: {exit}; log:\n{l}");
     // Both end at the continue; a check between their two exits names only the first.
